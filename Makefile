@@ -1,0 +1,126 @@
+# covctl: fixed-point coverage-control firmware, float reference, HIL harness.
+#
+#   make demo      closed-loop Algorithm 1 run on swarmbot-sim16 (OUT=dir)
+#   make test      everything CI runs (firmware build, analysis, pytest)
+#   make firmware  host libraries + Cortex-M3 and ARM7TDMI cross builds
+#   make bench     instruction counts, code/RAM sizes, stack depth
+#   make test-slow the long runs behind the `slow` marker
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+BUILD := build
+OUT ?= runs/swarmbot-sim16
+SEED ?= 1
+STEPS ?= 500
+
+CORE_SRC := $(sort $(wildcard firmware/src/*.c))
+CORE_HDR := $(wildcard firmware/include/covctl/*.h)
+WARN := -std=c99 -Wall -Wextra -Werror -pedantic -Wshadow -Wconversion \
+        -Wno-sign-conversion -Wstrict-prototypes -Wmissing-prototypes \
+        -Wdouble-promotion -Wfloat-equal -Wvla
+INC := -Ifirmware/include
+
+# Host build: -mgeneral-regs-only turns any float or double into a compile
+# error, so the core cannot use floating point by accident.
+HOST_CFLAGS := $(WARN) $(INC) -O2 -g -fPIC -mgeneral-regs-only
+HOST_OBJ := $(patsubst firmware/src/%.c,$(BUILD)/host/obj/%.o,$(CORE_SRC))
+
+ARM_CC := arm-none-eabi-gcc
+ARM_SIZE := arm-none-eabi-size
+ARM_NM := arm-none-eabi-nm
+ARM_COMMON := $(WARN) $(INC) -Os -ffunction-sections -fdata-sections \
+              -fstack-usage -fcallgraph-info=su -mfloat-abi=soft
+CM3_FLAGS := -mcpu=cortex-m3 -mthumb
+ARM7_FLAGS := -mcpu=arm7tdmi -mthumb
+CM3_OBJ := $(patsubst firmware/src/%.c,$(BUILD)/cortex-m3/obj/%.o,$(CORE_SRC))
+ARM7_OBJ := $(patsubst firmware/src/%.c,$(BUILD)/arm7tdmi/obj/%.o,$(CORE_SRC))
+
+STAMP_DEPS := $(BUILD)/.deps-stamp
+STAMP_VENV := $(VENV)/.stamp
+
+.PHONY: all firmware host arm deps venv test test-slow demo bench lint clean \
+        check-float sanitizers analysis
+
+all: firmware
+
+$(STAMP_DEPS): tools/install-deps.sh
+	@mkdir -p $(BUILD)
+	@tools/install-deps.sh
+	@touch $@
+
+deps: $(STAMP_DEPS)
+
+$(STAMP_VENV): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@$(PY) -m pip install -q --upgrade pip >/dev/null
+	@$(PY) -m pip install -q -e '.[dev]'
+	@touch $@
+
+venv: $(STAMP_VENV)
+
+# ---------------------------------------------------------------- firmware
+firmware: host arm
+
+host: $(BUILD)/host/libcovctl.a $(BUILD)/host/libcovctl.so
+
+$(BUILD)/host/obj/%.o: firmware/src/%.c $(CORE_HDR)
+	@mkdir -p $(dir $@)
+	gcc $(HOST_CFLAGS) -c $< -o $@
+
+$(BUILD)/host/libcovctl.a: $(HOST_OBJ)
+	ar rcs $@ $^
+
+$(BUILD)/host/libcovctl.so: $(HOST_OBJ)
+	gcc -shared -o $@ $^
+
+$(BUILD)/cortex-m3/obj/%.o: firmware/src/%.c $(CORE_HDR) | $(STAMP_DEPS)
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(ARM_COMMON) $(CM3_FLAGS) -c $< -o $@
+
+$(BUILD)/arm7tdmi/obj/%.o: firmware/src/%.c $(CORE_HDR) | $(STAMP_DEPS)
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(ARM_COMMON) $(ARM7_FLAGS) -c $< -o $@
+
+$(BUILD)/cortex-m3/libcovctl.a: $(CM3_OBJ)
+	arm-none-eabi-ar rcs $@ $^
+
+$(BUILD)/arm7tdmi/libcovctl.a: $(ARM7_OBJ)
+	arm-none-eabi-ar rcs $@ $^
+
+arm: $(BUILD)/cortex-m3/libcovctl.a $(BUILD)/arm7tdmi/libcovctl.a check-float
+	@echo "== core library sizes (bytes; text = code + constants, data + bss = static RAM)"
+	@echo "-- cortex-m3 (-mcpu=cortex-m3 -mthumb)"
+	@$(ARM_SIZE) -t $(BUILD)/cortex-m3/libcovctl.a | tail -n 1 | sed 's/(TOTALS)/cortex-m3 total/'
+	@echo "-- arm7tdmi (-mcpu=arm7tdmi -mthumb)"
+	@$(ARM_SIZE) -t $(BUILD)/arm7tdmi/libcovctl.a | tail -n 1 | sed 's/(TOTALS)/arm7tdmi total/'
+
+# Fails when any ARM object references a soft-float helper.
+check-float: $(BUILD)/cortex-m3/libcovctl.a $(BUILD)/arm7tdmi/libcovctl.a
+	@bad=$$($(ARM_NM) -A $^ | grep -E ' U (__aeabi_[fd]|__[a-z]+[sd]f[23]|__fix|__float)' || true); \
+	if [ -n "$$bad" ]; then echo "soft-float helpers referenced:"; echo "$$bad"; exit 1; fi; \
+	echo "check-float: no soft-float helper symbols in the ARM builds"
+
+# ---------------------------------------------------------------- tests
+test: $(STAMP_DEPS) $(STAMP_VENV) firmware
+	$(PY) -m ruff check hil ground_station tests tools
+	$(PY) -m mypy hil tools
+	$(PY) -m pytest -q
+
+test-slow: $(STAMP_DEPS) $(STAMP_VENV) firmware
+	$(PY) -m pytest -q -m slow
+
+lint: $(STAMP_VENV)
+	$(PY) -m ruff check hil ground_station tests tools
+	$(PY) -m mypy hil tools
+
+# ---------------------------------------------------------------- main job
+demo: $(STAMP_DEPS) $(STAMP_VENV) firmware
+	$(PY) -m hil.demo --out $(OUT) --seed $(SEED) --steps $(STEPS)
+
+bench: $(STAMP_DEPS) $(STAMP_VENV) firmware
+	$(PY) -m tools.bench
+
+clean:
+	rm -rf $(BUILD)

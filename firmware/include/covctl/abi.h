@@ -1,0 +1,29 @@
+/*
+ * covctl/abi.h - sizes of the public structs, so that a binding in another
+ * language (the HIL harness uses ctypes) can check its mirror of them.
+ */
+#ifndef COVCTL_ABI_H
+#define COVCTL_ABI_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+enum {
+    COVCTL_ABI_CONFIG = 1,
+    COVCTL_ABI_STATE = 2,
+    COVCTL_ABI_NEIGHBOUR = 3,
+    COVCTL_ABI_WORK = 4,
+    COVCTL_ABI_OUTPUT = 5
+};
+
+/* sizeof the struct named by `which`, or 0 for an unknown one. */
+uint32_t covctl_struct_size(uint32_t which);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* COVCTL_ABI_H */

@@ -1,0 +1,216 @@
+/*
+ * covctl/coverage.h - Algorithm 1: consensus-based adaptive Voronoi coverage
+ * (thesis Sec. 5.2, from Ch. 4), one step per call for one robot.
+ *
+ * All state is caller-owned: a configuration shared by the swarm
+ * (cov_config_t, validated once by cov_config_init), one cov_state_t per
+ * robot, and a scratch cov_work_t that may be shared between robots stepped
+ * one after another.  No I/O, no heap, no recursion, no floating point.
+ *
+ * One step (cov_step) for robot i at position p with measurement phi = phi(p):
+ *
+ *   k      = K(p)                           basis vector at the robot
+ *   Lambda = beta Lambda + k k^T            (5.5), with data weighting below
+ *   lambda = beta lambda + k phi            (5.4)
+ *   s      = gamma tr(Lambda) + zeta sum_j w_ij
+ *   nu     = 1 / max(1, s)                  gain normalisation (below)
+ *   a_pre  = a + nu [gamma (lambda - Lambda a) + zeta sum_j w_ij (a_j - a)]
+ *   a      = max(a_pre, a_min)              projection (5.7)
+ *   V_i    = Q clipped by the bisector half-planes of all given neighbours
+ *   M, L   = sums over the grid squares of pitch h whose centres lie in V_i
+ *            of phi_hat(q) h^2 and q phi_hat(q) h^2, phi_hat = K(q)^T a
+ *   waypoint = C = L / M                    (5.1), (5.2)
+ *
+ * The updated Lambda, lambda (index t+1) are used in the a update, so the
+ * first measurement already teaches; the centroid uses the updated a.
+ *
+ * Consensus weights w_ij (over the Voronoi neighbours: the neighbours whose
+ * bisector contributes an edge of V_i longer than COV_EDGE_EPS):
+ *   COV_WEIGHT_BINARY       w_ij = 1 (Remark 4.4; what Sec. 5.2 used)
+ *   COV_WEIGHT_EDGE_LENGTH  w_ij = length of the shared edge in m (4.23)
+ * A Voronoi neighbour whose a-hat is not available this step (has_ahat = 0)
+ * contributes nothing.
+ *
+ * Long runs (why the step differs from a literal reading of Algorithm 1):
+ *   The literal update a + gamma (lambda - Lambda a) with Lambda = sum k k^T
+ *   diverges once gamma * lambda_max(Lambda) exceeds 2, and Lambda grows
+ *   without bound.  Two remedies, both documented in firmware/docs:
+ *   1. Data weighting (Sec. 4.7.3): omega = 1 for the first
+ *      2^forget_shift steps (beta = 1, exactly the thesis's sums), then
+ *      exponential forgetting with beta = 1 - 2^-forget_shift, so the total
+ *      data weight never exceeds N_w = 2^forget_shift and Lambda, lambda stay
+ *      bounded by N_w max|k|^2 and N_w max|k phi|.
+ *   2. Gain normalisation: s bounds the spectral radius of the linear part
+ *      of the a update (lambda_max(Lambda) <= tr(Lambda), Gershgorin for the
+ *      consensus term); when s > 1 both gains are scaled by 1/s, which keeps
+ *      every step a contraction.  While s <= 1 the step is the thesis's.
+ *
+ * Internally the basis is split as K_j = c_j g_j with g_j in [0, 1] (see
+ * covctl/basis.h); Lambda and lambda are kept for g (Q2.30 and Q16.16 sums in
+ * int64), and a-hat is kept in the thesis's units (Q16.16).
+ */
+#ifndef COVCTL_COVERAGE_H
+#define COVCTL_COVERAGE_H
+
+#include <stdint.h>
+
+#include "covctl/basis.h"
+#include "covctl/fixed.h"
+#include "covctl/geometry.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#ifndef COV_MAX_BASIS
+#define COV_MAX_BASIS 16
+#endif
+#ifndef COV_MAX_NEIGHBOURS
+#define COV_MAX_NEIGHBOURS 32
+#endif
+#ifndef COV_MAX_ENV_VERTS
+#define COV_MAX_ENV_VERTS 16
+#endif
+/* Largest number of grid columns (rows) one cell may span; a cell that
+ * spans more at pitch h is summed at pitch 2h, 4h, ... on the lattice
+ * anchored at the same corner (flag COV_FLAG_GRID_COARSENED). */
+#ifndef COV_GRID_MAX
+#define COV_GRID_MAX 256
+#endif
+
+#define COV_LAMBDA_LEN ((COV_MAX_BASIS * (COV_MAX_BASIS + 1)) / 2)
+
+/* Edges of a cell shorter than this do not make a Voronoi neighbour (1 mm):
+ * fixed-point and float rounding would otherwise disagree about cells that
+ * only touch at a corner. */
+#define COV_EDGE_EPS ((fx_t)66)
+
+enum cov_weighting {
+    COV_WEIGHT_BINARY = 0,
+    COV_WEIGHT_EDGE_LENGTH = 1
+};
+
+/* Errors from cov_config_init and cov_step (the step changes nothing when it
+ * returns an error). */
+enum cov_error {
+    COV_OK = 0,
+    COV_ERR_NULL = 1,            /* a required pointer is NULL */
+    COV_ERR_ENV_VERTS = 2,       /* n_env outside 3..COV_MAX_ENV_VERTS */
+    COV_ERR_ENV_NOT_CONVEX = 3,  /* environment not convex, or zero area */
+    COV_ERR_ENV_RANGE = 4,       /* a vertex beyond +/-16384 m */
+    COV_ERR_BASIS_COUNT = 5,     /* m outside 1..COV_MAX_BASIS */
+    COV_ERR_SIGMA = 6,           /* a sigma outside basis.h's range */
+    COV_ERR_PITCH = 7,           /* pitch <= 0 or larger than Q */
+    COV_ERR_GAIN = 8,            /* gamma or zeta < 0 */
+    COV_ERR_AMIN = 9,            /* a_min <= 0 */
+    COV_ERR_FORGET = 10,         /* forget_shift outside 1..20 */
+    COV_ERR_WEIGHTING = 11,      /* unknown weighting */
+    COV_ERR_NEIGHBOURS = 12,     /* more than COV_MAX_NEIGHBOURS given */
+    COV_ERR_STATE = 13           /* state not initialised for this config */
+};
+
+/* Step flags (cov_output_t.flags): what happened, for telemetry. */
+#define COV_FLAG_NO_NEIGHBOURS    (1U << 0)  /* no neighbours given */
+#define COV_FLAG_NEIGH_COINCIDENT (1U << 1)  /* a neighbour at our position, ignored */
+#define COV_FLAG_NEIGH_OUTSIDE    (1U << 2)  /* a neighbour outside Q (still used) */
+#define COV_FLAG_OUTSIDE_ENV      (1U << 3)  /* the robot is outside Q */
+#define COV_FLAG_EMPTY_CELL       (1U << 4)  /* V_i is empty: waypoint = closest point of Q */
+#define COV_FLAG_ZERO_MASS        (1U << 5)  /* no grid mass: waypoint = area centroid of V_i */
+#define COV_FLAG_GRID_COARSENED   (1U << 6)  /* cell summed at a multiple of the pitch */
+#define COV_FLAG_NORMALISED       (1U << 7)  /* s > 1: gains were scaled */
+#define COV_FLAG_SATURATED        (1U << 8)  /* a saturation occurred in this step */
+#define COV_FLAG_POLY_OVERFLOW    (1U << 9)  /* cell exceeded GEO_MAX_VERTS (cannot
+                                               happen with the default limits) */
+
+typedef struct {
+    /* set by the caller */
+    uint16_t n_env;
+    cov_vec_t env[COV_MAX_ENV_VERTS]; /* convex, either orientation */
+    uint16_t m;
+    cov_vec_t mu[COV_MAX_BASIS];
+    fx_t sigma[COV_MAX_BASIS];
+    fx_t gamma;          /* learning gain, Q16.16 */
+    fx_t zeta;           /* consensus gain, Q16.16 */
+    fx_t a_min;          /* projection floor, Q16.16 (> 0) */
+    fx_t pitch;          /* grid pitch h, Q16.16 m */
+    uint8_t weighting;   /* enum cov_weighting */
+    uint8_t forget_shift; /* N_w = 2^forget_shift steps of data weight */
+    /* derived by cov_config_init */
+    geo_poly_t q;        /* the environment, CCW, labels GEO_LABEL_ENV */
+    cov_basis_t basis[COV_MAX_BASIS];
+    cov_vec_t origin;    /* lattice corner: min x, min y of Q */
+    uint32_t magic;
+} cov_config_t;
+
+typedef struct {
+    fx_t a_hat[COV_MAX_BASIS];        /* Q16.16, thesis units */
+    int64_t Lambda[COV_LAMBDA_LEN];   /* sum omega g g^T, Q30, packed upper */
+    int64_t lambda[COV_MAX_BASIS];    /* sum omega g phi, Q16 */
+    uint32_t steps;                   /* steps taken (saturates) */
+    uint32_t sat;                     /* saturation events, ever */
+    uint32_t magic;
+} cov_state_t;
+
+typedef struct {
+    cov_vec_t pos;                    /* Q16.16 m, as sensed */
+    uint8_t has_ahat;                 /* 1 when a_hat below is valid */
+    fx_t a_hat[COV_MAX_BASIS];        /* neighbour's estimate, Q16.16 */
+} cov_neighbour_t;
+
+typedef struct {
+    geo_poly_t cell;                  /* V_i (absolute coordinates) */
+    int32_t col_lo[COV_GRID_MAX];     /* per grid row: first column */
+    int32_t col_hi[COV_GRID_MAX];     /* per grid row: last column */
+    int64_t pre[COV_GRID_MAX + 1];    /* prefix sums of g over columns */
+    int64_t prex[COV_GRID_MAX + 1];   /* prefix sums of k g over columns */
+    fx30_t line[COV_GRID_MAX];        /* basis values along a row or column */
+    geo_poly_t tmp;
+} cov_work_t;
+
+typedef struct {
+    cov_vec_t waypoint;               /* where to drive: the estimated centroid */
+    cov_vec_t centroid;               /* L / M (equals waypoint unless a flag
+                                         says otherwise) */
+    fx_t mass;                        /* M in phi-units * m^2, Q16.16 */
+    fx_t cell_area;                   /* area of V_i, Q16.16 m^2 */
+    uint32_t grid_squares;            /* grid centres inside V_i */
+    fx_t pitch_used;                  /* pitch the sums used, Q16.16 m */
+    uint32_t flags;                   /* COV_FLAG_* */
+    uint16_t n_voronoi;               /* Voronoi neighbours among the inputs */
+    uint8_t voronoi[COV_MAX_NEIGHBOURS]; /* 1 when input j is a Voronoi neighbour */
+    fx_t weight[COV_MAX_NEIGHBOURS];  /* w_ij used for input j, Q16.16 */
+    fx_t edge_len[COV_MAX_NEIGHBOURS]; /* shared edge length with input j, Q16.16 m */
+    fx_t nu;                          /* gain normalisation factor, Q16.16 (<= 1) */
+    uint32_t sat_step;                /* saturations in this step */
+} cov_output_t;
+
+/* Validates the caller-set fields and fills the derived ones.  Returns
+ * COV_OK or the first cov_error found; a config that failed must not be
+ * used (cov_step rejects it with COV_ERR_STATE). */
+int cov_config_init(cov_config_t *cfg);
+
+/* Initial state (Algorithm 1): Lambda = 0, lambda = 0, a_hat = a_min. */
+int cov_state_init(cov_state_t *st, const cov_config_t *cfg);
+
+/* One step of Algorithm 1 for one robot; see the top of this file.
+ * nb may be NULL when n_nb == 0.  Returns COV_OK or a cov_error, in which
+ * case st and out are unchanged. */
+int cov_step(const cov_config_t *cfg, cov_state_t *st, cov_work_t *work,
+             cov_vec_t pos, fx_t phi, const cov_neighbour_t *nb, unsigned n_nb,
+             cov_output_t *out);
+
+/* The Voronoi cell and its estimated mass and centroid for a given a_hat,
+ * without learning (used by cov_step; exposed for tests and telemetry). */
+int cov_cell(const cov_config_t *cfg, cov_work_t *work, cov_vec_t pos,
+             const fx_t *a_hat, const cov_neighbour_t *nb, unsigned n_nb,
+             cov_output_t *out, uint32_t *sat);
+
+/* phi_hat(q) = K(q)^T a_hat in Q16.16. */
+fx_t cov_phi_hat(const cov_config_t *cfg, const fx_t *a_hat, cov_vec_t q,
+                 uint32_t *sat);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* COVCTL_COVERAGE_H */

@@ -1,0 +1,266 @@
+"""Float64 reference of Algorithm 1 (thesis Sec. 5.2), written from the thesis.
+
+It implements the same discrete algorithm and options as the firmware
+(covctl/coverage.h) but independently: the Voronoi cell is the environment
+intersected with bisector half-planes by shapely, grid squares are selected by
+shapely's point-in-polygon test over the whole lattice, the basis is evaluated
+in its thesis form K_j(q) = exp(-|q - mu_j|^2 / (2 sigma_j^2)) / (2 pi sigma_j^2)
+with numpy, and Lambda, lambda are kept in thesis units.
+
+The step for robot i (identical maths to the firmware):
+
+    Lambda <- beta Lambda + K(p) K(p)^T,   lambda <- beta lambda + K(p) phi
+    s  = gamma tr(Lambda) + zeta sum_j w_ij,   nu = 1 / max(1, s)
+    a  <- max(a + nu [gamma (lambda - Lambda a) + zeta sum_j w_ij (a_j - a)], a_min)
+    C  = sum_q q phi_hat(q) / sum_q phi_hat(q) over lattice centres q in V_i
+
+beta = 1 for the first 2^forget_shift steps, then 1 - 2^-forget_shift.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely.geometry import Point, Polygon
+from shapely.ops import nearest_points
+
+from hil.coverage_params import EDGE_EPS_M, GRID_MAX, SUPPORT_U, CoverageParams, Weighting
+
+FArray = npt.NDArray[np.float64]
+
+
+def basis(params: CoverageParams, q: npt.ArrayLike) -> FArray:
+    """K(q) for points q (n x 2): returns n x m, with the basis support truncated
+    where |q - mu|^2 / (2 sigma^2) >= 22, as in the firmware."""
+    pts = np.atleast_2d(np.asarray(q, dtype=np.float64))
+    d2 = ((pts[:, None, :] - params.mu[None, :, :]) ** 2).sum(axis=2)
+    u = d2 / (2.0 * params.sigma[None, :] ** 2)
+    k = np.exp(-u) / (2.0 * np.pi * params.sigma[None, :] ** 2)
+    k[u >= SUPPORT_U] = 0.0
+    return k
+
+
+def phi_hat(params: CoverageParams, a_hat: FArray, q: npt.ArrayLike) -> FArray:
+    """phi_hat(q) = K(q)^T a_hat."""
+    return basis(params, q) @ a_hat
+
+
+def _halfplane(p: FArray, other: FArray, reach: float) -> Polygon:
+    """The half-plane of points at least as close to p as to other, as a large
+    quadrilateral (reach is larger than any distance in the problem)."""
+    mid = 0.5 * (p + other)
+    d = other - p
+    n = d / np.hypot(d[0], d[1])
+    t = np.array([-n[1], n[0]])
+    return Polygon(
+        [mid + reach * t, mid - reach * t, mid - reach * t - reach * n, mid + reach * t - reach * n]
+    )
+
+
+@dataclass
+class Cell:
+    """A Voronoi cell and what the step derives from it."""
+
+    polygon: Polygon
+    voronoi: npt.NDArray[np.bool_]
+    edge_len: FArray
+    coincident: bool = False
+
+
+def voronoi_cell(params: CoverageParams, pos: FArray, nb_pos: FArray) -> Cell:
+    """V_i: the environment clipped by the bisector half-plane of every neighbour;
+    a neighbour at the robot's own position is ignored."""
+    env = Polygon(params.env)
+    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
+    span = float(np.ptp(params.env, axis=0).max())
+    far = float(np.abs(np.vstack([params.env, nb, pos[None, :]])).max())
+    reach = 10.0 * (span + far + 1.0)
+    cell = env
+    coincident = False
+    for j in range(nb.shape[0]):
+        if np.array_equal(nb[j], pos):
+            coincident = True
+            continue
+        cell = cell.intersection(_halfplane(pos, nb[j], reach))
+    if not isinstance(cell, Polygon):
+        cell = Polygon()
+    edge = np.zeros(nb.shape[0])
+    if not cell.is_empty:
+        ring = np.asarray(cell.exterior.coords)
+        a, b = ring[:-1], ring[1:]
+        mids = 0.5 * (a + b)
+        lens = np.hypot(*(b - a).T)
+        for j in range(nb.shape[0]):
+            if np.array_equal(nb[j], pos):
+                continue
+            d = nb[j] - pos
+            dist = np.hypot(d[0], d[1])
+            # distance of each edge midpoint from the bisector of p and nb[j]
+            off = np.abs((mids - 0.5 * (pos + nb[j])) @ (d / dist))
+            on = off < 1e-7 * max(1.0, dist)
+            edge[j] = lens[on].sum()
+    return Cell(polygon=cell, voronoi=edge > EDGE_EPS_M, edge_len=edge, coincident=coincident)
+
+
+@dataclass
+class CellSums:
+    """Estimated mass and centroid of a cell on the grid."""
+
+    mass: float
+    centroid: FArray
+    waypoint: FArray
+    grid_squares: int
+    pitch_used: float
+    flags: set[str] = field(default_factory=set)
+
+
+def _lattice_range(corner: float, h: float, lo: float, hi: float) -> tuple[int, int]:
+    """Indices k with corner + (k + 1/2) h in [lo, hi]."""
+    return int(np.ceil((lo - corner) / h - 0.5)), int(np.floor((hi - corner) / h - 0.5))
+
+
+def cell_sums(params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray) -> CellSums:
+    """Mass and centroid over the lattice squares whose centres lie in the cell.
+
+    The lattice is anchored at the environment's lower-left bounding corner
+    with pitch h; a cell spanning more than GRID_MAX columns or rows is summed
+    at 2h, 4h, ... (as the firmware does)."""
+    env = Polygon(params.env)
+    flags: set[str] = set()
+    h = params.pitch
+    if cell.is_empty:
+        wp = np.asarray(nearest_points(env, Point(pos))[0].coords[0])
+        return CellSums(0.0, wp, wp, 0, h, {"empty_cell"})
+    x0, y0 = params.env.min(axis=0)
+    xmin, ymin, xmax, ymax = cell.bounds
+    while True:
+        klo, khi = _lattice_range(x0, h, xmin, xmax)
+        rlo, rhi = _lattice_range(y0, h, ymin, ymax)
+        if khi - klo + 1 <= GRID_MAX and rhi - rlo + 1 <= GRID_MAX:
+            break
+        h *= 2.0
+        flags.add("grid_coarsened")
+    xs = x0 + (np.arange(klo, khi + 1) + 0.5) * h
+    ys = y0 + (np.arange(rlo, rhi + 1) + 0.5) * h
+    gx, gy = np.meshgrid(xs, ys)
+    inside = shapely.intersects_xy(cell, gx.ravel(), gy.ravel())
+    q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
+    n = int(q.shape[0])
+    w = phi_hat(params, a_hat, q) if n else np.zeros(0)
+    total = float(w.sum())
+    if n == 0 or total <= 0.0:
+        c = np.asarray(cell.centroid.coords[0])
+        flags.add("zero_mass")
+        return CellSums(0.0, c, c, n, h, flags)
+    c = (q * w[:, None]).sum(axis=0) / total
+    return CellSums(total * h * h, c, c, n, h, flags)
+
+
+@dataclass
+class RobotState:
+    """One robot's learning state (thesis units)."""
+
+    a_hat: FArray
+    Lambda: FArray
+    lam: FArray
+    steps: int = 0
+
+    @classmethod
+    def initial(cls, params: CoverageParams) -> RobotState:
+        m = params.m
+        return cls(np.full(m, params.a_min), np.zeros((m, m)), np.zeros(m))
+
+    def copy(self) -> RobotState:
+        return RobotState(self.a_hat.copy(), self.Lambda.copy(), self.lam.copy(), self.steps)
+
+
+@dataclass
+class StepResult:
+    """Everything one reference step produces."""
+
+    cell: Cell
+    sums: CellSums
+    area: float
+    nu: float
+    weight: FArray
+    a_hat: FArray
+    flags: set[str]
+
+    @property
+    def waypoint(self) -> FArray:
+        return self.sums.waypoint
+
+
+def learn(
+    params: CoverageParams,
+    st: RobotState,
+    pos: FArray,
+    phi: float,
+    weight: FArray,
+    nb_ahat: list[FArray | None],
+) -> float:
+    """The a-hat update (in place); returns the normalisation factor nu."""
+    k = basis(params, pos)[0]
+    if st.steps >= (1 << params.forget_shift):
+        beta = 1.0 - 2.0 ** (-params.forget_shift)
+        st.Lambda *= beta
+        st.lam *= beta
+    st.Lambda += np.outer(k, k)
+    st.lam += k * phi
+    cons = np.zeros(params.m)
+    wsum = 0.0
+    for j, ah in enumerate(nb_ahat):
+        if ah is not None and weight[j] > 0.0:
+            cons += weight[j] * (ah - st.a_hat)
+            wsum += weight[j]
+    s = params.gamma * float(np.trace(st.Lambda)) + params.zeta * wsum
+    nu = 1.0 / max(1.0, s)
+    pre = st.a_hat + nu * (params.gamma * (st.lam - st.Lambda @ st.a_hat) + params.zeta * cons)
+    st.a_hat = np.maximum(pre, params.a_min)
+    st.steps += 1
+    return nu
+
+
+def step(
+    params: CoverageParams,
+    st: RobotState,
+    pos: npt.ArrayLike,
+    phi: float,
+    nb_pos: npt.ArrayLike,
+    nb_ahat: list[FArray | None] | None = None,
+) -> StepResult:
+    """One Algorithm 1 step for one robot (updates ``st`` in place)."""
+    p = np.asarray(pos, dtype=np.float64)
+    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
+    ahs: list[FArray | None] = [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
+    cell = voronoi_cell(params, p, nb)
+    if params.weighting == Weighting.EDGE_LENGTH:
+        weight = np.where(cell.voronoi, cell.edge_len, 0.0)
+    else:
+        weight = cell.voronoi.astype(np.float64)
+    nu = learn(params, st, p, phi, weight, ahs)
+    sums = cell_sums(params, cell.polygon, p, st.a_hat)
+    flags = set(sums.flags)
+    env = Polygon(params.env)
+    if nb.shape[0] == 0:
+        flags.add("no_neighbours")
+    if cell.coincident:
+        flags.add("neighbour_coincident")
+    if not env.covers(Point(p)):
+        flags.add("outside_env")
+    if any(not env.covers(Point(q)) for q in nb):
+        flags.add("neighbour_outside")
+    if nu < 1.0:
+        flags.add("normalised")
+    return StepResult(
+        cell=cell,
+        sums=sums,
+        area=float(cell.polygon.area),
+        nu=nu,
+        weight=weight,
+        a_hat=st.a_hat.copy(),
+        flags=flags,
+    )
