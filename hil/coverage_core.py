@@ -58,6 +58,7 @@ ERROR_NAMES = {
     11: "unknown weighting",
     12: "more than 32 neighbours",
     13: "state not initialised for this config",
+    14: "unknown integration rule",
 }
 
 
@@ -96,6 +97,7 @@ class Config(C.Structure):
         ("pitch", C.c_int32),
         ("weighting", C.c_uint8),
         ("forget_shift", C.c_uint8),
+        ("integration", C.c_uint8),
         ("q", Poly),
         ("basis", Basis * MAX_BASIS),
         ("origin", Vec),
@@ -127,9 +129,12 @@ class Work(C.Structure):
         ("cell", Poly),
         ("col_lo", C.c_int32 * GRID_MAX),
         ("col_hi", C.c_int32 * GRID_MAX),
+        ("frac_lo", C.c_int32 * GRID_MAX),
+        ("frac_hi", C.c_int32 * GRID_MAX),
         ("pre", C.c_int64 * (GRID_MAX + 1)),
         ("prex", C.c_int64 * (GRID_MAX + 1)),
-        ("line", C.c_int32 * GRID_MAX),
+        ("gx", C.c_int32 * GRID_MAX),
+        ("gy", C.c_int32 * GRID_MAX),
         ("tmp", Poly),
     ]
 
@@ -226,6 +231,7 @@ def make_config(params: CoverageParams, lib: C.CDLL | None = None) -> Config:
     cfg.pitch = to_fx(params.pitch)
     cfg.weighting = int(params.weighting)
     cfg.forget_shift = params.forget_shift
+    cfg.integration = int(params.integration)
     rc = lib.cov_config_init(C.byref(cfg))
     if rc != 0:
         raise CoreError(f"cov_config_init: {ERROR_NAMES.get(rc, f'error {rc}')}")

@@ -19,6 +19,13 @@ EDGE_EPS_M = 66 / FX_ONE
 SUPPORT_U = 22.0  # basis shape is 0 where |q - mu|^2 / (2 sigma^2) >= 22
 
 
+class Integration(IntEnum):
+    """How cell sums treat the squares on the cell's boundary (coverage.h)."""
+
+    STRIPS = 0  # row strips with fractional end squares: continuous in positions
+    CENTRES = 1  # whole squares whose centres lie in the cell (thesis Algorithm 1)
+
+
 class Weighting(IntEnum):
     """Consensus weighting over Voronoi neighbours."""
 
@@ -43,6 +50,7 @@ class CoverageParams:
     pitch: float
     weighting: Weighting = Weighting.BINARY
     forget_shift: int = 12
+    integration: Integration = Integration.STRIPS
 
     @property
     def m(self) -> int:

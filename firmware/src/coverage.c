@@ -130,6 +130,9 @@ int cov_config_init(cov_config_t *cfg)
     if (cfg->weighting != COV_WEIGHT_BINARY && cfg->weighting != COV_WEIGHT_EDGE_LENGTH) {
         return COV_ERR_WEIGHTING;
     }
+    if (cfg->integration != COV_INTEGRATE_STRIPS && cfg->integration != COV_INTEGRATE_CENTRES) {
+        return COV_ERR_INTEGRATION;
+    }
     cfg->magic = COV_MAGIC;
     return COV_OK;
 }
@@ -258,9 +261,106 @@ static void lattice_range(fx_t corner, fx_t h, fx_t lo, fx_t hi, int64_t *klo, i
     *khi = floor_div(2 * ((int64_t)hi - corner) - h, h2);
 }
 
+/* Index of the lattice square [corner + k h, corner + (k + 1) h) holding x. */
+static int64_t square_of(fx_t corner, fx_t h, fx_t x)
+{
+    return floor_div((int64_t)x - corner, h);
+}
+
 static fx_t lattice_centre(fx_t corner, fx_t h, int64_t k, uint32_t *sat)
 {
     return fx_sat32((int64_t)corner + k * h + h / 2, sat);
+}
+
+/* Fraction (Q30) of length len of the pitch h, clamped to [0, 1]. */
+static fx30_t fraction(int64_t len, fx_t h, uint32_t *sat)
+{
+    if (len <= 0) {
+        return 0;
+    }
+    if (len >= h) {
+        return FX30_ONE;
+    }
+    return (fx30_t)fx_div64(len * ((int64_t)1 << 30), h, sat);
+}
+
+/* Per grid row r: the squares col_lo..col_hi carry weight 1, except the end
+ * squares, which carry frac_lo / frac_hi (Q30) of a square.  Fills the row
+ * tables for the cell's rows rlo..rlo+nr-1 and returns the number of squares
+ * with non-zero weight; *kmin, *kmax get the column range. */
+static uint32_t row_spans(const cov_config_t *cfg, cov_work_t *w, fx_t h, int64_t rlo,
+                          unsigned nr, int64_t *kmin, int64_t *kmax, uint32_t *sat)
+{
+    const geo_poly_t *c = &w->cell;
+    uint32_t squares = 0U;
+    unsigned r;
+
+    *kmin = INT64_MAX;
+    *kmax = INT64_MIN;
+    for (r = 0; r < nr; r++) {
+        fx_t y = lattice_centre(cfg->origin.y, h, rlo + (int64_t)r, sat);
+        fx_t xl;
+        fx_t xr;
+        int64_t a;
+        int64_t b;
+        w->col_lo[r] = 1;
+        w->col_hi[r] = 0;
+        w->frac_lo[r] = 0;
+        w->frac_hi[r] = 0;
+        if (!geo_row_span(c, y, &xl, &xr, sat)) {
+            continue;
+        }
+        if (cfg->integration == COV_INTEGRATE_CENTRES) {
+            lattice_range(cfg->origin.x, h, xl, xr, &a, &b);
+            if (a > b) {
+                continue;
+            }
+            w->frac_lo[r] = FX30_ONE;
+            w->frac_hi[r] = FX30_ONE;
+        } else {
+            int64_t left_end;
+            int64_t right_start;
+            if (xr <= xl) {
+                continue;
+            }
+            a = square_of(cfg->origin.x, h, xl);
+            b = square_of(cfg->origin.x, h, xr);
+            left_end = (int64_t)cfg->origin.x + (a + 1) * h;
+            right_start = (int64_t)cfg->origin.x + b * h;
+            if (a == b) {
+                w->frac_lo[r] = fraction((int64_t)xr - xl, h, sat);
+                w->frac_hi[r] = w->frac_lo[r];
+            } else {
+                w->frac_lo[r] = fraction(left_end - xl, h, sat);
+                w->frac_hi[r] = fraction((int64_t)xr - right_start, h, sat);
+            }
+        }
+        w->col_lo[r] = (int32_t)a;
+        w->col_hi[r] = (int32_t)b;
+        *kmin = (a < *kmin) ? a : *kmin;
+        *kmax = (b > *kmax) ? b : *kmax;
+        squares += (uint32_t)(b - a + 1);
+    }
+    return squares;
+}
+
+/* g-weighted sums of one row: S = sum f_k g_k, SX = sum f_k k g_k over the
+ * row's squares (k relative to the cell's first column), Q30. */
+static void row_sums(const cov_work_t *w, unsigned r, int64_t kmin, int64_t *S, int64_t *SX)
+{
+    int64_t lo = (int64_t)w->col_lo[r] - kmin;
+    int64_t hi = (int64_t)w->col_hi[r] - kmin;
+    int64_t glo = fx_rshift_round((int64_t)w->frac_lo[r] * w->gx[lo], 30U);
+    if (lo == hi) {
+        *S = glo;
+        *SX = lo * glo;
+        return;
+    }
+    {
+        int64_t ghi = fx_rshift_round((int64_t)w->frac_hi[r] * w->gx[hi], 30U);
+        *S = glo + ghi + (w->pre[hi] - w->pre[lo + 1]);
+        *SX = lo * glo + hi * ghi + (w->prex[hi] - w->prex[lo + 1]);
+    }
 }
 
 /* Fills out->mass, centroid, waypoint, grid_squares, pitch_used from the
@@ -274,8 +374,6 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
     fx_t xmax;
     fx_t ymin;
     fx_t ymax;
-    int64_t klo;
-    int64_t khi;
     int64_t rlo;
     int64_t rhi;
     int64_t kmin;
@@ -288,7 +386,7 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
     int64_t M = 0;
     int64_t LX = 0;
     int64_t LY = 0;
-    uint32_t squares = 0U;
+    uint32_t squares;
 
     out->mass = 0;
     out->grid_squares = 0U;
@@ -307,10 +405,12 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
         ymin = (c->v[k].y < ymin) ? c->v[k].y : ymin;
         ymax = (c->v[k].y > ymax) ? c->v[k].y : ymax;
     }
+    /* A cell spanning more than COV_GRID_MAX squares is summed on the coarser
+     * lattice of pitch 2h, 4h, ... anchored at the same corner. */
     for (;;) {
-        lattice_range(cfg->origin.x, h, xmin, xmax, &klo, &khi);
+        int64_t ncols = square_of(cfg->origin.x, h, xmax) - square_of(cfg->origin.x, h, xmin) + 1;
         lattice_range(cfg->origin.y, h, ymin, ymax, &rlo, &rhi);
-        if ((khi - klo + 1 <= COV_GRID_MAX && rhi - rlo + 1 <= COV_GRID_MAX) || h > FX_MAX / 4) {
+        if ((ncols <= COV_GRID_MAX && rhi - rlo + 1 <= COV_GRID_MAX) || h > FX_MAX / 4) {
             break;
         }
         h *= 2;
@@ -321,30 +421,7 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
     if (nr > COV_GRID_MAX) {
         nr = 0U; /* unreachable with the coarsening above */
     }
-    /* column span of each row */
-    kmin = INT64_MAX;
-    kmax = INT64_MIN;
-    for (r = 0; r < nr; r++) {
-        fx_t y = lattice_centre(cfg->origin.y, h, rlo + (int64_t)r, sat);
-        fx_t xl;
-        fx_t xr;
-        int64_t a;
-        int64_t b;
-        w->col_lo[r] = 1;
-        w->col_hi[r] = 0;
-        if (!geo_row_span(c, y, &xl, &xr, sat)) {
-            continue;
-        }
-        lattice_range(cfg->origin.x, h, xl, xr, &a, &b);
-        if (a > b) {
-            continue;
-        }
-        w->col_lo[r] = (int32_t)a;
-        w->col_hi[r] = (int32_t)b;
-        kmin = (a < kmin) ? a : kmin;
-        kmax = (b > kmax) ? b : kmax;
-        squares += (uint32_t)(b - a + 1);
-    }
+    squares = row_spans(cfg, w, h, rlo, nr, &kmin, &kmax, sat);
     out->grid_squares = squares;
     if (squares == 0U || kmax - kmin + 1 > COV_GRID_MAX) {
         out->flags |= COV_FLAG_ZERO_MASS;
@@ -359,28 +436,27 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
         int64_t SX = 0;
         int64_t SY = 0;
         int64_t bpk;
-        basis_line(bj, 0, lattice_centre(cfg->origin.x, h, kmin, sat), h, nc, w->line, sat);
+        basis_line(bj, 0, lattice_centre(cfg->origin.x, h, kmin, sat), h, nc, w->gx, sat);
         w->pre[0] = 0;
         w->prex[0] = 0;
         for (k = 0; k < nc; k++) {
-            w->pre[k + 1U] = w->pre[k] + w->line[k];
-            w->prex[k + 1U] = w->prex[k] + (int64_t)k * w->line[k];
+            w->pre[k + 1U] = w->pre[k] + w->gx[k];
+            w->prex[k + 1U] = w->prex[k] + (int64_t)k * w->gx[k];
         }
-        basis_line(bj, 1, lattice_centre(cfg->origin.y, h, rlo, sat), h, nr, w->line, sat);
+        basis_line(bj, 1, lattice_centre(cfg->origin.y, h, rlo, sat), h, nr, w->gy, sat);
         for (r = 0; r < nr; r++) {
-            int64_t lo;
-            int64_t hi;
+            int64_t rs;
+            int64_t rsx;
             int64_t t;
-            if (w->col_lo[r] > w->col_hi[r] || w->line[r] == 0) {
+            if (w->col_lo[r] > w->col_hi[r] || w->gy[r] == 0) {
                 continue;
             }
-            lo = (int64_t)w->col_lo[r] - kmin;
-            hi = (int64_t)w->col_hi[r] - kmin;
+            row_sums(w, r, kmin, &rs, &rsx);
             /* Q30 * Q30 -> Q24 */
-            t = fx_mul64_shift(w->line[r], w->pre[hi + 1] - w->pre[lo], 36U, sat);
+            t = fx_mul64_shift(w->gy[r], rs, 36U, sat);
             S += t;
             SY += (int64_t)r * t;
-            SX += fx_mul64_shift(w->line[r], w->prex[hi + 1] - w->prex[lo], 36U, sat);
+            SX += fx_mul64_shift(w->gy[r], rsx, 36U, sat);
         }
         bpk = peak(cfg, a_hat, j, sat);
         M += fx_mul64_shift(bpk, S, 16U, sat);

@@ -12,7 +12,8 @@ The step for robot i (identical maths to the firmware):
     Lambda <- beta Lambda + K(p) K(p)^T,   lambda <- beta lambda + K(p) phi
     s  = gamma tr(Lambda) + zeta sum_j w_ij,   nu = 1 / max(1, s)
     a  <- max(a + nu [gamma (lambda - Lambda a) + zeta sum_j w_ij (a_j - a)], a_min)
-    C  = sum_q q phi_hat(q) / sum_q phi_hat(q) over lattice centres q in V_i
+    C  = sum_q f_q q phi_hat(q) / sum_q f_q phi_hat(q) over lattice squares q in
+         V_i, with weights f_q from the integration rule (params.integration)
 
 beta = 1 for the first 2^forget_shift steps, then 1 - 2^-forget_shift.
 """
@@ -24,10 +25,17 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 import shapely
-from shapely.geometry import Point, Polygon
+from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import nearest_points
 
-from hil.coverage_params import EDGE_EPS_M, GRID_MAX, SUPPORT_U, CoverageParams, Weighting
+from hil.coverage_params import (
+    EDGE_EPS_M,
+    GRID_MAX,
+    SUPPORT_U,
+    CoverageParams,
+    Integration,
+    Weighting,
+)
 
 FArray = npt.NDArray[np.float64]
 
@@ -122,12 +130,54 @@ def _lattice_range(corner: float, h: float, lo: float, hi: float) -> tuple[int, 
     return int(np.ceil((lo - corner) / h - 0.5)), int(np.floor((hi - corner) / h - 0.5))
 
 
+def _square(corner: float, h: float, x: float) -> int:
+    """Index of the lattice square [corner + k h, corner + (k + 1) h) holding x."""
+    return int(np.floor((x - corner) / h))
+
+
+def _weighted_squares(
+    params: CoverageParams, cell: Polygon, h: float, rlo: int, rhi: int
+) -> tuple[FArray, FArray]:
+    """Centres q (n x 2) of the lattice squares counted in the cell, and their
+    weights (1 for whole squares, the covered fraction for strip ends)."""
+    x0, y0 = params.env.min(axis=0)
+    xmin, _, xmax, _ = cell.bounds
+    ys = y0 + (np.arange(rlo, rhi + 1) + 0.5) * h
+    if params.integration == Integration.CENTRES:
+        klo, khi = _lattice_range(x0, h, xmin, xmax)
+        xs = x0 + (np.arange(klo, khi + 1) + 0.5) * h
+        gx, gy = np.meshgrid(xs, ys)
+        inside = shapely.intersects_xy(cell, gx.ravel(), gy.ravel())
+        q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
+        return q, np.ones(q.shape[0])
+    # Strips: the cell's extent along each row's centre line.
+    lines = [LineString([(xmin - 1.0, y), (xmax + 1.0, y)]) for y in ys]
+    spans = shapely.intersection(cell, lines)
+    qs: list[FArray] = []
+    ws: list[FArray] = []
+    for y, seg in zip(ys, spans, strict=True):
+        if seg.is_empty or seg.length <= 0.0:
+            continue
+        sx = np.asarray(seg.bounds)[[0, 2]]
+        xl, xr = float(sx[0]), float(sx[1])
+        ks = np.arange(_square(x0, h, xl), _square(x0, h, xr) + 1)
+        left = x0 + ks * h
+        f = np.clip(np.minimum(xr, left + h) - np.maximum(xl, left), 0.0, h) / h
+        keep = f > 0.0
+        qs.append(np.column_stack([left[keep] + 0.5 * h, np.full(int(keep.sum()), y)]))
+        ws.append(f[keep])
+    if not qs:
+        return np.zeros((0, 2)), np.zeros(0)
+    return np.vstack(qs), np.concatenate(ws)
+
+
 def cell_sums(params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray) -> CellSums:
-    """Mass and centroid over the lattice squares whose centres lie in the cell.
+    """Mass and centroid of the cell summed over lattice squares.
 
     The lattice is anchored at the environment's lower-left bounding corner
-    with pitch h; a cell spanning more than GRID_MAX columns or rows is summed
-    at 2h, 4h, ... (as the firmware does)."""
+    with pitch h; which squares count, and with what weight, is
+    ``params.integration``.  A cell spanning more than GRID_MAX columns or rows
+    is summed at 2h, 4h, ... (as the firmware does)."""
     env = Polygon(params.env)
     flags: set[str] = set()
     h = params.pitch
@@ -137,19 +187,15 @@ def cell_sums(params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray)
     x0, y0 = params.env.min(axis=0)
     xmin, ymin, xmax, ymax = cell.bounds
     while True:
-        klo, khi = _lattice_range(x0, h, xmin, xmax)
+        ncols = _square(x0, h, xmax) - _square(x0, h, xmin) + 1
         rlo, rhi = _lattice_range(y0, h, ymin, ymax)
-        if khi - klo + 1 <= GRID_MAX and rhi - rlo + 1 <= GRID_MAX:
+        if ncols <= GRID_MAX and rhi - rlo + 1 <= GRID_MAX:
             break
         h *= 2.0
         flags.add("grid_coarsened")
-    xs = x0 + (np.arange(klo, khi + 1) + 0.5) * h
-    ys = y0 + (np.arange(rlo, rhi + 1) + 0.5) * h
-    gx, gy = np.meshgrid(xs, ys)
-    inside = shapely.intersects_xy(cell, gx.ravel(), gy.ravel())
-    q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
+    q, f = _weighted_squares(params, cell, h, rlo, rhi)
     n = int(q.shape[0])
-    w = phi_hat(params, a_hat, q) if n else np.zeros(0)
+    w = phi_hat(params, a_hat, q) * f if n else np.zeros(0)
     total = float(w.sum())
     if n == 0 or total <= 0.0:
         c = np.asarray(cell.centroid.coords[0])

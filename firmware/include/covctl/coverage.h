@@ -17,8 +17,10 @@
  *   a_pre  = a + nu [gamma (lambda - Lambda a) + zeta sum_j w_ij (a_j - a)]
  *   a      = max(a_pre, a_min)              projection (5.7)
  *   V_i    = Q clipped by the bisector half-planes of all given neighbours
- *   M, L   = sums over the grid squares of pitch h whose centres lie in V_i
- *            of phi_hat(q) h^2 and q phi_hat(q) h^2, phi_hat = K(q)^T a
+ *   M, L   = sums over the grid squares of pitch h in V_i (see
+ *            cov_integration for which squares, with what weight) of
+ *            phi_hat(q) h^2 and q phi_hat(q) h^2, phi_hat = K(q)^T a, q the
+ *            square's centre
  *   waypoint = C = L / M                    (5.1), (5.2)
  *
  * The updated Lambda, lambda (index t+1) are used in the a update, so the
@@ -85,6 +87,24 @@ extern "C" {
  * only touch at a corner. */
 #define COV_EDGE_EPS ((fx_t)66)
 
+/* How the cell's mass and moments are summed over the lattice of pitch h
+ * anchored at Q's lower-left bounding corner:
+ *   COV_INTEGRATE_STRIPS   each lattice row (a strip of height h through the
+ *                          row's centre line) contributes the squares the cell
+ *                          covers along that line, the two end squares with
+ *                          the fraction of them covered.  The sums are
+ *                          continuous in the robots' positions, so two
+ *                          implementations that differ by rounding stay
+ *                          together in closed loop.  The default.
+ *   COV_INTEGRATE_CENTRES  the thesis's literal rule (Algorithm 1): whole
+ *                          squares whose centres lie in V_i (boundary
+ *                          included).  Jumps whenever an edge crosses a
+ *                          centre (the "jagged trajectories" of Sec. 4.8.1). */
+enum cov_integration {
+    COV_INTEGRATE_STRIPS = 0,
+    COV_INTEGRATE_CENTRES = 1
+};
+
 enum cov_weighting {
     COV_WEIGHT_BINARY = 0,
     COV_WEIGHT_EDGE_LENGTH = 1
@@ -106,7 +126,8 @@ enum cov_error {
     COV_ERR_FORGET = 10,         /* forget_shift outside 1..20 */
     COV_ERR_WEIGHTING = 11,      /* unknown weighting */
     COV_ERR_NEIGHBOURS = 12,     /* more than COV_MAX_NEIGHBOURS given */
-    COV_ERR_STATE = 13           /* state not initialised for this config */
+    COV_ERR_STATE = 13,          /* state not initialised for this config */
+    COV_ERR_INTEGRATION = 14     /* unknown integration rule */
 };
 
 /* Step flags (cov_output_t.flags): what happened, for telemetry. */
@@ -135,6 +156,7 @@ typedef struct {
     fx_t pitch;          /* grid pitch h, Q16.16 m */
     uint8_t weighting;   /* enum cov_weighting */
     uint8_t forget_shift; /* N_w = 2^forget_shift steps of data weight */
+    uint8_t integration;  /* enum cov_integration */
     /* derived by cov_config_init */
     geo_poly_t q;        /* the environment, CCW, labels GEO_LABEL_ENV */
     cov_basis_t basis[COV_MAX_BASIS];
@@ -161,9 +183,12 @@ typedef struct {
     geo_poly_t cell;                  /* V_i (absolute coordinates) */
     int32_t col_lo[COV_GRID_MAX];     /* per grid row: first column */
     int32_t col_hi[COV_GRID_MAX];     /* per grid row: last column */
+    fx30_t frac_lo[COV_GRID_MAX];     /* per grid row: weight of the first square */
+    fx30_t frac_hi[COV_GRID_MAX];     /* per grid row: weight of the last square */
     int64_t pre[COV_GRID_MAX + 1];    /* prefix sums of g over columns */
     int64_t prex[COV_GRID_MAX + 1];   /* prefix sums of k g over columns */
-    fx30_t line[COV_GRID_MAX];        /* basis values along a row or column */
+    fx30_t gx[COV_GRID_MAX];          /* basis values along the columns */
+    fx30_t gy[COV_GRID_MAX];          /* basis values along the rows */
     geo_poly_t tmp;
 } cov_work_t;
 

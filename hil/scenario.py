@@ -1,0 +1,288 @@
+"""Scenario files (hil/scenarios/*.toml): loading and validation.
+
+A scenario is checked completely before anything runs.  Any problem raises
+:class:`ScenarioError` naming the file, the field and what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from shapely.geometry import Point, Polygon
+
+from hil.coverage_params import MAX_BASIS, MAX_ENV_VERTS, CoverageParams, Weighting
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+FArray = npt.NDArray[np.float64]
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed; the message names file, field and expectation."""
+
+    def __init__(self, path: Path | str, fieldname: str, expected: str) -> None:
+        super().__init__(f"{path}: field '{fieldname}': expected {expected}")
+        self.path = str(path)
+        self.field = fieldname
+        self.expected = expected
+
+
+@dataclass(frozen=True)
+class CoverageScenario:
+    """An Algorithm 1 scenario (thesis Secs. 4.8 and 5.3)."""
+
+    name: str
+    path: Path
+    description: str
+    thesis_section: str
+    steps: int
+    seed: int
+    params: CoverageParams
+    a_true: FArray | None
+    n_robots: int
+    start: FArray | None  # explicit start positions, or None for seeded uniform
+    start_margin: float
+    k_p: float
+    max_step: float
+    sensing_range: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def start_positions(self, seed: int | None = None) -> FArray:
+        """Explicit positions, or ``n_robots`` seeded uniform draws inside the
+        environment, at least ``start_margin`` from its boundary."""
+        if self.start is not None:
+            return self.start.copy()
+        rng = np.random.default_rng(self.seed if seed is None else seed)
+        env = Polygon(self.params.env)
+        inner = env.buffer(-self.start_margin)
+        x0, y0, x1, y1 = inner.bounds
+        pts: list[list[float]] = []
+        while len(pts) < self.n_robots:
+            q = rng.uniform([x0, y0], [x1, y1])
+            if inner.contains(Point(q)):
+                pts.append([float(q[0]), float(q[1])])
+        return np.array(pts)
+
+
+_TOP = {"name", "algorithm", "description", "thesis_section", "steps", "seed",
+        "environment", "basis", "sensory", "controller", "robots", "dynamics"}
+_SECTIONS: dict[str, set[str]] = {
+    "environment": {"polygon"},
+    "basis": {"grid", "centers", "sigma"},
+    "sensory": {"a"},
+    "controller": {"gamma", "zeta", "a_min", "pitch", "weighting", "forget_shift"},
+    "robots": {"count", "positions", "start_margin", "sensing_range"},
+    "dynamics": {"model", "k_p", "max_step"},
+}
+
+
+class _Reader:
+    def __init__(self, path: Path, data: dict[str, Any]) -> None:
+        self.path = path
+        self.data = data
+
+    def err(self, name: str, expected: str) -> ScenarioError:
+        return ScenarioError(self.path, name, expected)
+
+    def section(self, name: str, required: bool = True) -> dict[str, Any]:
+        sec = self.data.get(name)
+        if sec is None:
+            if required:
+                raise self.err(name, "a [" + name + "] table")
+            return {}
+        if not isinstance(sec, dict):
+            raise self.err(name, "a table")
+        unknown = set(sec) - _SECTIONS[name]
+        if unknown:
+            raise self.err(f"{name}.{sorted(unknown)[0]}",
+                           f"one of {sorted(_SECTIONS[name])} (unknown key)")
+        return sec
+
+    def number(self, sec: dict[str, Any], secname: str, key: str, *, default: float | None = None,
+               lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> float:
+        name = f"{secname}.{key}" if secname else key
+        if key not in sec:
+            if default is None:
+                raise self.err(name, "a number (missing)")
+            return default
+        v = sec[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.err(name, f"a finite number, got {v!r}")
+        if lo is not None and (v < lo or (lo_open and v <= lo)):
+            raise self.err(name, f"a number {'>' if lo_open else '>='} {lo}, got {v}")
+        if hi is not None and v > hi:
+            raise self.err(name, f"a number <= {hi}, got {v}")
+        return float(v)
+
+    def integer(self, sec: dict[str, Any], secname: str, key: str, *, default: int | None = None,
+                lo: int | None = None, hi: int | None = None) -> int:
+        name = f"{secname}.{key}" if secname else key
+        if key not in sec:
+            if default is None:
+                raise self.err(name, "an integer (missing)")
+            return default
+        v = sec[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.err(name, f"an integer, got {v!r}")
+        if lo is not None and v < lo:
+            raise self.err(name, f"an integer >= {lo}, got {v}")
+        if hi is not None and v > hi:
+            raise self.err(name, f"an integer <= {hi}, got {v}")
+        return v
+
+    def points(self, v: Any, name: str, min_len: int = 1) -> FArray:
+        try:
+            a = np.asarray(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise self.err(name, "a list of [x, y] pairs") from None
+        if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < min_len or not np.isfinite(a).all():
+            raise self.err(name, f"a list of at least {min_len} finite [x, y] pairs")
+        return a
+
+
+def load(name_or_path: str | Path) -> CoverageScenario:
+    """Load a scenario by name (``swarmbot-sim16``) or path, validating it all."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = SCENARIO_DIR / f"{name_or_path}.toml"
+    if not path.exists():
+        known = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+        raise ScenarioError(path, "(file)", f"an existing scenario file; known: {known}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(path, "(syntax)", f"valid TOML ({e})") from None
+    return parse(path, data)
+
+
+def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
+    """Validate parsed TOML ``data`` read from ``path``."""
+    r = _Reader(path, data)
+    unknown = set(data) - _TOP
+    if unknown:
+        raise r.err(sorted(unknown)[0], f"one of {sorted(_TOP)} (unknown key)")
+    name = data.get("name")
+    if not isinstance(name, str) or not name:
+        raise r.err("name", "a non-empty string")
+    algorithm = data.get("algorithm")
+    if algorithm != "coverage":
+        raise r.err("algorithm", f"'coverage' (this loader reads Algorithm 1 scenarios), "
+                    f"got {algorithm!r}")
+    steps = r.integer(data, "", "steps", lo=1)
+    seed = r.integer(data, "", "seed", default=0, lo=0)
+
+    env_sec = r.section("environment")
+    if "polygon" not in env_sec:
+        raise r.err("environment.polygon", "a list of [x, y] vertices (missing)")
+    env = r.points(env_sec["polygon"], "environment.polygon", 3)
+    if env.shape[0] > MAX_ENV_VERTS:
+        raise r.err("environment.polygon", f"at most {MAX_ENV_VERTS} vertices, got {env.shape[0]}")
+    poly = Polygon(env)
+    if not poly.is_valid or poly.area <= 0:
+        raise r.err("environment.polygon", "a simple polygon with positive area")
+    if not poly.equals(poly.convex_hull) or _has_reflex(env):
+        raise r.err("environment.polygon",
+                    "a convex polygon (Algorithm 1 needs a convex environment, thesis Sec. 4.3)")
+
+    b = r.section("basis")
+    if "centers" in b and "grid" in b:
+        raise r.err("basis.grid", "either basis.grid or basis.centers, not both")
+    if "sigma" not in b:
+        raise r.err("basis.sigma", "a positive number or a list of them (missing)")
+    if "centers" in b:
+        mu = r.points(b["centers"], "basis.centers")
+    elif "grid" in b:
+        g = r.integer(b, "basis", "grid", lo=1)
+        x0, y0 = env.min(axis=0)
+        x1, y1 = env.max(axis=0)
+        cx = x0 + (np.arange(g) + 0.5) * (x1 - x0) / g
+        cy = y0 + (np.arange(g) + 0.5) * (y1 - y0) / g
+        xx, yy = np.meshgrid(cx, cy)
+        mu = np.column_stack([xx.ravel(), yy.ravel()])
+    else:
+        raise r.err("basis.grid", "basis.grid (n for an n x n grid) or basis.centers")
+    m = mu.shape[0]
+    if m > MAX_BASIS:
+        raise r.err("basis", f"at most {MAX_BASIS} basis functions, got {m}")
+    sig_raw = b["sigma"]
+    sig_list = sig_raw if isinstance(sig_raw, list) else [sig_raw] * m
+    if len(sig_list) != m:
+        raise r.err("basis.sigma", f"one sigma or a list of {m}, got {len(sig_list)}")
+    for k, s in enumerate(sig_list):
+        if isinstance(s, bool) or not isinstance(s, int | float) or not s > 0:
+            raise r.err(f"basis.sigma[{k}]", f"a number > 0, got {s!r}")
+    sigma = np.asarray(sig_list, dtype=np.float64)
+
+    s_sec = r.section("sensory", required=False)
+    a_true = None
+    if "a" in s_sec:
+        a_true = np.asarray(s_sec["a"], dtype=np.float64)
+        if a_true.shape != (m,) or not np.isfinite(a_true).all() or (a_true <= 0).any():
+            raise r.err("sensory.a", f"{m} positive numbers, one per basis function")
+
+    c = r.section("controller")
+    weighting_s = c.get("weighting", "binary")
+    if weighting_s not in ("binary", "edge_length"):
+        raise r.err("controller.weighting", f"'binary' or 'edge_length', got {weighting_s!r}")
+    params = CoverageParams(
+        env=env,
+        mu=mu,
+        sigma=sigma,
+        gamma=r.number(c, "controller", "gamma", lo=0.0),
+        zeta=r.number(c, "controller", "zeta", lo=0.0),
+        a_min=r.number(c, "controller", "a_min", lo=0.0, lo_open=True),
+        pitch=r.number(c, "controller", "pitch", lo=0.0, lo_open=True,
+                       hi=float(np.ptp(env, axis=0).min())),
+        weighting=Weighting.EDGE_LENGTH if weighting_s == "edge_length" else Weighting.BINARY,
+        forget_shift=r.integer(c, "controller", "forget_shift", default=12, lo=1, hi=20),
+    )
+    if a_true is not None and (a_true < params.a_min).any():
+        raise r.err("sensory.a", f"every entry >= controller.a_min = {params.a_min} "
+                    "(Assumption 4.1)")
+
+    rob = r.section("robots")
+    n = r.integer(rob, "robots", "count", lo=1, hi=256)
+    start = None
+    if "positions" in rob:
+        start = r.points(rob["positions"], "robots.positions")
+        if start.shape[0] != n:
+            raise r.err("robots.positions", f"{n} positions (robots.count), got {start.shape[0]}")
+        for k, q in enumerate(start):
+            if not poly.covers(Point(q)):
+                raise r.err(f"robots.positions[{k}]",
+                            f"a point inside the environment, got {q.tolist()}")
+    margin = r.number(rob, "robots", "start_margin", default=0.05, lo=0.0)
+    rng_ = r.number(rob, "robots", "sensing_range", default=math.inf, lo=0.0, lo_open=True)
+
+    dyn = r.section("dynamics", required=False)
+    model = dyn.get("model", "integrator")
+    if model != "integrator":
+        raise r.err("dynamics.model", f"'integrator', got {model!r}")
+    return CoverageScenario(
+        name=name,
+        path=path,
+        description=str(data.get("description", "")),
+        thesis_section=str(data.get("thesis_section", "")),
+        steps=steps,
+        seed=seed,
+        params=params,
+        a_true=a_true,
+        n_robots=n,
+        start=start,
+        start_margin=margin,
+        k_p=r.number(dyn, "dynamics", "k_p", default=0.5, lo=0.0, lo_open=True, hi=1.0),
+        max_step=r.number(dyn, "dynamics", "max_step", default=0.05, lo=0.0, lo_open=True),
+        sensing_range=rng_,
+    )
+
+
+def _has_reflex(v: FArray) -> bool:
+    d1 = np.roll(v, -1, axis=0) - v
+    d2 = np.roll(v, -2, axis=0) - np.roll(v, -1, axis=0)
+    cr = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    return bool((cr > 1e-12).any() and (cr < -1e-12).any())
