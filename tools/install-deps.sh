@@ -9,6 +9,7 @@ have arm-none-eabi-gcc || need+=(gcc-arm-none-eabi libnewlib-arm-none-eabi binut
 have cppcheck || need+=(cppcheck)
 have clang-tidy || need+=(clang-tidy)
 have clang || need+=(clang)
+ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.asan-x86_64.a >/dev/null 2>&1 || need+=(libclang-rt-14-dev)
 have valgrind || need+=(valgrind)
 have qemu-system-arm || need+=(qemu-system-arm)
 have socat || need+=(socat)

@@ -190,9 +190,7 @@ int geo_clip(const geo_poly_t *in, geo_poly_t *out, cov_vec_t d, int64_t off,
            out->v[0].y == out->v[out->n - 1U].y) {
         out->n--;
     }
-    if (out->n < 3U) {
-        out->n = 0;
-    } else if (geo_area2(out) <= 0) {
+    if (out->n < 3U || geo_area2(out) <= 0) {
         out->n = 0;
     }
     return GEO_OK;

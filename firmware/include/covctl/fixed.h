@@ -22,6 +22,7 @@
  *   fx_add, fx_sub, fx_sat32  exact         [0]
  *   fx_mul, fx30_mul          0.5 LSB       [0.5 LSB]  (correctly rounded)
  *   fx_div, fx_div64          0.5 LSB       [0.5 LSB]  (correctly rounded)
+ *   fx_mul64_shift            0.5 LSB       [0.5 LSB]  (correctly rounded)
  *   fx_rshift_round           0.5 LSB       [0.5 LSB]  (correctly rounded)
  *   fx_sqrt                   < 0.5 LSB     [0.5 LSB]  (correctly rounded)
  *   fx_isqrt64                exact floor   [0]
