@@ -127,6 +127,8 @@ class Neighbour(C.Structure):
 class Work(C.Structure):
     _fields_ = [
         ("cell", Poly),
+        ("local", Poly),
+        ("shift", C.c_uint32),
         ("col_lo", C.c_int32 * GRID_MAX),
         ("col_hi", C.c_int32 * GRID_MAX),
         ("frac_lo", C.c_int32 * GRID_MAX),
@@ -143,8 +145,8 @@ class Output(C.Structure):
     _fields_ = [
         ("waypoint", Vec),
         ("centroid", Vec),
-        ("mass", C.c_int32),
-        ("cell_area", C.c_int32),
+        ("mass", C.c_int64),
+        ("cell_area", C.c_int64),
         ("grid_squares", C.c_uint32),
         ("pitch_used", C.c_int32),
         ("flags", C.c_uint32),
@@ -315,8 +317,8 @@ class CoverageRobot:
         return CoreStep(
             waypoint=np.array([o.waypoint.x, o.waypoint.y], dtype=np.float64) / FX_ONE,
             centroid=np.array([o.centroid.x, o.centroid.y], dtype=np.float64) / FX_ONE,
-            mass=o.mass / FX_ONE,
-            cell_area=o.cell_area / FX_ONE,
+            mass=o.mass / 2.0**32,
+            cell_area=o.cell_area / 2.0**32,
             grid_squares=int(o.grid_squares),
             pitch_used=o.pitch_used / FX_ONE,
             flags=flag_names(o.flags),

@@ -36,26 +36,12 @@ static unsigned lam_index(unsigned m, unsigned j, unsigned k)
     return j * (2U * m - j + 1U) / 2U + (k - j);
 }
 
-static cov_vec_t vsub(cov_vec_t a, cov_vec_t b, uint32_t *sat)
-{
-    cov_vec_t r;
-    r.x = fx_sub(a.x, b.x, sat);
-    r.y = fx_sub(a.y, b.y, sat);
-    return r;
-}
-
-static cov_vec_t vadd(cov_vec_t a, cov_vec_t b, uint32_t *sat)
-{
-    cov_vec_t r;
-    r.x = fx_add(a.x, b.x, sat);
-    r.y = fx_add(a.y, b.y, sat);
-    return r;
-}
-
-/* b_j = c_j a_j in Q16.16 phi units (the peak height of basis j). */
+/* b_j = c_j a_j in Q24 phi units (the peak height of basis j).  Q24, not
+ * Q16: with a small a_min and a wide basis, b_j is ~0.01 and Q16 would cost
+ * 1e-3 relative. */
 static int64_t peak(const cov_config_t *cfg, const fx_t *a_hat, unsigned j, uint32_t *sat)
 {
-    return fx_mul64_shift(cfg->basis[j].c, a_hat[j], 32U, sat);
+    return fx_mul64_shift(cfg->basis[j].c, a_hat[j], 24U, sat);
 }
 
 /* ---------------------------------------------------------------- config */
@@ -167,29 +153,65 @@ fx_t cov_phi_hat(const cov_config_t *cfg, const fx_t *a_hat, cov_vec_t q, uint32
     int64_t s = 0;
     for (j = 0; j < cfg->m; j++) {
         fx30_t g = basis_shape(&cfg->basis[j], q, sat);
-        s += fx_mul64_shift(peak(cfg, a_hat, j, sat), g, 30U, sat);
+        s += fx_mul64_shift(peak(cfg, a_hat, j, sat), g, 38U, sat); /* Q24 * Q30 -> Q16 */
     }
     return fx_sat32(s, sat);
 }
 
 /* ---------------------------------------------------------------- cell */
 
-/* V_i: Q clipped by the bisector of every neighbour, computed relative to
- * the robot (small coordinates keep the products exact), then moved back.
- * Fills out->cell-derived fields: flags, edge_len, voronoi, n_voronoi,
- * cell_area; leaves the cell in work->cell (absolute). */
+/* The cell is computed in a local frame: coordinates relative to the robot,
+ * scaled up by 2^shift (Q(16+shift) metres), with shift chosen per step as
+ * large as possible (at most LOCAL_SHIFT_MAX) while every environment vertex
+ * stays within 2^28.  This keeps every product exact in int64 and gives
+ * vertices a resolution of 2^-(16+shift) m (1.5e-8 m in a 2.44 m arena)
+ * instead of Q16.16's 1.5e-5 m, so cell areas and strip ends are accurate
+ * even for small cells. */
+#define LOCAL_SHIFT_MAX 12
+#define LOCAL_ENV_LIMIT ((int64_t)1 << 28)
+#define LOCAL_NEIGH_LIMIT ((int64_t)1 << 30)
+
+static int64_t abs64(int64_t v)
+{
+    return (v < 0) ? -v : v;
+}
+
+static unsigned local_shift(const cov_config_t *cfg, cov_vec_t pos)
+{
+    int64_t r = 1;
+    unsigned k;
+    unsigned s = 0U;
+    for (k = 0; k < cfg->q.n; k++) {
+        int64_t dx = abs64((int64_t)cfg->q.v[k].x - pos.x);
+        int64_t dy = abs64((int64_t)cfg->q.v[k].y - pos.y);
+        r = (dx > r) ? dx : r;
+        r = (dy > r) ? dy : r;
+    }
+    while (s < LOCAL_SHIFT_MAX && (r << (s + 1U)) <= LOCAL_ENV_LIMIT) {
+        s++;
+    }
+    return s;
+}
+
+/* V_i: Q clipped by the bisector of every neighbour, in the local frame
+ * (w->local), and in absolute Q16.16 (w->cell).  Fills the flags, edge
+ * lengths, Voronoi neighbours, weights and the cell area in out. */
 static void cell_geometry(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
                           const cov_neighbour_t *nb, unsigned n_nb, cov_output_t *out,
                           uint32_t *sat)
 {
-    geo_poly_t *cur = &w->cell;
+    geo_poly_t *cur = &w->local;
     geo_poly_t *nxt = &w->tmp;
     unsigned k;
     unsigned j;
+    unsigned s = local_shift(cfg, pos);
 
+    w->shift = s;
     cur->n = cfg->q.n;
     for (k = 0; k < cfg->q.n; k++) {
-        cur->v[k] = vsub(cfg->q.v[k], pos, sat);
+        /* within 2^28 by the choice of s: exact */
+        cur->v[k].x = (fx_t)(((int64_t)cfg->q.v[k].x - pos.x) * ((int64_t)1 << s));
+        cur->v[k].y = (fx_t)(((int64_t)cfg->q.v[k].y - pos.y) * ((int64_t)1 << s));
         cur->label[k] = GEO_LABEL_ENV;
     }
     if (n_nb == 0U) {
@@ -199,20 +221,28 @@ static void cell_geometry(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
         out->flags |= COV_FLAG_OUTSIDE_ENV;
     }
     for (j = 0; j < n_nb; j++) {
-        cov_vec_t d = vsub(nb[j].pos, pos, sat);
+        int64_t dx = ((int64_t)nb[j].pos.x - pos.x) * ((int64_t)1 << s);
+        int64_t dy = ((int64_t)nb[j].pos.y - pos.y) * ((int64_t)1 << s);
+        cov_vec_t d;
         int64_t off;
         if (!geo_contains(&cfg->q, nb[j].pos)) {
             out->flags |= COV_FLAG_NEIGH_OUTSIDE;
         }
-        if (d.x == 0 && d.y == 0) {
+        if (dx == 0 && dy == 0) {
             out->flags |= COV_FLAG_NEIGH_COINCIDENT;
+            continue;
+        }
+        if (abs64(dx) > LOCAL_NEIGH_LIMIT || abs64(dy) > LOCAL_NEIGH_LIMIT) {
+            /* its bisector lies beyond every vertex of Q: it cannot cut */
             continue;
         }
         if (cur->n == 0U) {
             continue;
         }
+        d.x = (fx_t)dx;
+        d.y = (fx_t)dy;
         /* keep r with d.r <= |d|^2 / 2 */
-        off = ((int64_t)d.x * d.x + (int64_t)d.y * d.y) / 2;
+        off = (dx * dx + dy * dy) / 2;
         if (geo_clip(cur, nxt, d, off, (int16_t)j, sat) != GEO_OK) {
             out->flags |= COV_FLAG_POLY_OVERFLOW;
         }
@@ -222,21 +252,25 @@ static void cell_geometry(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
             nxt = t;
         }
     }
-    if (cur != &w->cell) {
-        w->cell = *cur;
+    if (cur != &w->local) {
+        w->local = *cur;
     }
-    for (k = 0; k < w->cell.n; k++) {
-        w->cell.v[k] = vadd(w->cell.v[k], pos, sat);
+    w->cell.n = w->local.n;
+    for (k = 0; k < w->local.n; k++) {
+        w->cell.v[k].x = fx_sat32((int64_t)pos.x + fx_rshift_round(w->local.v[k].x, s), sat);
+        w->cell.v[k].y = fx_sat32((int64_t)pos.y + fx_rshift_round(w->local.v[k].y, s), sat);
+        w->cell.label[k] = w->local.label[k];
     }
     for (j = 0; j < COV_MAX_NEIGHBOURS; j++) {
         out->edge_len[j] = 0;
         out->voronoi[j] = 0U;
         out->weight[j] = 0;
     }
-    for (k = 0; k < w->cell.n; k++) {
-        int16_t lab = w->cell.label[k];
+    for (k = 0; k < w->local.n; k++) {
+        int16_t lab = w->local.label[k];
         if (lab >= 0 && (unsigned)lab < n_nb) {
-            out->edge_len[lab] = fx_add(out->edge_len[lab], geo_edge_length(&w->cell, k), sat);
+            fx_t len = (fx_t)fx_rshift_round(geo_edge_length(&w->local, k), s);
+            out->edge_len[lab] = fx_add(out->edge_len[lab], len, sat);
         }
     }
     out->n_voronoi = 0U;
@@ -248,8 +282,9 @@ static void cell_geometry(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
         }
     }
     {
-        int64_t a2 = geo_area2(&w->cell);
-        out->cell_area = fx_sat32(fx_rshift_round(a2, 17U), sat); /* Q32 / 2 -> Q16 */
+        /* twice the area in Q(32 + 2s) -> area in Q32 */
+        int64_t a2 = geo_area2(&w->local);
+        out->cell_area = fx_rshift_round(a2, 1U + 2U * s);
     }
 }
 
@@ -288,17 +323,17 @@ static fx30_t fraction(int64_t len, fx_t h, uint32_t *sat)
  * squares, which carry frac_lo / frac_hi (Q30) of a square.  Fills the row
  * tables for the cell's rows rlo..rlo+nr-1 and returns the number of squares
  * with non-zero weight; *kmin, *kmax get the column range. */
-static uint32_t row_spans(const cov_config_t *cfg, cov_work_t *w, fx_t h, int64_t rlo,
-                          unsigned nr, int64_t *kmin, int64_t *kmax, uint32_t *sat)
+static uint32_t row_spans(const cov_config_t *cfg, cov_work_t *w, cov_vec_t corner, fx_t h,
+                          int64_t rlo, unsigned nr, int64_t *kmin, int64_t *kmax, uint32_t *sat)
 {
-    const geo_poly_t *c = &w->cell;
+    const geo_poly_t *c = &w->local;
     uint32_t squares = 0U;
     unsigned r;
 
     *kmin = INT64_MAX;
     *kmax = INT64_MIN;
     for (r = 0; r < nr; r++) {
-        fx_t y = lattice_centre(cfg->origin.y, h, rlo + (int64_t)r, sat);
+        fx_t y = lattice_centre(corner.y, h, rlo + (int64_t)r, sat);
         fx_t xl;
         fx_t xr;
         int64_t a;
@@ -311,7 +346,7 @@ static uint32_t row_spans(const cov_config_t *cfg, cov_work_t *w, fx_t h, int64_
             continue;
         }
         if (cfg->integration == COV_INTEGRATE_CENTRES) {
-            lattice_range(cfg->origin.x, h, xl, xr, &a, &b);
+            lattice_range(corner.x, h, xl, xr, &a, &b);
             if (a > b) {
                 continue;
             }
@@ -323,10 +358,10 @@ static uint32_t row_spans(const cov_config_t *cfg, cov_work_t *w, fx_t h, int64_
             if (xr <= xl) {
                 continue;
             }
-            a = square_of(cfg->origin.x, h, xl);
-            b = square_of(cfg->origin.x, h, xr);
-            left_end = (int64_t)cfg->origin.x + (a + 1) * h;
-            right_start = (int64_t)cfg->origin.x + b * h;
+            a = square_of(corner.x, h, xl);
+            b = square_of(corner.x, h, xr);
+            left_end = (int64_t)corner.x + (a + 1) * h;
+            right_start = (int64_t)corner.x + b * h;
             if (a == b) {
                 w->frac_lo[r] = fraction((int64_t)xr - xl, h, sat);
                 w->frac_hi[r] = w->frac_lo[r];
@@ -364,12 +399,17 @@ static void row_sums(const cov_work_t *w, unsigned r, int64_t kmin, int64_t *S, 
 }
 
 /* Fills out->mass, centroid, waypoint, grid_squares, pitch_used from the
- * cell in w->cell and a_hat. */
+ * cell in w->local (frame shift w->shift) and a_hat.  The lattice geometry
+ * (which squares, what fractions) is worked out in the local frame; the
+ * basis values at the square centres in absolute Q16.16. */
 static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, const fx_t *a_hat,
                       cov_output_t *out, uint32_t *sat)
 {
-    const geo_poly_t *c = &w->cell;
+    const geo_poly_t *c = &w->local;
+    unsigned s = w->shift;
     fx_t h = cfg->pitch;
+    fx_t hl;
+    cov_vec_t corner;
     fx_t xmin;
     fx_t xmax;
     fx_t ymin;
@@ -405,12 +445,18 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
         ymin = (c->v[k].y < ymin) ? c->v[k].y : ymin;
         ymax = (c->v[k].y > ymax) ? c->v[k].y : ymax;
     }
+    /* the lattice corner in the local frame (exact: within 2^28) */
+    corner.x = (fx_t)(((int64_t)cfg->origin.x - pos.x) * ((int64_t)1 << s));
+    corner.y = (fx_t)(((int64_t)cfg->origin.y - pos.y) * ((int64_t)1 << s));
     /* A cell spanning more than COV_GRID_MAX squares is summed on the coarser
      * lattice of pitch 2h, 4h, ... anchored at the same corner. */
     for (;;) {
-        int64_t ncols = square_of(cfg->origin.x, h, xmax) - square_of(cfg->origin.x, h, xmin) + 1;
-        lattice_range(cfg->origin.y, h, ymin, ymax, &rlo, &rhi);
-        if ((ncols <= COV_GRID_MAX && rhi - rlo + 1 <= COV_GRID_MAX) || h > FX_MAX / 4) {
+        int64_t ncols;
+        hl = (fx_t)((int64_t)h * ((int64_t)1 << s));
+        ncols = square_of(corner.x, hl, xmax) - square_of(corner.x, hl, xmin) + 1;
+        lattice_range(corner.y, hl, ymin, ymax, &rlo, &rhi);
+        if ((ncols <= COV_GRID_MAX && rhi - rlo + 1 <= COV_GRID_MAX) ||
+            (int64_t)h * 2 * ((int64_t)1 << s) > LOCAL_ENV_LIMIT) {
             break;
         }
         h *= 2;
@@ -421,11 +467,11 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
     if (nr > COV_GRID_MAX) {
         nr = 0U; /* unreachable with the coarsening above */
     }
-    squares = row_spans(cfg, w, h, rlo, nr, &kmin, &kmax, sat);
+    squares = row_spans(cfg, w, corner, hl, rlo, nr, &kmin, &kmax, sat);
     out->grid_squares = squares;
     if (squares == 0U || kmax - kmin + 1 > COV_GRID_MAX) {
         out->flags |= COV_FLAG_ZERO_MASS;
-        out->centroid = geo_centroid(c, sat);
+        out->centroid = geo_centroid(&w->cell, sat);
         out->waypoint = out->centroid;
         return;
     }
@@ -459,18 +505,18 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
             SX += fx_mul64_shift(w->gy[r], rsx, 36U, sat);
         }
         bpk = peak(cfg, a_hat, j, sat);
-        M += fx_mul64_shift(bpk, S, 16U, sat);
-        LX += fx_mul64_shift(bpk, SX, 16U, sat);
-        LY += fx_mul64_shift(bpk, SY, 16U, sat);
+        M += fx_mul64_shift(bpk, S, 24U, sat); /* Q24 * Q24 -> Q24 */
+        LX += fx_mul64_shift(bpk, SX, 24U, sat);
+        LY += fx_mul64_shift(bpk, SY, 24U, sat);
     }
     if (M <= 0) {
         out->flags |= COV_FLAG_ZERO_MASS;
-        out->centroid = geo_centroid(c, sat);
+        out->centroid = geo_centroid(&w->cell, sat);
         out->waypoint = out->centroid;
         return;
     }
-    /* mass = M (Q24 phi per square) * h^2 */
-    out->mass = fx_sat32(fx_mul64_shift(M, (int64_t)h * h, 40U, sat), sat);
+    /* mass = M (Q24 phi per square) * h^2 (Q32) -> Q32 */
+    out->mass = fx_mul64_shift(M, (int64_t)h * h, 24U, sat);
     {
         /* mean column and row offsets, Q16, in [0, nc) and [0, nr) */
         int sh = bits64((uint64_t)M) - 38;
@@ -569,17 +615,17 @@ static void learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t 
         b[j] = peak(cfg, st->a_hat, j, sat);
     }
     for (j = 0; j < m; j++) {
-        int64_t e = st->lambda[j];
+        int64_t e = st->lambda[j] * 256; /* Q16 -> Q24 */
         int64_t cons = 0;
         int64_t learn_j;
         int64_t delta;
         for (k = 0; k < m; k++) {
             unsigned idx = (j <= k) ? lam_index(m, j, k) : lam_index(m, k, j);
-            e -= fx_mul64_shift(st->Lambda[idx], b[k], 30U, sat);
+            e -= fx_mul64_shift(st->Lambda[idx], b[k], 30U, sat); /* Q30 * Q24 -> Q24 */
         }
         /* gamma c_j in Q32 (Q16 would cost up to 1e-3 relative for small gains) */
-        learn_j = fx_mul64_shift(fx_mul64_shift(cfg->gamma, cfg->basis[j].c, 16U, sat), e, 32U,
-                                 sat);
+        learn_j = fx_mul64_shift(fx_mul64_shift(cfg->gamma, cfg->basis[j].c, 16U, sat), e, 40U,
+                                 sat); /* Q32 * Q24 -> Q16 */
         for (k = 0; k < n_nb; k++) {
             if (out->voronoi[k] && nb[k].has_ahat) {
                 cons += fx_mul64_shift(out->weight[k],

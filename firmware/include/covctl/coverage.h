@@ -181,6 +181,8 @@ typedef struct {
 
 typedef struct {
     geo_poly_t cell;                  /* V_i (absolute coordinates) */
+    geo_poly_t local;                 /* V_i relative to the robot, scaled by 2^shift */
+    uint32_t shift;                   /* local frame scale of this step */
     int32_t col_lo[COV_GRID_MAX];     /* per grid row: first column */
     int32_t col_hi[COV_GRID_MAX];     /* per grid row: last column */
     fx30_t frac_lo[COV_GRID_MAX];     /* per grid row: weight of the first square */
@@ -196,8 +198,8 @@ typedef struct {
     cov_vec_t waypoint;               /* where to drive: the estimated centroid */
     cov_vec_t centroid;               /* L / M (equals waypoint unless a flag
                                          says otherwise) */
-    fx_t mass;                        /* M in phi-units * m^2, Q16.16 */
-    fx_t cell_area;                   /* area of V_i, Q16.16 m^2 */
+    int64_t mass;                     /* M in phi-units * m^2, Q32 (int64) */
+    int64_t cell_area;                /* area of V_i, Q32 m^2 (int64) */
     uint32_t grid_squares;            /* grid centres inside V_i */
     fx_t pitch_used;                  /* pitch the sums used, Q16.16 m */
     uint32_t flags;                   /* COV_FLAG_* */

@@ -1,0 +1,98 @@
+"""The fixed-point Algorithm 1 core agrees with the float64 reference, step by step.
+
+Random convex environments, 1-30 robots, random Gaussian bases, gains, grid
+pitches, both integration rules and both consensus weightings.  Each robot
+takes three steps with identical inputs in both implementations (quantised as
+the firmware sees them).  Tolerances are the project's: estimated centroid
+within 1 mm (in a 2.44 m arena), a-hat within 0.1 % relative or 1e-3
+absolute, cell areas within 0.1 %.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+from hil.coverage_core import CoverageRobot
+from hil.qformat import FX_ONE, quantise, to_fx
+from hil.reference import coverage as ref
+from tests.support.coverage_cases import Case, cases
+from tests.support.reports import MaxRecorder
+
+REC = MaxRecorder("coverage_equivalence")
+
+CENTROID_TOL_M = 1e-3
+AHAT_REL = 1e-3
+AHAT_ABS = 1e-3
+AREA_REL = 1e-3
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _report() -> Iterator[None]:
+    yield
+    REC.write()
+
+
+def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
+    p = case.params
+    pos = case.positions[i].copy()
+    others = np.delete(case.positions, i, axis=0)
+    # neighbours' broadcast a-hat: Q16.16 integers near the truth, >= a_min
+    nb_fx = [
+        [to_fx(max(p.a_min, a * rng.uniform(0.5, 1.5))) for a in case.a_true]
+        for _ in range(others.shape[0])
+    ]
+    nb_ref: list[np.ndarray | None] = [np.array(v, dtype=np.float64) / FX_ONE for v in nb_fx]
+    core = CoverageRobot(p)
+    st = ref.RobotState.initial(p)
+    for _ in range(3):
+        phi = to_fx(float(ref.phi_hat(p, case.a_true, pos)[0])) / FX_ONE
+        out = core.step(pos, phi, others, nb_fx)
+        res = ref.step(p, st, pos, phi, others, nb_ref)
+        # Voronoi neighbours agree, except edges within rounding of the 1 mm threshold
+        ambiguous = np.abs(res.cell.edge_len - 66 / FX_ONE) < 1e-4
+        n = others.shape[0]
+        assert np.array_equal(out.voronoi[:n] | ambiguous, res.cell.voronoi | ambiguous), (
+            f"seed {case.seed} robot {i}: Voronoi neighbours differ"
+        )
+        if np.any(ambiguous & (out.voronoi[:n] != res.cell.voronoi)):
+            return  # a 1 mm edge decided differently: the step legitimately differs
+        dc = float(np.hypot(*(out.waypoint - res.waypoint)))
+        REC.record("centroid_m", dc)
+        assert dc <= CENTROID_TOL_M, f"seed {case.seed} robot {i}: centroid off by {dc:.2e} m"
+        err = np.abs(out.a_hat - res.a_hat)
+        rel = err / np.maximum(np.abs(res.a_hat), 1e-300)
+        REC.record("a_hat_abs", float(err.max()))
+        REC.record("a_hat_rel", float(rel.max()))
+        assert np.all((rel <= AHAT_REL) | (err <= AHAT_ABS)), (
+            f"seed {case.seed} robot {i}: a_hat {out.a_hat} vs {res.a_hat}"
+        )
+        if res.area > 0:
+            da = abs(out.cell_area - res.area) / res.area
+            REC.record("area_rel", da)
+            assert da <= AREA_REL, f"seed {case.seed} robot {i}: area {out.cell_area} vs {res.area}"
+        if res.sums.mass > 0:
+            REC.record("mass_rel", abs(out.mass - res.sums.mass) / res.sums.mass)
+        assert out.sat_step == 0, f"seed {case.seed} robot {i}: saturated {out.flags}"
+        pos = quantise(out.waypoint)
+
+
+@settings(
+    max_examples=100,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+    derandomize=True,
+)
+@given(case=cases)
+def test_step_matches_reference(case: Case | None) -> None:
+    if case is None:
+        return
+    rng = np.random.default_rng(case.seed)
+    robots = range(case.positions.shape[0])
+    # every robot for small swarms, a seeded sample of 6 for large ones
+    chosen = robots if len(robots) <= 6 else rng.choice(len(robots), 6, replace=False)
+    for i in chosen:
+        _check_robot(case, int(i), rng)
