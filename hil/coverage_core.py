@@ -7,7 +7,7 @@ module mirrors its structs, checks their sizes against the library's own
 
 from __future__ import annotations
 
-import ctypes as C
+import ctypes as C  # noqa: N812  (C.Structure reads like the C it mirrors)
 import os
 from dataclasses import dataclass
 from functools import lru_cache

@@ -54,7 +54,9 @@ def _robots(rng: np.random.Generator, env: FArray, n: int, min_sep: float) -> FA
     return quantise(np.array(pts))
 
 
-def make_case(seed: int, n_robots: int, integration: Integration, weighting: Weighting) -> Case | None:
+def make_case(
+    seed: int, n_robots: int, integration: Integration, weighting: Weighting
+) -> Case | None:
     rng = np.random.default_rng(seed)
     env = _convex_env(rng)
     lo, hi = env.min(axis=0), env.max(axis=0)
