@@ -133,6 +133,7 @@ class Work(C.Structure):
         ("col_hi", C.c_int32 * GRID_MAX),
         ("frac_lo", C.c_int32 * GRID_MAX),
         ("frac_hi", C.c_int32 * GRID_MAX),
+        ("frac_y", C.c_int32 * GRID_MAX),
         ("pre", C.c_int64 * (GRID_MAX + 1)),
         ("prex", C.c_int64 * (GRID_MAX + 1)),
         ("gx", C.c_int32 * GRID_MAX),

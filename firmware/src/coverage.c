@@ -324,7 +324,8 @@ static fx30_t fraction(int64_t len, fx_t h, uint32_t *sat)
  * tables for the cell's rows rlo..rlo+nr-1 and returns the number of squares
  * with non-zero weight; *kmin, *kmax get the column range. */
 static uint32_t row_spans(const cov_config_t *cfg, cov_work_t *w, cov_vec_t corner, fx_t h,
-                          int64_t rlo, unsigned nr, int64_t *kmin, int64_t *kmax, uint32_t *sat)
+                          int64_t rlo, unsigned nr, fx_t ymin, fx_t ymax, int64_t *kmin,
+                          int64_t *kmax, uint32_t *sat)
 {
     const geo_poly_t *c = &w->local;
     uint32_t squares = 0U;
@@ -342,6 +343,21 @@ static uint32_t row_spans(const cov_config_t *cfg, cov_work_t *w, cov_vec_t corn
         w->col_hi[r] = 0;
         w->frac_lo[r] = 0;
         w->frac_hi[r] = 0;
+        w->frac_y[r] = FX30_ONE;
+        if (cfg->integration == COV_INTEGRATE_STRIPS) {
+            /* the strip [y - h/2, y + h/2] counts with the fraction of it
+             * inside [ymin, ymax]; its span is read on the centre line,
+             * clamped into the cell */
+            int64_t lo = (int64_t)y - h / 2;
+            int64_t hi = (int64_t)y + h / 2;
+            lo = (lo < ymin) ? ymin : lo;
+            hi = (hi > ymax) ? ymax : hi;
+            w->frac_y[r] = fraction(hi - lo, h, sat);
+            if (w->frac_y[r] == 0) {
+                continue;
+            }
+            y = (y < ymin) ? ymin : ((y > ymax) ? ymax : y);
+        }
         if (!geo_row_span(c, y, &xl, &xr, sat)) {
             continue;
         }
@@ -454,7 +470,13 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
         int64_t ncols;
         hl = (fx_t)((int64_t)h * ((int64_t)1 << s));
         ncols = square_of(corner.x, hl, xmax) - square_of(corner.x, hl, xmin) + 1;
-        lattice_range(corner.y, hl, ymin, ymax, &rlo, &rhi);
+        if (cfg->integration == COV_INTEGRATE_STRIPS) {
+            /* every strip that overlaps the cell's y-extent */
+            rlo = square_of(corner.y, hl, ymin);
+            rhi = square_of(corner.y, hl, ymax);
+        } else {
+            lattice_range(corner.y, hl, ymin, ymax, &rlo, &rhi);
+        }
         if ((ncols <= COV_GRID_MAX && rhi - rlo + 1 <= COV_GRID_MAX) ||
             (int64_t)h * 2 * ((int64_t)1 << s) > LOCAL_ENV_LIMIT) {
             break;
@@ -467,7 +489,7 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
     if (nr > COV_GRID_MAX) {
         nr = 0U; /* unreachable with the coarsening above */
     }
-    squares = row_spans(cfg, w, corner, hl, rlo, nr, &kmin, &kmax, sat);
+    squares = row_spans(cfg, w, corner, hl, rlo, nr, ymin, ymax, &kmin, &kmax, sat);
     out->grid_squares = squares;
     if (squares == 0U || kmax - kmin + 1 > COV_GRID_MAX) {
         out->flags |= COV_FLAG_ZERO_MASS;
@@ -498,11 +520,14 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
                 continue;
             }
             row_sums(w, r, kmin, &rs, &rsx);
-            /* Q30 * Q30 -> Q24 */
+            /* Q30 * Q30 -> Q24, times the strip's covered fraction */
             t = fx_mul64_shift(w->gy[r], rs, 36U, sat);
+            if (w->frac_y[r] != FX30_ONE) {
+                t = fx_mul64_shift(t, w->frac_y[r], 30U, sat);
+            }
             S += t;
             SY += (int64_t)r * t;
-            SX += fx_mul64_shift(w->gy[r], rsx, 36U, sat);
+            SX += fx_mul64_shift(fx_mul64_shift(w->gy[r], w->frac_y[r], 30U, sat), rsx, 36U, sat);
         }
         bpk = peak(cfg, a_hat, j, sat);
         M += fx_mul64_shift(bpk, S, 24U, sat); /* Q24 * Q24 -> Q24 */

@@ -141,7 +141,7 @@ def _weighted_squares(
     """Centres q (n x 2) of the lattice squares counted in the cell, and their
     weights (1 for whole squares, the covered fraction for strip ends)."""
     x0, y0 = params.env.min(axis=0)
-    xmin, _, xmax, _ = cell.bounds
+    xmin, ymin, xmax, ymax = cell.bounds
     ys = y0 + (np.arange(rlo, rhi + 1) + 0.5) * h
     if params.integration == Integration.CENTRES:
         klo, khi = _lattice_range(x0, h, xmin, xmax)
@@ -150,13 +150,17 @@ def _weighted_squares(
         inside = shapely.intersects_xy(cell, gx.ravel(), gy.ravel())
         q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
         return q, np.ones(q.shape[0])
-    # Strips: the cell's extent along each row's centre line.
-    lines = [LineString([(xmin - 1.0, y), (xmax + 1.0, y)]) for y in ys]
+    # Strips: the cell's extent along each strip's centre line (clamped into
+    # the cell's y-extent), weighted by the fraction of the strip's height
+    # inside that extent.
+    fy = np.clip(np.minimum(ys + 0.5 * h, ymax) - np.maximum(ys - 0.5 * h, ymin), 0.0, h) / h
+    yline = np.clip(ys, ymin, ymax)
+    lines = [LineString([(xmin - 1.0, y), (xmax + 1.0, y)]) for y in yline]
     spans = shapely.intersection(cell, lines)
     qs: list[FArray] = []
     ws: list[FArray] = []
-    for y, seg in zip(ys, spans, strict=True):
-        if seg.is_empty or seg.length <= 0.0:
+    for y, frac_y, seg in zip(ys, fy, spans, strict=True):
+        if frac_y <= 0.0 or seg.is_empty or seg.length <= 0.0:
             continue
         sx = np.asarray(seg.bounds)[[0, 2]]
         xl, xr = float(sx[0]), float(sx[1])
@@ -165,7 +169,7 @@ def _weighted_squares(
         f = np.clip(np.minimum(xr, left + h) - np.maximum(xl, left), 0.0, h) / h
         keep = f > 0.0
         qs.append(np.column_stack([left[keep] + 0.5 * h, np.full(int(keep.sum()), y)]))
-        ws.append(f[keep])
+        ws.append(f[keep] * frac_y)
     if not qs:
         return np.zeros((0, 2)), np.zeros(0)
     return np.vstack(qs), np.concatenate(ws)
@@ -188,7 +192,10 @@ def cell_sums(params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray)
     xmin, ymin, xmax, ymax = cell.bounds
     while True:
         ncols = _square(x0, h, xmax) - _square(x0, h, xmin) + 1
-        rlo, rhi = _lattice_range(y0, h, ymin, ymax)
+        if params.integration == Integration.STRIPS:
+            rlo, rhi = _square(y0, h, ymin), _square(y0, h, ymax)
+        else:
+            rlo, rhi = _lattice_range(y0, h, ymin, ymax)
         if ncols <= GRID_MAX and rhi - rlo + 1 <= GRID_MAX:
             break
         h *= 2.0

@@ -89,13 +89,17 @@ extern "C" {
 
 /* How the cell's mass and moments are summed over the lattice of pitch h
  * anchored at Q's lower-left bounding corner:
- *   COV_INTEGRATE_STRIPS   each lattice row (a strip of height h through the
- *                          row's centre line) contributes the squares the cell
- *                          covers along that line, the two end squares with
- *                          the fraction of them covered.  The sums are
- *                          continuous in the robots' positions, so two
+ *   COV_INTEGRATE_STRIPS   each lattice row (a strip of height h) contributes
+ *                          the squares the cell covers along the strip's
+ *                          centre line, the two end squares with the fraction
+ *                          of them covered; the strips at the cell's top and
+ *                          bottom count with the fraction of their height
+ *                          inside the cell's y-extent (their line clamped into
+ *                          it).  phi_hat is taken at square centres.  The sums
+ *                          are continuous in the robots' positions, so two
  *                          implementations that differ by rounding stay
- *                          together in closed loop.  The default.
+ *                          together in closed loop; rectangles are exact.
+ *                          The default.
  *   COV_INTEGRATE_CENTRES  the thesis's literal rule (Algorithm 1): whole
  *                          squares whose centres lie in V_i (boundary
  *                          included).  Jumps whenever an edge crosses a
@@ -187,6 +191,7 @@ typedef struct {
     int32_t col_hi[COV_GRID_MAX];     /* per grid row: last column */
     fx30_t frac_lo[COV_GRID_MAX];     /* per grid row: weight of the first square */
     fx30_t frac_hi[COV_GRID_MAX];     /* per grid row: weight of the last square */
+    fx30_t frac_y[COV_GRID_MAX];      /* per grid row: covered fraction of the strip */
     int64_t pre[COV_GRID_MAX + 1];    /* prefix sums of g over columns */
     int64_t prex[COV_GRID_MAX + 1];   /* prefix sums of k g over columns */
     fx30_t gx[COV_GRID_MAX];          /* basis values along the columns */
