@@ -1,0 +1,118 @@
+"""Long runs stay sound: 100,000 steps without overflow, saturation or drift.
+
+The literal discrete law a + gamma (lambda - Lambda a), with Lambda summing
+K K^T for ever, diverges once gamma * lambda_max(Lambda) passes 2 and its sums
+overflow any fixed format.  The firmware bounds the data weight (uniform for
+N_w = 2^forget_shift steps, then forgetting) and normalises the gain; this
+test shows both that the remedy is needed and that it works.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hil.coverage_core import LAMBDA_LEN, CoverageRobot
+from hil.coverage_params import CoverageParams, grid_basis, square
+from hil.qformat import FX_ONE, quantise, to_fx
+from hil.reference import coverage as ref
+from tests.support.reports import MaxRecorder
+
+STEPS = 100_000
+SIDE = 2.44
+
+
+def sim16_params(forget_shift: int = 12) -> CoverageParams:
+    mu, sig = grid_basis(SIDE, 3, 0.37)
+    return CoverageParams(env=square(SIDE), mu=mu, sigma=sig, gamma=0.05, zeta=0.1, a_min=1.0,
+                          pitch=0.02, forget_shift=forget_shift).quantised()
+
+
+def a_true() -> np.ndarray:
+    a = np.ones(9)
+    a[2] = a[6] = 200.0
+    return a
+
+
+def test_literal_update_diverges_without_the_remedy() -> None:
+    """The thesis's discrete law with Lambda summing for ever, on a robot that
+    wanders over the arena: without the projection it diverges as soon as
+    gamma * lambda_max(Lambda) passes 2; with the projection it cannot go
+    negative but drifts far beyond the true parameters."""
+    p = sim16_params()
+    a = a_true()
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0.2, 2.2, size=(3000, 2))
+    ks = ref.basis(p, pts)
+    # no projection
+    Lam = np.zeros((9, 9))
+    lam = np.zeros(9)
+    ah = np.full(9, p.a_min)
+    diverged_at = None
+    for t in range(ks.shape[0]):
+        k = ks[t]
+        Lam += np.outer(k, k)
+        lam += k * float(k @ a)
+        ah = ah + p.gamma * (lam - Lam @ ah)
+        if np.abs(ah).max() > 1e6:
+            diverged_at = t
+            break
+    assert diverged_at is not None, "the literal law was expected to diverge"
+    assert p.gamma * np.linalg.eigvalsh(Lam).max() > 2.0
+    # with the projection of (5.7)
+    Lam[:] = 0.0
+    lam[:] = 0.0
+    ah = np.full(9, p.a_min)
+    for t in range(ks.shape[0]):
+        k = ks[t]
+        Lam += np.outer(k, k)
+        lam += k * float(k @ a)
+        ah = np.maximum(ah + p.gamma * (lam - Lam @ ah), p.a_min)
+    assert ah.max() > 5.0 * a.max()
+
+
+def test_hundred_thousand_steps_no_overflow_no_saturation_bounded() -> None:
+    p = sim16_params()
+    a = a_true()
+    rng = np.random.default_rng(7)
+    n = 3
+    robots = [CoverageRobot(p) for _ in range(n)]
+    pos = quantise(rng.uniform(0.2, 2.2, size=(n, 2)))
+    n_w = 1 << p.forget_shift
+    lam_bound = n_w * (1 << 30)  # Lambda entries: N_w steps of g g^T <= 1, in Q30
+    phi_max = float(ref.phi_hat(p, a, p.mu).max()) * 1.1
+    a_max_seen = 0.0
+    normalised = 0
+    for t in range(STEPS):
+        if t % 5000 == 4999:
+            # a disturbance (robots pushed) keeps the data changing
+            pos = quantise(rng.uniform(0.2, 2.2, size=(n, 2)))
+        shared = [r.a_hat_fx for r in robots]
+        nxt = pos.copy()
+        for i, r in enumerate(robots):
+            others = [j for j in range(n) if j != i]
+            phi = float(ref.phi_hat(p, a, pos[i])[0]) * (1.0 + 0.05 * rng.standard_normal())
+            out = r.step(pos[i], to_fx(max(phi, 0.0)) / FX_ONE, pos[others],
+                         [shared[j] for j in others])
+            normalised += "normalised" in out.flags
+            assert out.sat_step == 0, f"step {t} robot {i} saturated: {out.flags}"
+            d = out.waypoint - pos[i]
+            nxt[i] = pos[i] + 0.5 * d
+            a_max_seen = max(a_max_seen, float(out.a_hat.max()))
+        pos = quantise(nxt)
+    for r in robots:
+        assert r.saturations == 0
+        st = r.state
+        assert all(0 <= st.Lambda[k] <= lam_bound for k in range(LAMBDA_LEN))
+        assert all(0 <= st.lambda_[k] <= n_w * phi_max * FX_ONE for k in range(9))
+        assert st.steps == STEPS
+        assert np.all(r.a_hat >= p.a_min)
+    # bounded: no estimate beyond a small multiple of the largest true parameter
+    assert a_max_seen < 3.0 * a.max()
+    assert normalised > 0.9 * STEPS * n  # the normalisation is what keeps it stable
+    rec = MaxRecorder("coverage_longrun")
+    rec.record("steps", STEPS)
+    rec.record("a_hat_max", a_max_seen)
+    rec.record("saturations", sum(r.saturations for r in robots))
+    rec.record("Lambda_max_fraction_of_bound",
+               max(max(r.state.Lambda[k] for k in range(LAMBDA_LEN)) for r in robots) / lam_bound)
+    rec.write()
