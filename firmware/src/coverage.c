@@ -176,6 +176,18 @@ static int64_t abs64(int64_t v)
     return (v < 0) ? -v : v;
 }
 
+/* Largest squared distance of a vertex of p from the origin (the robot). */
+static int64_t max_radius2(const geo_poly_t *p)
+{
+    unsigned k;
+    int64_t r2 = 0;
+    for (k = 0; k < p->n; k++) {
+        int64_t d2 = (int64_t)p->v[k].x * p->v[k].x + (int64_t)p->v[k].y * p->v[k].y;
+        r2 = (d2 > r2) ? d2 : r2;
+    }
+    return r2;
+}
+
 static unsigned local_shift(const cov_config_t *cfg, cov_vec_t pos)
 {
     int64_t r = 1;
@@ -220,36 +232,54 @@ static void cell_geometry(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
     if (!geo_contains(&cfg->q, pos)) {
         out->flags |= COV_FLAG_OUTSIDE_ENV;
     }
-    for (j = 0; j < n_nb; j++) {
-        int64_t dx = ((int64_t)nb[j].pos.x - pos.x) * ((int64_t)1 << s);
-        int64_t dy = ((int64_t)nb[j].pos.y - pos.y) * ((int64_t)1 << s);
-        cov_vec_t d;
-        int64_t off;
-        if (!geo_contains(&cfg->q, nb[j].pos)) {
-            out->flags |= COV_FLAG_NEIGH_OUTSIDE;
+    /* Nearest neighbours first: the cell shrinks fast, and a neighbour whose
+     * bisector lies beyond every vertex of the current cell (|d| > 2 R) cannot
+     * cut it and is skipped without clipping.  The result does not depend on
+     * the order (an intersection of half-planes). */
+    {
+        uint8_t order[COV_MAX_NEIGHBOURS];
+        int64_t dist2[COV_MAX_NEIGHBOURS];
+        int64_t r2 = max_radius2(cur);
+        for (j = 0; j < n_nb; j++) {
+            int64_t dx = ((int64_t)nb[j].pos.x - pos.x) * ((int64_t)1 << s);
+            int64_t dy = ((int64_t)nb[j].pos.y - pos.y) * ((int64_t)1 << s);
+            unsigned i = j;
+            if (!geo_contains(&cfg->q, nb[j].pos)) {
+                out->flags |= COV_FLAG_NEIGH_OUTSIDE;
+            }
+            if (dx == 0 && dy == 0) {
+                out->flags |= COV_FLAG_NEIGH_COINCIDENT;
+            }
+            dist2[j] = (abs64(dx) > LOCAL_NEIGH_LIMIT || abs64(dy) > LOCAL_NEIGH_LIMIT)
+                           ? INT64_MAX
+                           : dx * dx + dy * dy;
+            while (i > 0U && dist2[order[i - 1U]] > dist2[j]) {
+                order[i] = order[i - 1U];
+                i--;
+            }
+            order[i] = (uint8_t)j;
         }
-        if (dx == 0 && dy == 0) {
-            out->flags |= COV_FLAG_NEIGH_COINCIDENT;
-            continue;
-        }
-        if (abs64(dx) > LOCAL_NEIGH_LIMIT || abs64(dy) > LOCAL_NEIGH_LIMIT) {
-            /* its bisector lies beyond every vertex of Q: it cannot cut */
-            continue;
-        }
-        if (cur->n == 0U) {
-            continue;
-        }
-        d.x = (fx_t)dx;
-        d.y = (fx_t)dy;
-        /* keep r with d.r <= |d|^2 / 2 */
-        off = (dx * dx + dy * dy) / 2;
-        if (geo_clip(cur, nxt, d, off, (int16_t)j, sat) != GEO_OK) {
-            out->flags |= COV_FLAG_POLY_OVERFLOW;
-        }
-        {
-            geo_poly_t *t = cur;
-            cur = nxt;
-            nxt = t;
+        for (k = 0; k < n_nb; k++) {
+            unsigned jj = order[k];
+            cov_vec_t d;
+            if (dist2[jj] == 0 || cur->n == 0U) {
+                continue; /* coincident (flagged above), or nothing left */
+            }
+            if (dist2[jj] == INT64_MAX || dist2[jj] > 4 * r2) {
+                continue; /* its bisector lies beyond the cell: it cannot cut */
+            }
+            d.x = (fx_t)(((int64_t)nb[jj].pos.x - pos.x) * ((int64_t)1 << s));
+            d.y = (fx_t)(((int64_t)nb[jj].pos.y - pos.y) * ((int64_t)1 << s));
+            /* keep r with d.r <= |d|^2 / 2 */
+            if (geo_clip(cur, nxt, d, dist2[jj] / 2, (int16_t)jj, sat) != GEO_OK) {
+                out->flags |= COV_FLAG_POLY_OVERFLOW;
+            }
+            {
+                geo_poly_t *t = cur;
+                cur = nxt;
+                nxt = t;
+            }
+            r2 = max_radius2(cur);
         }
     }
     if (cur != &w->local) {
@@ -516,18 +546,22 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
             int64_t rs;
             int64_t rsx;
             int64_t t;
+            int64_t gyf;
             if (w->col_lo[r] > w->col_hi[r] || w->gy[r] == 0) {
                 continue;
             }
             row_sums(w, r, kmin, &rs, &rsx);
-            /* Q30 * Q30 -> Q24, times the strip's covered fraction */
-            t = fx_mul64_shift(w->gy[r], rs, 36U, sat);
+            /* the strip's basis value times its covered fraction (Q30) */
+            gyf = w->gy[r];
             if (w->frac_y[r] != FX30_ONE) {
-                t = fx_mul64_shift(t, w->frac_y[r], 30U, sat);
+                gyf = fx_rshift_round(gyf * w->frac_y[r], 30U);
             }
+            /* rs <= 2^38 (Q30) and rsx <= 2^46 (Q30 x index): shifted to at
+             * most 2^30 so that the products with gyf fit in 64 bits. */
+            t = fx_rshift_round(gyf * fx_rshift_round(rs, 8U), 28U);    /* Q24 */
             S += t;
             SY += (int64_t)r * t;
-            SX += fx_mul64_shift(fx_mul64_shift(w->gy[r], w->frac_y[r], 30U, sat), rsx, 36U, sat);
+            SX += fx_rshift_round(gyf * fx_rshift_round(rsx, 16U), 20U); /* Q24 */
         }
         bpk = peak(cfg, a_hat, j, sat);
         M += fx_mul64_shift(bpk, S, 24U, sat); /* Q24 * Q24 -> Q24 */

@@ -102,10 +102,12 @@ fx30_t fx_exp_neg_q32(int64_t x, uint32_t *sat)
     s = (uint64_t)(r - (int64_t)exp_T[j]); /* Q32, 0 <= s < 1.87e8 (< 2^28) */
     /* Horner in Q32: p1 = 1 - s/2(1 - s/3(1 - s/4(1 - s/5))), each step
      * rounded to nearest; every intermediate stays in (0, 2^32]. */
-    p = ONE_Q32 - (s + 2U) / 5U;
-    p = ONE_Q32 - (mul_q32(s, p) + 2U) / 4U;
-    p = ONE_Q32 - (mul_q32(s, p) + 1U) / 3U;
-    p = ONE_Q32 - (mul_q32(s, p) + 1U) / 2U;
+    /* The dividends are below 2^29: divide in 32 bits (a hardware divide
+     * on Cortex-M3; a 64-bit one would be a libgcc call). */
+    p = ONE_Q32 - (uint64_t)((uint32_t)(s + 2U) / 5U);
+    p = ONE_Q32 - (uint64_t)((uint32_t)(mul_q32(s, p) + 2U) / 4U);
+    p = ONE_Q32 - (uint64_t)((uint32_t)(mul_q32(s, p) + 1U) / 3U);
+    p = ONE_Q32 - (uint64_t)((uint32_t)(mul_q32(s, p) + 1U) / 2U);
     /* q = s p1 in Q36 (< 0.0434 * 2^36 < 2^32), so exp(-s) = 1 - q. */
     q = (s * p + ((uint64_t)1 << 27)) >> 28;
     /* E (1 - q) in Q62: E << 30 minus E q (Q68, < 2^64) shifted by 6. */

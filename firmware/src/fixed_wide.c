@@ -48,7 +48,7 @@ static u128_t add_u128(u128_t v, uint64_t x)
     return r;
 }
 
-int64_t fx_mul64_shift(int64_t a, int64_t b, unsigned shift, uint32_t *sat)
+static int64_t mul64_shift_wide(int64_t a, int64_t b, unsigned shift, uint32_t *sat)
 {
     int negative = ((a < 0) != (b < 0)) && a != 0 && b != 0;
     uint64_t ua = (a < 0) ? (uint64_t)(-(a + 1)) + 1U : (uint64_t)a;
@@ -82,4 +82,13 @@ int64_t fx_mul64_shift(int64_t a, int64_t b, unsigned shift, uint32_t *sat)
         return (p.lo == (uint64_t)INT64_MAX + 1U) ? INT64_MIN : -(int64_t)p.lo;
     }
     return (int64_t)p.lo;
+}
+
+int64_t fx_mul64_shift(int64_t a, int64_t b, unsigned shift, uint32_t *sat)
+{
+    /* Fast path: both operands fit in 32 bits, so the product fits in 63. */
+    if (a >= INT32_MIN && a <= INT32_MAX && b >= INT32_MIN && b <= INT32_MAX && shift <= 62U) {
+        return fx_rshift_round(a * b, shift);
+    }
+    return mul64_shift_wide(a, b, shift, sat);
 }
