@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes as C  # noqa: N812  (C.Structure reads like the C it mirrors)
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -292,10 +293,28 @@ class CoverageRobot:
     def saturations(self) -> int:
         return int(self.state.sat)
 
+    def learning_state(self) -> tuple[
+        npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], int
+    ]:
+        """(a_hat, Lambda, lambda, steps) in the thesis's units: the firmware keeps
+        Lambda and lambda for the normalised shapes g_j = K_j / c_j, so
+        Lambda = C Lambda_g C and lambda = C lambda_g with C = diag(c_j)."""
+        m = self.params.m
+        c = 1.0 / (2.0 * np.pi * np.asarray(self.params.sigma, dtype=np.float64) ** 2)
+        lam_g = np.zeros((m, m))
+        idx = 0
+        for j in range(m):
+            for k in range(j, m):
+                lam_g[j, k] = lam_g[k, j] = self.state.Lambda[idx] / 2.0**30
+                idx += 1
+        lam_vec = np.array(self.state.lambda_[:m], dtype=np.float64) / FX_ONE
+        Lam = c[:, None] * lam_g * c[None, :]
+        return self.a_hat, Lam, c * lam_vec, int(self.state.steps)
+
     def _fill_neighbours(
         self,
         nb_pos: npt.ArrayLike,
-        nb_ahat_fx: list[list[int] | None] | None,
+        nb_ahat_fx: Sequence[Sequence[int] | None] | None,
     ) -> int:
         pos = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
         n = pos.shape[0]
@@ -337,7 +356,7 @@ class CoverageRobot:
         pos: npt.ArrayLike,
         phi: float,
         nb_pos: npt.ArrayLike,
-        nb_ahat_fx: list[list[int] | None] | None = None,
+        nb_ahat_fx: Sequence[Sequence[int] | None] | None = None,
     ) -> CoreStep:
         """One Algorithm 1 step.  ``nb_ahat_fx`` holds each neighbour's a-hat as
         the Q16.16 integers it broadcast (``None`` for a neighbour whose a-hat

@@ -50,6 +50,7 @@ class CoverageScenario:
     k_p: float
     max_step: float
     sensing_range: float
+    dt: float = 1.0  # seconds per control step
     extra: dict[str, Any] = field(default_factory=dict)
 
     def start_positions(self, seed: int | None = None) -> FArray:
@@ -77,7 +78,7 @@ _SECTIONS: dict[str, set[str]] = {
     "sensory": {"a"},
     "controller": {"gamma", "zeta", "a_min", "pitch", "weighting", "forget_shift"},
     "robots": {"count", "positions", "start_margin", "sensing_range"},
-    "dynamics": {"model", "k_p", "max_step"},
+    "dynamics": {"model", "k_p", "max_step", "dt"},
 }
 
 
@@ -278,6 +279,7 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
         k_p=r.number(dyn, "dynamics", "k_p", default=0.5, lo=0.0, lo_open=True, hi=1.0),
         max_step=r.number(dyn, "dynamics", "max_step", default=0.05, lo=0.0, lo_open=True),
         sensing_range=rng_,
+        dt=r.number(dyn, "dynamics", "dt", default=1.0, lo=0.0, lo_open=True),
     )
 
 

@@ -1,0 +1,204 @@
+"""``make demo``: the fixed-point Algorithm 1 core in closed loop beside the
+float64 reference, on a thesis set-up (default ``swarmbot-sim16``, Sec. 5.3.1).
+
+Two runs share the scenario and seed: the firmware swarm (every step also
+shadow-checked by the reference on exactly the firmware's inputs) and an
+independent reference swarm.  The run directory gets summary.json (the
+run-record contract), time series as CSV and NPZ, and thesis-style figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hil import scenario as scen
+from hil.coverage_figures import metric_figures, trajectories
+from hil.coverage_loop import SwarmRun, SwarmSetup, run_firmware, run_reference
+from hil.coverage_metrics import CoverageMetrics, compute
+from hil.progress import Progress
+from hil.run_record import write_csv, write_summary
+
+TRAJECTORY_TOL_M = 5e-3  # firmware vs reference closed-loop trajectories
+
+
+def _setup(sc: scen.CoverageScenario, seed: int, steps: int) -> SwarmSetup:
+    if sc.a_true is None:
+        raise SystemExit(f"{sc.path}: the demo needs a known true phi (sensory.a)")
+    return SwarmSetup(
+        params=sc.params.quantised(),
+        a_true=sc.a_true,
+        start=sc.start_positions(seed),
+        steps=steps,
+        k_p=sc.k_p,
+        max_step=sc.max_step,
+        sensing_range=sc.sensing_range,
+    )
+
+
+def _metric_block(m: CoverageMetrics) -> dict[str, float]:
+    k = int(np.argmax(m.disagreement))
+    return {
+        "true_centroid_dist_initial_m": float(m.true_centroid_dist[0]),
+        "true_centroid_dist_final_m": float(m.true_centroid_dist[-1]),
+        "est_centroid_dist_initial_m": float(m.est_centroid_dist[0]),
+        "est_centroid_dist_final_m": float(m.est_centroid_dist[-1]),
+        "param_error_initial": float(m.param_error[0]),
+        "param_error_final": float(m.param_error[-1]),
+        "disagreement_initial": float(m.disagreement[0]),
+        "disagreement_max": float(m.disagreement[k]),
+        "disagreement_max_step": int(m.t[k]),
+        "disagreement_final": float(m.disagreement[-1]),
+    }
+
+
+def build_summary(sc: scen.CoverageScenario, setup: SwarmSetup, seed: int, fw: SwarmRun,
+                  rf: SwarmRun | None, m_fw: CoverageMetrics, m_rf: CoverageMetrics | None,
+                  wall_s: float) -> dict[str, Any]:
+    p = setup.params
+    T = setup.steps
+    dev = None
+    if rf is not None:
+        dev = float(np.hypot(*(fw.positions - rf.positions).transpose(2, 0, 1)).max())
+    shadow = fw.shadow.as_dict() if fw.shadow is not None else {"passed": True}
+    traj_ok = dev is None or dev <= TRAJECTORY_TOL_M
+    return {
+        "scenario": sc.name,
+        "algorithm": "coverage",
+        "thesis_section": sc.thesis_section,
+        "seed": seed,
+        "steps": T,
+        "sim_time_s": T * sc.dt,
+        "environment": {"polygons": [p.env.tolist()]},
+        "sensory": {"centers": p.mu.tolist(), "sigma": p.sigma.tolist(),
+                    "a": setup.a_true.tolist()},
+        "basis": {"centers": p.mu.tolist(), "sigma": p.sigma.tolist()},
+        "controller": {"gamma": p.gamma, "zeta": p.zeta, "a_min": p.a_min, "pitch": p.pitch,
+                       "weighting": p.weighting.name.lower(),
+                       "integration": p.integration.name.lower(),
+                       "forget_shift": p.forget_shift},
+        "robots": [
+            {"id": i, "alive": True, "final_pose": fw.positions[-1, i].tolist(),
+             "final_a_hat": fw.a_hat[-1, i].tolist(),
+             "saturations": int(fw.saturations[i])}
+            for i in range(setup.n)
+        ],
+        "metrics": {
+            "firmware": _metric_block(m_fw),
+            **({"reference": _metric_block(m_rf)} if m_rf is not None else {}),
+            "saturations_total": int(fw.saturations.sum()),
+            "wall_time_s": wall_s,
+        },
+        "reference_check": {
+            "shadow": shadow,
+            "trajectory_max_dev_m": dev,
+            "trajectory_tol_m": TRAJECTORY_TOL_M,
+            "passed": bool(shadow["passed"]) and traj_ok,
+        },
+        "links": {"mode": "in-process (no links; `make hil` runs the nodes over serial and CAN)"},
+    }
+
+
+def write_series(out: Path, setup: SwarmSetup, fw: SwarmRun, rf: SwarmRun | None,
+                 m_fw: CoverageMetrics, m_rf: CoverageMetrics | None) -> None:
+    cols: dict[str, np.ndarray] = {
+        "step": m_fw.t,
+        "fw_true_centroid_dist_m": m_fw.true_centroid_dist,
+        "fw_est_centroid_dist_m": m_fw.est_centroid_dist,
+        "fw_param_error": m_fw.param_error,
+        "fw_disagreement": m_fw.disagreement,
+    }
+    if m_rf is not None:
+        cols.update({
+            "ref_true_centroid_dist_m": m_rf.true_centroid_dist,
+            "ref_est_centroid_dist_m": m_rf.est_centroid_dist,
+            "ref_param_error": m_rf.param_error,
+            "ref_disagreement": m_rf.disagreement,
+        })
+    write_csv(out / "timeseries.csv", cols)
+    arrays: dict[str, np.ndarray] = {
+        "fw_positions": fw.positions, "fw_waypoints": fw.waypoints, "fw_a_hat": fw.a_hat,
+        "fw_mass": fw.mass, "a_true": setup.a_true,
+    }
+    if rf is not None:
+        arrays.update({"ref_positions": rf.positions, "ref_waypoints": rf.waypoints,
+                       "ref_a_hat": rf.a_hat})
+    np.savez_compressed(out / "timeseries.npz", **arrays)  # type: ignore[arg-type]
+
+
+def print_summary(s: dict[str, Any], out: Path) -> None:
+    fw = s["metrics"]["firmware"]
+    rc = s["reference_check"]
+    sh = rc["shadow"]
+    print(f"scenario {s['scenario']} (thesis {s['thesis_section']}), seed {s['seed']}, "
+          f"{s['steps']} steps, {len(s['robots'])} robots")
+    print(f"  distance to true centroid   {fw['true_centroid_dist_initial_m']:.4f} -> "
+          f"{fw['true_centroid_dist_final_m']:.4f} m")
+    print(f"  distance to est. centroid   {fw['est_centroid_dist_initial_m']:.4f} -> "
+          f"{fw['est_centroid_dist_final_m']:.4f} m")
+    print(f"  parameter error             {fw['param_error_initial']:.2f} -> "
+          f"{fw['param_error_final']:.2f}")
+    print(f"  disagreement                {fw['disagreement_initial']:.1f} -> max "
+          f"{fw['disagreement_max']:.1f} (step {fw['disagreement_max_step']}) -> "
+          f"{fw['disagreement_final']:.1f}")
+    print(f"  saturation events           {s['metrics']['saturations_total']}")
+    if sh.get("steps_compared"):
+        print(f"  shadow check                {sh['steps_compared']} steps, max centroid dev "
+              f"{sh['max_centroid_dev_m'] * 1e3:.4f} mm, max a_hat rel "
+              f"{sh['max_a_hat_rel']:.2e}, max area rel {sh['max_area_rel']:.2e}")
+    if rc["trajectory_max_dev_m"] is not None:
+        print(f"  closed loop vs reference    max trajectory deviation "
+              f"{rc['trajectory_max_dev_m'] * 1e3:.3f} mm (limit {TRAJECTORY_TOL_M * 1e3:.0f} mm)")
+    print(f"  reference check             {'PASSED' if rc['passed'] else 'FAILED'}")
+    print(f"  run directory               {out}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m hil.demo", description=__doc__.split("\n")[0])
+    ap.add_argument("--scenario", default="swarmbot-sim16",
+                    help="scenario name in hil/scenarios or a path (default swarmbot-sim16)")
+    ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/NAME)")
+    ap.add_argument("--seed", type=int, default=None, help="start-position seed")
+    ap.add_argument("--steps", type=int, default=None, help="steps (default: the scenario's)")
+    ap.add_argument("--no-reference", action="store_true",
+                    help="skip the independent reference swarm (the shadow check still runs)")
+    ap.add_argument("--metric-stride", type=int, default=5,
+                    help="compute true-centroid metrics every N steps (default 5)")
+    args = ap.parse_args(argv)
+    try:
+        sc = scen.load(args.scenario)
+    except scen.ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    seed = sc.seed if args.seed is None else args.seed
+    steps = sc.steps if args.steps is None else args.steps
+    if steps < 1:
+        print("error: --steps must be >= 1", file=sys.stderr)
+        return 2
+    out = args.out or Path("runs") / sc.name
+    out.mkdir(parents=True, exist_ok=True)
+    setup = _setup(sc, seed, steps)
+    t0 = time.monotonic()
+    fw = run_firmware(setup, Progress("firmware", steps), shadow=True)
+    rf = None if args.no_reference else run_reference(setup, Progress("reference", steps))
+    stride = max(1, args.metric_stride)
+    m_fw = compute(setup, fw, stride)
+    m_rf = compute(setup, rf, stride) if rf is not None else None
+    wall = time.monotonic() - t0
+    summary = build_summary(sc, setup, seed, fw, rf, m_fw, m_rf, wall)
+    write_summary(out, summary)
+    write_series(out, setup, fw, rf, m_fw, m_rf)
+    trajectories(setup, fw, out / "trajectories.png",
+                 f"{sc.name}: firmware, {steps} steps, seed {seed}")
+    metric_figures({"firmware": m_fw, **({"reference": m_rf} if m_rf is not None else {})}, out)
+    print_summary(summary, out)
+    return 0 if summary["reference_check"]["passed"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
