@@ -124,3 +124,6 @@ bench: $(STAMP_DEPS) $(STAMP_VENV) firmware
 
 clean:
 	rm -rf $(BUILD)
+
+# Further rules (protocol generation, node programs, ...) live in mk/*.mk.
+-include $(sort $(wildcard mk/*.mk))
