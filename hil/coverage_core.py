@@ -27,6 +27,7 @@ from hil.qformat import FX_ONE, to_fx
 
 GEO_MAX_VERTS = 56
 GRID_MAX = 256
+LINE_SEEDS = 18
 LAMBDA_LEN = MAX_BASIS * (MAX_BASIS + 1) // 2
 
 REPO = Path(__file__).resolve().parent.parent
@@ -49,7 +50,7 @@ ERROR_NAMES = {
     1: "a required pointer is NULL",
     2: "environment must have 3..16 vertices",
     3: "environment is not convex (or has zero area)",
-    4: "an environment vertex is beyond +/-16384 m",
+    4: "an environment vertex is beyond +/-8192 m",
     5: "number of basis functions must be 1..16",
     6: "a sigma is outside [0.002, 1000] m",
     7: "pitch must be > 0 and no larger than the environment",
@@ -60,6 +61,7 @@ ERROR_NAMES = {
     12: "more than 32 neighbours",
     13: "state not initialised for this config",
     14: "unknown integration rule",
+    15: "robot position more than 4096 m from the environment",
 }
 
 
@@ -82,6 +84,25 @@ class Basis(C.Structure):
         ("inv2s2", C.c_int64),
         ("cut2", C.c_int64),
         ("c", C.c_int64),
+        ("c2", C.c_int64),
+        ("lim", C.c_int32),
+        ("line_h", C.c_int32),
+        ("line_c", C.c_int32),
+    ]
+
+
+class LineSeeds(C.Structure):
+    _fields_ = [
+        ("n_lat", C.c_int32),
+        ("kc", C.c_int32),
+        ("k_lo", C.c_int32),
+        ("k_hi", C.c_int32),
+        ("up0", C.c_int32),
+        ("down0", C.c_int32),
+        ("n_up", C.c_uint8),
+        ("n_down", C.c_uint8),
+        ("g", C.c_int32 * LINE_SEEDS),
+        ("r", C.c_int32 * LINE_SEEDS),
     ]
 
 
@@ -102,6 +123,9 @@ class Config(C.Structure):
         ("q", Poly),
         ("basis", Basis * MAX_BASIS),
         ("origin", Vec),
+        ("sum_order", C.c_uint8 * MAX_BASIS),
+        ("new_x", C.c_uint8 * MAX_BASIS),
+        ("seeds", (LineSeeds * 2) * MAX_BASIS),
         ("magic", C.c_uint32),
     ]
 
@@ -139,6 +163,8 @@ class Work(C.Structure):
         ("prex", C.c_int64 * (GRID_MAX + 1)),
         ("gx", C.c_int32 * GRID_MAX),
         ("gy", C.c_int32 * GRID_MAX),
+        ("rs", C.c_int32 * GRID_MAX),
+        ("rsx", C.c_int32 * GRID_MAX),
         ("tmp", Poly),
     ]
 

@@ -135,7 +135,8 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     fw = s["metrics"]["firmware"]
     rc = s["reference_check"]
     sh = rc["shadow"]
-    print(f"scenario {s['scenario']} (thesis {s['thesis_section']}), seed {s['seed']}, "
+    where = f" (thesis {s['thesis_section']})" if s["thesis_section"] else ""
+    print(f"scenario {s['scenario']}{where}, seed {s['seed']}, "
           f"{s['steps']} steps, {len(s['robots'])} robots")
     print(f"  distance to true centroid   {fw['true_centroid_dist_initial_m']:.4f} -> "
           f"{fw['true_centroid_dist_final_m']:.4f} m")

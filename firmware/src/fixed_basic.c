@@ -1,22 +1,9 @@
 /* Saturating add, subtract, multiply and shifts for Q16.16 and Q2.30. */
 #include "covctl/fixed.h"
 
-int32_t fx_sat32(int64_t v, uint32_t *sat)
-{
-    if (v > INT32_MAX) {
-        if (sat != 0) {
-            (*sat)++;
-        }
-        return INT32_MAX;
-    }
-    if (v < INT32_MIN) {
-        if (sat != 0) {
-            (*sat)++;
-        }
-        return INT32_MIN;
-    }
-    return (int32_t)v;
-}
+/* External definitions of the inline functions in fixed.h. */
+extern inline int32_t fx_sat32(int64_t v, uint32_t *sat);
+extern inline int64_t fx_rshift_round(int64_t v, unsigned s);
 
 fx_t fx_add(fx_t a, fx_t b, uint32_t *sat)
 {
@@ -26,18 +13,6 @@ fx_t fx_add(fx_t a, fx_t b, uint32_t *sat)
 fx_t fx_sub(fx_t a, fx_t b, uint32_t *sat)
 {
     return fx_sat32((int64_t)a - (int64_t)b, sat);
-}
-
-int64_t fx_rshift_round(int64_t v, unsigned s)
-{
-    if (s == 0U) {
-        return v;
-    }
-    if (v >= 0) {
-        return (int64_t)(((uint64_t)v + ((uint64_t)1 << (s - 1U))) >> s);
-    }
-    /* Round half away from zero, symmetric with the positive branch. */
-    return -(int64_t)(((uint64_t)(-(v + 1)) + 1U + ((uint64_t)1 << (s - 1U))) >> s);
 }
 
 fx_t fx_mul(fx_t a, fx_t b, uint32_t *sat)

@@ -4,11 +4,20 @@
 uint32_t fx_isqrt64(uint64_t v)
 {
     uint64_t res = 0;
-    uint64_t bit = (uint64_t)1 << 62;
+    uint64_t bit;
 
+    if (v == 0U) {
+        return 0U;
+    }
+    /* the highest power of 4 <= v */
+#if defined(__GNUC__)
+    bit = (uint64_t)1 << ((unsigned)(63 - __builtin_clzll(v)) & ~1U);
+#else
+    bit = (uint64_t)1 << 62;
     while (bit > v) {
         bit >>= 2;
     }
+#endif
     while (bit != 0U) {
         if (v >= res + bit) {
             v -= res + bit;

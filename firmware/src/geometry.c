@@ -1,13 +1,18 @@
 /* Convex polygon clipping, area, centroid and grid-row spans in Q16.16. */
 #include "covctl/geometry.h"
 
-int64_t geo_cross(cov_vec_t o, cov_vec_t a, cov_vec_t b)
+static int64_t cross3(cov_vec_t o, cov_vec_t a, cov_vec_t b)
 {
     int64_t ax = (int64_t)a.x - o.x;
     int64_t ay = (int64_t)a.y - o.y;
     int64_t bx = (int64_t)b.x - o.x;
     int64_t by = (int64_t)b.y - o.y;
     return ax * by - ay * bx;
+}
+
+int64_t geo_cross(cov_vec_t o, cov_vec_t a, cov_vec_t b)
+{
+    return cross3(o, a, b);
 }
 
 /* Number of sign changes, cyclically, of an edge-direction component
@@ -57,7 +62,7 @@ int geo_convexity(const cov_vec_t *v, unsigned n)
         if (a.x == b.x && a.y == b.y) {
             return 0;
         }
-        cr = geo_cross(a, b, c);
+        cr = cross3(a, b, c);
         if (cr != 0) {
             int s = (cr > 0) ? 1 : -1;
             if (sign != 0 && s != sign) {
@@ -84,14 +89,22 @@ static int64_t dot_q32(cov_vec_t d, cov_vec_t q)
     return (int64_t)d.x * q.x + (int64_t)d.y * q.y;
 }
 
+/* Number of significant bits of v (0 for 0). */
 static int bits64(uint64_t v)
 {
+#if defined(__GNUC__)
+    return (v == 0U) ? 0 : 64 - __builtin_clzll(v);
+#else
     int b = 0;
-    while (v != 0U) {
-        v >>= 1;
-        b++;
+    unsigned s;
+    for (s = 32U; s > 0U; s >>= 1) {
+        if ((v >> s) != 0U) {
+            v >>= s;
+            b += (int)s;
+        }
     }
-    return b;
+    return b + (int)v;
+#endif
 }
 
 /* Point a + t (b - a) where t = fa / (fa - fb), fa and fb of opposite
@@ -159,14 +172,19 @@ int geo_clip(const geo_poly_t *in, geo_poly_t *out, cov_vec_t d, int64_t off,
     unsigned k;
     unsigned n = in->n;
     int rc = GEO_OK;
+    int64_t f0;
+    int64_t fa;
 
     out->n = 0;
+    f0 = (n > 0U) ? dot_q32(d, in->v[0]) - off : 0;
+    fa = f0;
     for (k = 0; k < n && rc == GEO_OK; k++) {
+        /* each vertex's side of the line is evaluated once */
+        unsigned kb = (k + 1U == n) ? 0U : k + 1U;
         cov_vec_t a = in->v[k];
-        cov_vec_t b = in->v[(k + 1U) % n];
+        cov_vec_t b = in->v[kb];
         int16_t la = in->label[k];
-        int64_t fa = dot_q32(d, a) - off;
-        int64_t fb = dot_q32(d, b) - off;
+        int64_t fb = (kb == 0U) ? f0 : dot_q32(d, b) - off;
         if (fa <= 0) {
             rc = emit(out, a, la);
             if (rc == GEO_OK && fb > 0 && fa < 0) {
@@ -180,6 +198,7 @@ int geo_clip(const geo_poly_t *in, geo_poly_t *out, cov_vec_t d, int64_t off,
         } else if (fb < 0) {
             rc = emit(out, edge_point(a, b, fa, fb, sat), la);
         }
+        fa = fb;
     }
     if (rc != GEO_OK) {
         out->n = 0;
@@ -207,7 +226,7 @@ int64_t geo_area2(const geo_poly_t *p)
     }
     o = p->v[0];
     for (k = 1; k + 1U < p->n; k++) {
-        s += geo_cross(o, p->v[k], p->v[k + 1U]);
+        s += cross3(o, p->v[k], p->v[k + 1U]);
     }
     return s;
 }
@@ -226,7 +245,7 @@ cov_vec_t geo_centroid(const geo_poly_t *p, uint32_t *sat)
     }
     o = p->v[0];
     for (k = 1; k + 1U < p->n; k++) {
-        int64_t cr = geo_cross(o, p->v[k], p->v[k + 1U]);
+        int64_t cr = cross3(o, p->v[k], p->v[k + 1U]);
         /* triangle centroid offset * 3 = (v_k - o) + (v_k+1 - o) */
         int64_t tx = (int64_t)p->v[k].x - o.x + ((int64_t)p->v[k + 1U].x - o.x);
         int64_t ty = (int64_t)p->v[k].y - o.y + ((int64_t)p->v[k + 1U].y - o.y);
@@ -309,7 +328,7 @@ int geo_contains(const geo_poly_t *p, cov_vec_t q)
         return 0;
     }
     for (k = 0; k < p->n; k++) {
-        if (geo_cross(p->v[k], p->v[(k + 1U) % p->n], q) < 0) {
+        if (cross3(p->v[k], p->v[(k + 1U == p->n) ? 0U : k + 1U], q) < 0) {
             return 0;
         }
     }

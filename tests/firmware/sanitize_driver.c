@@ -36,6 +36,15 @@
 #ifndef HAVE_ABI
 #define HAVE_ABI 0
 #endif
+#if defined(__has_include)
+#if __has_include("covctl/coverage.h")
+#include "covctl/coverage.h"
+#define HAVE_COVERAGE 1
+#endif
+#endif
+#ifndef HAVE_COVERAGE
+#define HAVE_COVERAGE 0
+#endif
 
 /* ------------------------------------------------------------ harness */
 
@@ -247,6 +256,146 @@ static void drive_abi(rng_t *r, unsigned long iters)
 }
 #endif
 
+
+/* ------------------------------------------------------------ coverage.h */
+
+#if HAVE_COVERAGE
+/* Uniform in [lo, hi] (Q16.16). */
+static fx_t rng_range(rng_t *r, fx_t lo, fx_t hi)
+{
+    uint64_t span = (uint64_t)((int64_t)hi - lo) + 1U;
+    return (fx_t)((int64_t)lo + (int64_t)(rng_next(r) % span));
+}
+
+/* A random convex polygon: n points on a circle at increasing angles
+ * (a few quadrant corners), radius 0.3..50 m around a centre within 100 m. */
+static unsigned random_convex(rng_t *r, cov_vec_t *v, unsigned max_n)
+{
+    static const int32_t cs[8][2] = {{65536, 0}, {46341, 46341}, {0, 65536}, {-46341, 46341},
+                                     {-65536, 0}, {-46341, -46341}, {0, -65536},
+                                     {46341, -46341}};
+    unsigned n = 3U + (unsigned)(rng_next(r) % (max_n - 2U));
+    fx_t rad = rng_range(r, FX_RATIO(3, 10), FX_FROM_INT(50));
+    fx_t cx = rng_range(r, -FX_FROM_INT(100), FX_FROM_INT(100));
+    fx_t cy = rng_range(r, -FX_FROM_INT(100), FX_FROM_INT(100));
+    unsigned k;
+    unsigned used = 0U;
+    if (n > 8U) {
+        n = 8U;
+    }
+    for (k = 0; k < 8U && used < n; k++) {
+        /* keep n of the 8 directions, in order (always convex) */
+        if ((unsigned)(rng_next(r) % (8U - k)) < n - used) {
+            v[used].x = (fx_t)(cx + (fx_t)(((int64_t)cs[k][0] * rad) >> 16));
+            v[used].y = (fx_t)(cy + (fx_t)(((int64_t)cs[k][1] * rad) >> 16));
+            used++;
+        }
+    }
+    return used;
+}
+
+static fx_t clamp32(int64_t v)
+{
+    return (fx_t)((v > INT32_MAX) ? INT32_MAX : ((v < INT32_MIN) ? INT32_MIN : v));
+}
+
+static int32_t wild32(rng_t *r, fx_t lo, fx_t hi)
+{
+    /* mostly plausible values, sometimes anything an int32 can hold */
+    return (rng_next(r) % 8U == 0U) ? rng_i32(r) : rng_range(r, lo, hi);
+}
+
+static void drive_coverage(rng_t *r, unsigned long iters)
+{
+    static cov_config_t cfg;
+    static cov_state_t st;
+    static cov_work_t work;
+    static cov_output_t out;
+    static cov_neighbour_t nb[COV_MAX_NEIGHBOURS + 1];
+    unsigned long configs = iters / 100U + 20U;
+    unsigned long c;
+
+    for (c = 0; c < configs; c++) {
+        unsigned k;
+        unsigned step;
+        int rc;
+        fx_t lo;
+        fx_t hi;
+        cfg.n_env = (uint16_t)random_convex(r, cfg.env, COV_MAX_ENV_VERTS);
+        lo = clamp32((int64_t)cfg.env[0].x - FX_FROM_INT(60));
+        hi = clamp32((int64_t)cfg.env[0].x + FX_FROM_INT(60));
+        cfg.m = (uint16_t)(1U + rng_next(r) % COV_MAX_BASIS);
+        for (k = 0; k < cfg.m; k++) {
+            cfg.mu[k].x = rng_range(r, lo, hi);
+            cfg.mu[k].y = rng_range(r, clamp32((int64_t)cfg.env[0].y - FX_FROM_INT(60)),
+                                    clamp32((int64_t)cfg.env[0].y + FX_FROM_INT(60)));
+            cfg.sigma[k] = (rng_next(r) % 50U == 0U) ? rng_i32(r)
+                                                      : rng_range(r, BASIS_SIGMA_MIN, FX_FROM_INT(30));
+        }
+        cfg.gamma = (rng_next(r) % 20U == 0U) ? rng_i32(r) : rng_range(r, 0, FX_FROM_INT(5));
+        cfg.zeta = (rng_next(r) % 20U == 0U) ? rng_i32(r) : rng_range(r, 0, FX_ONE);
+        cfg.a_min = (rng_next(r) % 20U == 0U) ? rng_i32(r) : rng_range(r, 1, FX_FROM_INT(10));
+        cfg.pitch = (rng_next(r) % 20U == 0U) ? rng_i32(r) : rng_range(r, 2, FX_FROM_INT(2));
+        cfg.weighting = (uint8_t)(rng_next(r) % 3U);
+        cfg.integration = (uint8_t)(rng_next(r) % 3U);
+        cfg.forget_shift = (uint8_t)(rng_next(r) % 22U);
+        rc = cov_config_init(&cfg);
+        calls++;
+        CHECK(rc >= COV_OK && rc <= 15);
+        if (rc != COV_OK) {
+            CHECK(cov_state_init(&st, &cfg) == COV_ERR_STATE);
+            continue;
+        }
+        CHECK(cov_state_init(&st, &cfg) == COV_OK);
+        for (step = 0; step < 4U; step++) {
+            unsigned n_nb = (unsigned)(rng_next(r) % (COV_MAX_NEIGHBOURS + 2U));
+            cov_vec_t pos;
+            fx_t phi = wild32(r, 0, FX_FROM_INT(500));
+            pos.x = wild32(r, lo, hi);
+            pos.y = wild32(r, clamp32((int64_t)cfg.env[0].y - FX_FROM_INT(60)),
+                           clamp32((int64_t)cfg.env[0].y + FX_FROM_INT(60)));
+            for (k = 0; k < n_nb; k++) {
+                unsigned j;
+                if (k > 0U && rng_next(r) % 10U == 0U) {
+                    nb[k].pos = nb[k - 1U].pos; /* duplicates */
+                } else if (rng_next(r) % 10U == 0U) {
+                    nb[k].pos = pos; /* coincident with the robot */
+                } else {
+                    nb[k].pos.x = wild32(r, clamp32((int64_t)pos.x - FX_FROM_INT(5)),
+                                         clamp32((int64_t)pos.x + FX_FROM_INT(5)));
+                    nb[k].pos.y = wild32(r, clamp32((int64_t)pos.y - FX_FROM_INT(5)),
+                                         clamp32((int64_t)pos.y + FX_FROM_INT(5)));
+                }
+                nb[k].has_ahat = (uint8_t)(rng_next(r) % 3U);
+                for (j = 0; j < COV_MAX_BASIS; j++) {
+                    nb[k].a_hat[j] = wild32(r, 0, FX_FROM_INT(300));
+                }
+            }
+            rc = cov_step(&cfg, &st, &work, pos, phi, nb, n_nb, &out);
+            calls++;
+            if (n_nb > COV_MAX_NEIGHBOURS) {
+                CHECK(rc == COV_ERR_NEIGHBOURS);
+                continue;
+            }
+            CHECK(rc == COV_OK || rc == 15);
+            if (rc != COV_OK) {
+                continue;
+            }
+            CHECK(work.cell.n <= GEO_MAX_VERTS);
+            CHECK(out.n_voronoi <= n_nb);
+            for (k = 0; k < cfg.m; k++) {
+                CHECK(st.a_hat[k] >= cfg.a_min);
+            }
+            {
+                fx_t ph = cov_phi_hat(&cfg, st.a_hat, pos, 0);
+                (void)ph;
+                calls++;
+            }
+        }
+    }
+}
+#endif
+
 /* ------------------------------------------------------------ registry */
 
 typedef struct {
@@ -259,8 +408,10 @@ static const driver_t drivers[] = {
 #if HAVE_ABI
     {"abi", drive_abi},
 #endif
-    /* {"geometry", drive_geometry}, {"basis", drive_basis},
-     * {"coverage", drive_coverage}: add new modules here. */
+#if HAVE_COVERAGE
+    {"coverage", drive_coverage}, /* geometry.h and basis.h through it */
+#endif
+    /* add new modules here */
 };
 
 int main(int argc, char **argv)

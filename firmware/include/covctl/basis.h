@@ -16,9 +16,15 @@
  * gx_j (or gy_j) at the centres of n consecutive grid columns (rows), which
  * is what the Voronoi-cell sums need.
  *
- * Accuracy: every value is within 1 LSB of Q2.30 of exp(-u) evaluated at the
- * exact u of the Q16.16 inputs, plus the error of u itself (computed in
- * Q32 from Q16.16 inputs, relative error < 2^-31).
+ * Accuracy: basis_shape and basis_shape_d2 are within 1 LSB of Q2.30 of
+ * exp(-u) evaluated at the exact u of the Q16.16 inputs, plus the error of u
+ * itself (computed in Q32 from Q16.16 inputs, relative error < 2^-31).
+ * basis_line carries the values by a multiplicative recurrence reseeded
+ * exactly every 16 values (basis.c): rounding accumulates between seeds, to
+ * at most ~100 LSB of Q2.30 (1e-7; measured max 101 LSB, mean 2.7 LSB, over
+ * random sigmas, pitches and offsets); the Voronoi-cell sums (coverage.c)
+ * use the same recurrence with the seeds at the configured pitch tabled at
+ * configuration (measured max 74 LSB, mean 2.7 LSB).
  */
 #ifndef COVCTL_BASIS_H
 #define COVCTL_BASIS_H
@@ -38,6 +44,15 @@ typedef struct {
     int64_t inv2s2;  /* 1 / (2 sigma^2), Q32 per m^2 */
     int64_t cut2;    /* squared distance (Q32 m^2) where the support ends */
     int64_t c;       /* peak height 1 / (2 pi sigma^2), Q32 per m^2 */
+    int64_t c2;      /* c^2 rounded, Q32 per m^4 (fx_mul64_shift(c, c, 32)) */
+    fx_t lim;        /* floor(sqrt(cut2)) + 1, Q16.16 m: a 1-D offset with
+                        |d| >= lim is outside the support */
+    /* Optional cache for basis_line, cleared by basis_init: when line_h is
+     * non-zero, line_c must be basis_shape_d2(b, 2 line_h^2), the ratio
+     * exp(-h^2 / sigma^2) of the line recurrence at pitch line_h.
+     * cov_config_init fills it for the configured pitch. */
+    fx_t line_h;     /* Q16.16 m, 0 when there is no cache */
+    fx30_t line_c;   /* Q2.30 */
 } cov_basis_t;
 
 /* Smallest and largest sigma accepted (Q16.16 m): 2 mm .. 1000 m. */
@@ -55,7 +70,8 @@ fx30_t basis_shape_d2(const cov_basis_t *b, int64_t d2, uint32_t *sat);
 fx30_t basis_shape(const cov_basis_t *b, cov_vec_t q, uint32_t *sat);
 
 /* out[k] = exp(-(x0 + k h - m)^2 / (2 sigma^2)) for k = 0..n-1, where m is
- * mu.x (axis 0) or mu.y (axis 1). */
+ * mu.x (axis 0) or mu.y (axis 1).  h > 0 uses the recurrence (see Accuracy
+ * above); h <= 0 evaluates every value directly. */
 void basis_line(const cov_basis_t *b, int axis, fx_t x0, fx_t h, unsigned n,
                 fx30_t *out, uint32_t *sat);
 

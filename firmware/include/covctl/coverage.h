@@ -80,6 +80,14 @@ extern "C" {
 #define COV_GRID_MAX 256
 #endif
 
+/* Seeds kept per basis and axis for the basis values along grid lines at
+ * the configured pitch (cov_line_seeds_t); 18 cover an environment 256
+ * lattice points wide.  Lines beyond the table compute their seeds as they
+ * go (slower, same values). */
+#ifndef COV_LINE_SEEDS
+#define COV_LINE_SEEDS 18
+#endif
+
 #define COV_LAMBDA_LEN ((COV_MAX_BASIS * (COV_MAX_BASIS + 1)) / 2)
 
 /* Edges of a cell shorter than this do not make a Voronoi neighbour (1 mm):
@@ -98,7 +106,8 @@ extern "C" {
  *                          it).  phi_hat is taken at square centres.  The sums
  *                          are continuous in the robots' positions, so two
  *                          implementations that differ by rounding stay
- *                          together in closed loop; rectangles are exact.
+ *                          together in closed loop; the area of a rectangle
+ *                          is exact.
  *                          The default.
  *   COV_INTEGRATE_CENTRES  the thesis's literal rule (Algorithm 1): whole
  *                          squares whose centres lie in V_i (boundary
@@ -121,7 +130,7 @@ enum cov_error {
     COV_ERR_NULL = 1,            /* a required pointer is NULL */
     COV_ERR_ENV_VERTS = 2,       /* n_env outside 3..COV_MAX_ENV_VERTS */
     COV_ERR_ENV_NOT_CONVEX = 3,  /* environment not convex, or zero area */
-    COV_ERR_ENV_RANGE = 4,       /* a vertex beyond +/-16384 m */
+    COV_ERR_ENV_RANGE = 4,       /* a vertex beyond +/-8192 m */
     COV_ERR_BASIS_COUNT = 5,     /* m outside 1..COV_MAX_BASIS */
     COV_ERR_SIGMA = 6,           /* a sigma outside basis.h's range */
     COV_ERR_PITCH = 7,           /* pitch <= 0 or larger than Q */
@@ -131,7 +140,9 @@ enum cov_error {
     COV_ERR_WEIGHTING = 11,      /* unknown weighting */
     COV_ERR_NEIGHBOURS = 12,     /* more than COV_MAX_NEIGHBOURS given */
     COV_ERR_STATE = 13,          /* state not initialised for this config */
-    COV_ERR_INTEGRATION = 14     /* unknown integration rule */
+    COV_ERR_INTEGRATION = 14,    /* unknown integration rule */
+    COV_ERR_POSITION = 15        /* the robot is more than 4096 m from a vertex of Q
+                                    (in x or y): outside the step's input range */
 };
 
 /* Step flags (cov_output_t.flags): what happened, for telemetry. */
@@ -146,6 +157,25 @@ enum cov_error {
 #define COV_FLAG_SATURATED        (1U << 8)  /* a saturation occurred in this step */
 #define COV_FLAG_POLY_OVERFLOW    (1U << 9)  /* cell exceeded GEO_MAX_VERTS (cannot
                                                happen with the default limits) */
+
+/* Exact starting values of the recurrence that gives one basis's values
+ * along one axis of the lattice at the configured pitch (see basis_line):
+ * g = exp(-d^2 / 2 sigma^2) at lattice index p and the ratio r to the value
+ * one step further out, for the points p = kc + 16 i (going up) and
+ * p = kc - 1 - 16 i (going down) inside Q's lattice, kc the index nearest
+ * the centre.  Filled by cov_config_init. */
+typedef struct {
+    int32_t n_lat;                 /* lattice indices 0..n_lat-1 cover Q */
+    int32_t kc;                    /* lattice index nearest the centre */
+    int32_t k_lo;                  /* support within 0..n_lat-1: k_lo..k_hi */
+    int32_t k_hi;
+    int32_t up0;                   /* first tabled i going up */
+    int32_t down0;                 /* first tabled i going down */
+    uint8_t n_up;                  /* tabled seeds going up (at [0, n_up)) */
+    uint8_t n_down;                /* going down (at [n_up, n_up + n_down)) */
+    fx30_t g[COV_LINE_SEEDS];      /* Q2.30 */
+    fx30_t r[COV_LINE_SEEDS];      /* Q2.30 */
+} cov_line_seeds_t;
 
 typedef struct {
     /* set by the caller */
@@ -165,6 +195,13 @@ typedef struct {
     geo_poly_t q;        /* the environment, CCW, labels GEO_LABEL_ENV */
     cov_basis_t basis[COV_MAX_BASIS];
     cov_vec_t origin;    /* lattice corner: min x, min y of Q */
+    /* The order in which the grid sums visit the bases: bases with the same
+     * mu.x and sigma (the same values along the columns) are adjacent, and
+     * new_x[i] is 1 when sum_order[i] starts such a group, so the column
+     * work is done once per group. */
+    uint8_t sum_order[COV_MAX_BASIS];
+    uint8_t new_x[COV_MAX_BASIS];
+    cov_line_seeds_t seeds[COV_MAX_BASIS][2]; /* [basis][axis: 0 x, 1 y] */
     uint32_t magic;
 } cov_config_t;
 
@@ -196,6 +233,8 @@ typedef struct {
     int64_t prex[COV_GRID_MAX + 1];   /* prefix sums of k g over columns */
     fx30_t gx[COV_GRID_MAX];          /* basis values along the columns */
     fx30_t gy[COV_GRID_MAX];          /* basis values along the rows */
+    int32_t rs[COV_GRID_MAX];         /* per grid row: sum f_k g_k (Q30) >> 8 */
+    int32_t rsx[COV_GRID_MAX];        /* per grid row: sum f_k k g_k (Q30) >> 16 */
     geo_poly_t tmp;
 } cov_work_t;
 

@@ -57,8 +57,9 @@ typedef int32_t fx30_t;
 #define FX_FROM_INT(n) ((fx_t)((int32_t)(n) * FX_ONE))
 #define FX_RATIO(num, den) ((fx_t)(((int64_t)(num) * FX_ONE) / (den)))
 
-/* Clamp a 64-bit value into int32_t, counting a saturation when clamped. */
-int32_t fx_sat32(int64_t v, uint32_t *sat);
+/* Clamp a 64-bit value into int32_t, counting a saturation when clamped.
+ * Inline (the definition is at the end of this file). */
+inline int32_t fx_sat32(int64_t v, uint32_t *sat);
 
 /* a + b, a - b in Q16.16 (also valid for any int32 format). */
 fx_t fx_add(fx_t a, fx_t b, uint32_t *sat);
@@ -84,8 +85,9 @@ int64_t fx_div64(int64_t num, int64_t den, uint32_t *sat);
  * to nearest; results outside int64 saturate and count (shift 0..126). */
 int64_t fx_mul64_shift(int64_t a, int64_t b, unsigned shift, uint32_t *sat);
 
-/* Arithmetic shift right by s with round-to-nearest (s in 0..62). */
-int64_t fx_rshift_round(int64_t v, unsigned s);
+/* Arithmetic shift right by s with round-to-nearest (s in 0..62).
+ * Inline (the definition is at the end of this file). */
+inline int64_t fx_rshift_round(int64_t v, unsigned s);
 
 /* sqrt(x) in Q16.16, rounded to nearest.  x < 0 gives 0 and counts a
  * saturation. */
@@ -103,6 +105,42 @@ fx30_t fx_exp_neg(fx_t x, uint32_t *sat);
  * in Q2.30.  The wide input keeps the argument's own error below the
  * output's resolution; fx_exp_neg is this with the input shifted. */
 fx30_t fx_exp_neg_q32(int64_t x, uint32_t *sat);
+
+/* ---------------------------------------------------------------- inline
+ * C99 inline definitions of the two smallest operations, which the hot
+ * loops call most: every file that includes this header may inline them,
+ * and fixed_basic.c holds their external definitions (extern inline), so
+ * the symbols exist for callers that do not inline them (and for foreign
+ * bindings). */
+
+inline int32_t fx_sat32(int64_t v, uint32_t *sat)
+{
+    if (v > INT32_MAX) {
+        if (sat != 0) {
+            (*sat)++;
+        }
+        return INT32_MAX;
+    }
+    if (v < INT32_MIN) {
+        if (sat != 0) {
+            (*sat)++;
+        }
+        return INT32_MIN;
+    }
+    return (int32_t)v;
+}
+
+inline int64_t fx_rshift_round(int64_t v, unsigned s)
+{
+    if (s == 0U) {
+        return v;
+    }
+    if (v >= 0) {
+        return (int64_t)(((uint64_t)v + ((uint64_t)1 << (s - 1U))) >> s);
+    }
+    /* Round half away from zero, symmetric with the positive branch. */
+    return -(int64_t)(((uint64_t)(-(v + 1)) + 1U + ((uint64_t)1 << (s - 1U))) >> s);
+}
 
 #ifdef __cplusplus
 }

@@ -3,7 +3,7 @@
  *
  * What it promises:
  *   - Points are Q16.16 metres (cov_vec_t).  Cross and dot products are
- *     exact in int64 (Q32.32) while |x| and |y| stay below 16384 m; callers
+ *     exact in int64 (Q32.32) while |x| and |y| stay below 8192 m; callers
  *     keep coordinates small by working relative to the robot (the coverage
  *     step does).
  *   - Polygons are stored counter-clockwise with at most GEO_MAX_VERTS
