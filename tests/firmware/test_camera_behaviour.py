@@ -1,0 +1,222 @@
+"""The thesis's Algorithm 2 behaviour, on the FIXED-POINT core in closed loop.
+
+Every robot runs cam_step (hil.camera_core.simulate_core) with the
+recommended step rule and the run-time discretisation (dq = 1 cm, 2 cm
+squares); the cost H is evaluated independently of the core, exactly on the
+polygonal arrangement (hil.reference.camera.cost_exact), and the
+single-camera optimum by the reference's brute-force minimiser, which never
+uses a gradient.
+
+* §6.4 quad3-failures: H non-increasing between failures, the jumps when a
+  robot fails, the others reconfiguring, the last one re-centring;
+* §6.5 quad10-nonconvex: the fields of view spread out and rise (with the
+  thesis's velocity noise and link failures, seeded);
+* one camera (circle, Gaussian phi, rectangle with yaw) converges to the
+  brute-force optimum within 2 cm.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hil.camera_core import CameraRobot, CoreRun, flag_bit, quantise_problem, simulate_core
+from hil.reference.camera import (
+    Camera,
+    Discretisation,
+    Environment,
+    Importance,
+    StepRule,
+    cost_exact,
+    covered_fraction,
+)
+from hil.reference.camera_model import FloatArray, RectangularFov
+from hil.reference.camera_optimise import minimise_single_camera
+from hil.reference.camera_scenarios import (
+    QUAD3_POLYGON,
+    quad3_failures,
+    quad10_nonconvex,
+    thesis_camera,
+)
+
+STAGE = 200
+
+
+@pytest.fixture(scope="module")
+def quad3() -> CoreRun:
+    sc = quad3_failures(STAGE)
+    problem = quantise_problem(sc.env, sc.camera, sc.phi, Discretisation(), StepRule())
+    return simulate_core(problem, sc.initial, 3 * STAGE, removals=sc.removals)
+
+
+def _fd_gradient(states: FloatArray, i: int) -> FloatArray:
+    """Central differences of the exact H (prior units), 1 mm steps."""
+    sc = quad3_failures(STAGE)
+    cam = sc.camera.scaled()
+    out = np.zeros(3)
+    for k in range(3):
+        sp, sm = states.copy(), states.copy()
+        sp[i, k] += 1e-3
+        sm[i, k] -= 1e-3
+        out[k] = (
+            cost_exact(sp, sc.env, cam, sc.phi, 2048) - cost_exact(sm, sc.env, cam, sc.phi, 2048)
+        ) / 2e-3
+    return out
+
+
+def test_quad3_cost_never_increases_between_failures(quad3: CoreRun) -> None:
+    """H falls monotonically within each stage (noise-free descent).
+
+    The same rationale as the reference's test: each step follows the
+    discretised gradient g + e, so near an equilibrium a step can raise the
+    true H by up to about k |e|^2 <= gain_max e_max^2.  Here g is the
+    firmware's gradient, and e_max (its distance from finite differences of
+    the exact H) is measured at the stage ends and used in the bound.  It
+    is the error of Algorithm 2's sums, of the order of the boundary
+    spacing dq = 1 cm (a midpoint rule across the jumps of the integrand;
+    the reference's discretised gradient is the firmware's to 1e-7): it
+    varies from 2e-3 to 1e-2 within millimetres of the last robot's
+    equilibrium, so the premise checked is e_max <= 2 dq.  (The reference's
+    test bounds it by 1e-2 on its own trajectory; this run's last robot
+    stops where it is 1.04e-2, giving a bound of 1.08e-4.)
+    The cores see Q16.16 poses and return Q16.16 waypoints: a rounding of
+    at most 1.1e-5 m changes H by |grad H| 1.1e-5 <= 1.1e-7 near an
+    equilibrium, far below the bound of ~1e-4 (prior units, 4e-5 of H).
+
+    One more kind of rise is not discretisation: an overshoot of the
+    adaptive step rule.  The gain grows by 1.1 per update while the
+    gradient keeps its direction and the robots step together, so one
+    synchronous update can overshoot the joint minimum; the rule sees the
+    gradient reverse at the next update and halves the gain.  On this
+    set-up it happens once, in stage 2 (+2.4e-4 at update 229), and the float
+    reference shows the same event when run on the firmware's quantised
+    inputs (+2.6e-4 at update 230; on the unrounded SI inputs it happens not
+    to).  Such a rise must therefore be an overshoot the rule detects:
+    followed by a gain decrease, recovered within two updates, at most
+    twice per stage; every other update obeys the discretisation bound.
+    """
+    sc = quad3_failures(STAGE)
+    rule = StepRule()
+    problem = quantise_problem(sc.env, sc.camera, sc.phi, Discretisation(), rule)
+    h = quad3.cost
+    down = (quad3.flags & flag_bit("gain_down")) != 0
+    assert quad3.saturations == 0
+    for a in (0, STAGE, 2 * STAGE):
+        end = a + STAGE - 1
+        live = quad3.states[end][quad3.alive[end]]
+        e_max = max(
+            float(
+                np.linalg.norm(
+                    CameraRobot(problem).gradient(live[i], np.delete(live, i, 0)).grad
+                    - _fd_gradient(live, i)
+                )
+            )
+            for i in range(len(live))
+        )
+        assert e_max <= 2 * problem.disc.dq, (a, e_max)
+        bound = rule.gain_max * e_max**2
+        rises = np.diff(h[a : end + 1])  # rises[k] = h[a+k+1] - h[a+k]
+        over = [a + int(k) + 1 for k in np.flatnonzero(rises > bound)]
+        assert len(over) <= 2, (a, over)
+        for t in over:  # update t raised H
+            assert t + 2 <= end, (a, t)
+            assert down[t + 1][quad3.alive[t + 1]].any(), f"rise at {t} not an overshoot"
+            assert h[t + 2] < h[t - 1], f"overshoot at {t} not recovered"
+            assert h[t] - h[t - 1] < 1e-3 * h[t - 1]
+        assert h[end] < 0.99 * h[a]
+
+
+def test_quad3_failures_make_h_jump_then_the_others_reconfigure(quad3: CoreRun) -> None:
+    sc = quad3_failures(STAGE)
+    h = quad3.cost
+    assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
+    assert covered_fraction(quad3.states[STAGE - 1], sc.env, sc.camera) > 0.9
+    for t in (STAGE, 2 * STAGE):
+        jump = h[t] - h[t - 1]
+        assert jump > 0.1 * h[t - 1]  # losing a camera uncovers Q
+        fall = h[t] - h[t + STAGE - 1]
+        assert fall > 0.1 * jump  # the others move to recover some of it
+        live = quad3.alive[t]
+        moved = np.linalg.norm(quad3.states[t + STAGE - 1][live] - quad3.states[t][live], axis=1)
+        assert moved.min() > 0.05  # every survivor reconfigured
+        # converged in H (within 0.1 % of the stage's final value) in < 100 updates
+        slow = np.flatnonzero(h[t : t + STAGE] > h[t + STAGE - 1] * (1 + 1e-3))
+        assert slow.size == 0 or slow.max() < 100
+    slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
+    assert slow0.max() < 100
+
+
+def test_quad3_last_robot_recentres(quad3: CoreRun) -> None:
+    sc = quad3_failures(STAGE)
+    rule = StepRule()
+    last = quad3.states[-1][quad3.alive[-1]]
+    assert last.shape == (1, 3)
+    best = minimise_single_camera(sc.env, sc.camera, sc.phi, (rule.z_min, rule.z_max))
+    centre = np.array(sc.env.geometry.centroid.coords[0])
+    before = quad3.states[2 * STAGE - 1][quad3.alive[-1]][0]
+    assert float(np.linalg.norm(before[:2] - centre)) > 0.3  # it was off-centre
+    assert float(np.linalg.norm(last[0] - best.state)) < 0.02
+    assert float(np.linalg.norm(last[0, :2] - centre)) < 0.02
+
+
+def test_quad10_fields_of_view_spread_and_rise() -> None:
+    """§6.5 with the thesis's velocity noise and link failures (seeded)."""
+    sc = quad10_nonconvex(noise=True)
+    problem = quantise_problem(sc.env, sc.camera, sc.phi, Discretisation(), StepRule())
+    run = simulate_core(
+        problem,
+        sc.initial,
+        120,
+        velocity_noise_std=sc.velocity_noise_std,
+        comm_range=sc.comm_range,
+        seed=3,
+    )
+    first, final = run.states[0], run.states[-1]
+    assert covered_fraction(first, sc.env, sc.camera) < 0.2
+    assert covered_fraction(final, sc.env, sc.camera) > 0.9
+    assert run.cost[-1] < 0.5 * run.cost[0]
+    assert first[:, 2].mean() < 0.5
+    assert final[:, 2].mean() > 0.8
+    # spread: the robots' centres occupy a much larger part of Q
+    assert np.ptp(final[:, 0]) > 1.5 and np.ptp(first[:, 0]) < 0.7
+    assert run.saturations == 0
+
+
+PENTAGON = Environment([[[-1.2, -0.8], [1.1, -1.0], [1.5, 0.4], [0.2, 1.2], [-1.3, 0.6]]])
+PARALLELOGRAM = Environment([list(map(list, QUAD3_POLYGON))])
+RECT = Camera(a=1e-6, b=1e-2, w=1e-6, fov=RectangularFov(math.radians(35), math.radians(25)))
+
+CASES = {
+    "parallelogram-phi1": (PARALLELOGRAM, thesis_camera(), Importance(), [-0.8, -0.6, 0.5]),
+    "pentagon-gaussian": (
+        PENTAGON,
+        thesis_camera(),
+        Importance(constant=0.2, centers=((0.5, 0.2),), sigma=(0.6,), weights=(3.0,)),
+        [-0.8, -0.6, 0.5],
+    ),
+    "pentagon-rectangle-yaw": (PENTAGON, RECT, Importance(), [-0.8, -0.6, 0.5, 0.3]),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_single_camera_converges_to_brute_force_minimum(name: str) -> None:
+    env, camera, phi, start = CASES[name]
+    rule = StepRule()
+    problem = quantise_problem(env, camera, phi, Discretisation(), rule)
+    best = minimise_single_camera(env, camera, phi, (rule.z_min, rule.z_max))
+    run = simulate_core(problem, [start], 300)
+    final = run.states[-1, 0]
+    dist = float(np.linalg.norm(final[:3] - best.state[:3]))
+    assert dist < 0.02, (final.tolist(), best.state.tolist())
+    assert float(np.linalg.norm(np.asarray(start[:3]) - best.state[:3])) > 0.5  # it travelled
+    # at the minimiser H is stationary: the discretised equilibrium costs
+    # only second order more
+    h_best = best.cost / camera.w
+    h_final = cost_exact(run.states[-1], env, camera.scaled(), phi, 1024)  # as the minimiser
+    assert h_final == pytest.approx(h_best, rel=1e-3)
+    assert h_final >= h_best * (1 - 1e-6)  # the minimiser is a minimum
+    if camera.state_dim == 4:
+        yaw_err = math.remainder(final[3] - best.state[3], math.pi)  # pi-symmetric
+        assert abs(yaw_err) < math.radians(2.0)
