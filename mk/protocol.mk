@@ -1,0 +1,46 @@
+# Protocol code generation (included by the Makefile).
+#
+# Everything here is generated from protocol/ at build time into build/gen/
+# and never committed:
+#   build/gen/mavlink/c/covctl/mavlink.h   MAVLink 2 C headers (mavgen, --lang=C)
+#   build/gen/mavlink/python/covctl.py     the same dialect for pymavlink
+#   build/gen/can/<db>.{c,h}               CAN pack/unpack (cantools, integers only)
+#
+# mavgen resolves <include> next to the including file, so the dialect and
+# the pymavlink-shipped definitions it includes (common, standard, minimal)
+# are staged together under build/gen/mavlink/xml/.
+
+GEN ?= $(BUILD)/gen
+MAV_XML := protocol/covctl.xml
+MAV_STAGE := $(GEN)/mavlink/xml
+MAV_C_STAMP := $(GEN)/mavlink/c/covctl/mavlink.h
+MAV_PY := $(GEN)/mavlink/python/covctl.py
+PYMAVLINK_DEFS = $(shell $(PY) -c 'import pymavlink, os; print(os.path.join(os.path.dirname(pymavlink.__file__), "dialects", "v20"))')
+
+CAN_DBC := $(sort $(wildcard protocol/*.dbc))
+CAN_GEN_C := $(patsubst protocol/%.dbc,$(GEN)/can/%.c,$(CAN_DBC))
+CAN_GEN_H := $(patsubst protocol/%.dbc,$(GEN)/can/%.h,$(CAN_DBC))
+
+.PHONY: protocol protocol-mavlink protocol-can
+
+protocol: protocol-mavlink protocol-can
+protocol-mavlink: $(MAV_C_STAMP) $(MAV_PY)
+protocol-can: $(CAN_GEN_C) $(CAN_GEN_H)
+
+$(MAV_STAGE)/covctl.xml: $(MAV_XML) | $(STAMP_VENV)
+	@mkdir -p $(MAV_STAGE)
+	cp $(PYMAVLINK_DEFS)/common.xml $(PYMAVLINK_DEFS)/standard.xml $(PYMAVLINK_DEFS)/minimal.xml $(MAV_STAGE)/
+	cp $(MAV_XML) $@
+
+$(MAV_C_STAMP): $(MAV_STAGE)/covctl.xml
+	@rm -rf $(GEN)/mavlink/c && mkdir -p $(GEN)/mavlink/c
+	$(PY) -m pymavlink.tools.mavgen --lang=C --wire-protocol=2.0 -o $(GEN)/mavlink/c $< >/dev/null
+	@test -f $@
+
+$(MAV_PY): $(MAV_STAGE)/covctl.xml
+	@mkdir -p $(dir $@)
+	$(PY) -m pymavlink.tools.mavgen --lang=Python3 --wire-protocol=2.0 -o $@ $< >/dev/null
+
+$(GEN)/can/%.c $(GEN)/can/%.h: protocol/%.dbc | $(STAMP_VENV)
+	@mkdir -p $(GEN)/can
+	$(VENV)/bin/cantools generate_c_source --no-floating-point-numbers -o $(GEN)/can $< >/dev/null
