@@ -32,6 +32,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tools import bench_camera
+
 REPO = Path(__file__).resolve().parent.parent
 BUILD = REPO / "build"
 BENCH_SRC = REPO / "bench" / "bench_coverage.c"
@@ -939,5 +941,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def run_all() -> int:
+    """Algorithm 1 benchmarks, then Algorithm 2 and the PID (tools/bench_camera.py)."""
+    rc = main()
+    print()
+    sys.stdout.flush()
+    return rc or bench_camera.main()
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_all())
