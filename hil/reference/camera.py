@@ -245,6 +245,13 @@ class StepRule:
     here: steps of picometres. The defaults are the recommended §6.4
     setting (1 Hz waypoints): ``gain = 0.2`` adapted by x1.1 / x0.5 within
     ``[0.02, 1]``, ``max_step = 0.1`` m, ``max_yaw_step = 0.1`` rad.
+
+    The defaults trade strict monotonicity of H for speed: two robots whose
+    gains grew together can overshoot once (H rises, then the gain halves).
+    Capping the gain at its start, ``StepRule(gain=0.1, gain_max=0.1)``, kept
+    H non-increasing up to the discretisation bound on the Sec. 6.4 set-up,
+    at about 3.5x the updates in the first stage (measured, not proven:
+    firmware/docs/camera-reference.md, "Which step rule guarantees descent").
     """
 
     gain: float = 0.2

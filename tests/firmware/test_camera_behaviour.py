@@ -8,7 +8,11 @@ single-camera optimum by the reference's brute-force minimiser, which never
 uses a gradient.
 
 * §6.4 quad3-failures: H non-increasing between failures, the jumps when a
-  robot fails, the others reconfiguring, the last one re-centring;
+  robot fails, the others reconfiguring, the last one re-centring; with
+  the conservative step rule (CONSERVATIVE) H is non-increasing up to the
+  discretisation bound alone, with the adaptive default up to bounded
+  overshoots that the rule detects (see firmware/docs/camera-reference.md,
+  "Which step rule guarantees descent");
 * §6.5 quad10-nonconvex: the fields of view spread out and rise (with the
   thesis's velocity noise and link failures, seeded);
 * one camera (circle, Gaussian phi, rectangle with yaw) converges to the
@@ -43,12 +47,30 @@ from hil.reference.camera_scenarios import (
 
 STAGE = 200
 
+#: The conservative step rule (as in tests/hil/test_camera_scenarios.py): the
+#: adaptive rule with its gain capped at its initial value 0.1.
+CONSERVATIVE = StepRule(gain=0.1, gain_max=0.1)
+
+
+def _quad3_core(rule: StepRule) -> CoreRun:
+    sc = quad3_failures(STAGE)
+    problem = quantise_problem(sc.env, sc.camera, sc.phi, Discretisation(), rule)
+    return simulate_core(problem, sc.initial, 3 * STAGE, removals=sc.removals)
+
+
+def _largest_gain(rule: StepRule) -> float:
+    """The largest gain ``rule`` can apply (gain_max, or the fixed gain)."""
+    return rule.gain_max if rule.adaptive else rule.gain
+
 
 @pytest.fixture(scope="module")
 def quad3() -> CoreRun:
-    sc = quad3_failures(STAGE)
-    problem = quantise_problem(sc.env, sc.camera, sc.phi, Discretisation(), StepRule())
-    return simulate_core(problem, sc.initial, 3 * STAGE, removals=sc.removals)
+    return _quad3_core(StepRule())
+
+
+@pytest.fixture(scope="module")
+def quad3_conservative() -> CoreRun:
+    return _quad3_core(CONSERVATIVE)
 
 
 def _fd_gradient(states: FloatArray, i: int) -> FloatArray:
@@ -66,8 +88,33 @@ def _fd_gradient(states: FloatArray, i: int) -> FloatArray:
     return out
 
 
+def _stage_end_gradient_error(run: CoreRun, rule: StepRule, end: int) -> float:
+    """e_max: the largest distance, over the live robots at index ``end``,
+    of the firmware's gradient from finite differences of the exact H."""
+    sc = quad3_failures(STAGE)
+    problem = quantise_problem(sc.env, sc.camera, sc.phi, Discretisation(), rule)
+    robot = CameraRobot(problem)
+    live = run.states[end][run.alive[end]]
+    return max(
+        float(
+            np.linalg.norm(
+                robot.gradient(live[i], np.delete(live, i, 0)).grad - _fd_gradient(live, i)
+            )
+        )
+        for i in range(len(live))
+    )
+
+
 def test_quad3_cost_never_increases_between_failures(quad3: CoreRun) -> None:
-    """H falls monotonically within each stage (noise-free descent).
+    """With the ADAPTIVE default, H falls within each stage except for
+    bounded overshoots of the step rule, each followed by a gain decrease.
+
+    The adaptive default trades strict monotonicity for speed (stage 1
+    converges in ~35 updates instead of ~123 with the conservative rule):
+    it does not guarantee descent, and this test allows its overshoots.
+    The strict property, every rise within the discretisation bound alone,
+    is asserted with the conservative rule in
+    test_quad3_conservative_rule_cost_non_increasing_up_to_discretisation.
 
     The same rationale as the reference's test: each step follows the
     discretised gradient g + e, so near an equilibrium a step can raise the
@@ -86,14 +133,15 @@ def test_quad3_cost_never_increases_between_failures(quad3: CoreRun) -> None:
     equilibrium, far below the bound of ~1e-4 (prior units, 4e-5 of H).
 
     One more kind of rise is not discretisation: an overshoot of the
-    adaptive step rule.  The gain grows by 1.1 per update while the
-    gradient keeps its direction and the robots step together, so one
-    synchronous update can overshoot the joint minimum; the rule sees the
-    gradient reverse at the next update and halves the gain.  On this
-    set-up it happens once, in stage 2 (+2.4e-4 at update 229), and the float
-    reference shows the same event when run on the firmware's quantised
-    inputs (+2.6e-4 at update 230; on the unrounded SI inputs it happens not
-    to).  Such a rise must therefore be an overshoot the rule detects:
+    adaptive step rule, the price of its speed.  The gain grows by 1.1 per
+    update while the gradient keeps its direction and the robots step
+    together, so one synchronous update can overshoot the joint minimum;
+    the rule sees the gradient reverse at the next update and halves the
+    gain.  On this set-up it happens once, in stage 2 (+2.4e-4 at update
+    229, with gains 0.32 and 0.17), and the float reference shows the same
+    event when run on the firmware's quantised inputs (+2.6e-4 at update
+    230; on the unrounded SI inputs it happens not to).  Such a rise must
+    therefore be an overshoot the rule detects:
     followed by a gain decrease, recovered within two updates, at most
     twice per stage; every other update obeys the discretisation bound.
     """
@@ -146,6 +194,77 @@ def test_quad3_failures_make_h_jump_then_the_others_reconfigure(quad3: CoreRun) 
         assert slow.size == 0 or slow.max() < 100
     slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
     assert slow0.max() < 100
+
+
+def test_quad3_conservative_rule_cost_non_increasing_up_to_discretisation(
+    quad3_conservative: CoreRun,
+) -> None:
+    """Thesis §6.3-6.4 on the fixed-point core: H is non-increasing between
+    failures (noise free), up to the discretisation bound alone.
+
+    With CONSERVATIVE every rise of H within a stage stays below
+    gain_max * e_max^2, with e_max the firmware gradient's measured
+    distance from finite differences of the exact H at the stage end (as
+    in the test above, and with the same premise e_max <= 2 dq) and
+    gain_max = 0.1 the largest gain the rule can apply.  No overshoot
+    allowance: a step -k (g + e) changes H by about -k (|g|^2 + g.e) <=
+    k |e|^2 / 4 per robot, at most 3 k e_max^2 / 4 for three robots; the
+    Q16.16 rounding of poses adds <= 1.1e-7.  Measured: the largest rises
+    are -1.9e-5 (H falls at every update), 3.3e-7 and 1.2e-6 against
+    bounds of 3.9e-6, 2.6e-6 and 7.1e-6; the float reference on the same
+    quantised inputs gives -2.0e-5, 3.1e-7 and 1.1e-6.
+    """
+    sc = quad3_failures(STAGE)
+    rule = CONSERVATIVE
+    problem = quantise_problem(sc.env, sc.camera, sc.phi, Discretisation(), rule)
+    h = quad3_conservative.cost
+    assert quad3_conservative.saturations == 0
+    for a in (0, STAGE, 2 * STAGE):
+        end = a + STAGE - 1
+        e_max = _stage_end_gradient_error(quad3_conservative, rule, end)
+        assert e_max <= 2 * problem.disc.dq, (a, e_max)
+        bound = _largest_gain(problem.rule) * e_max**2
+        rises = np.diff(h[a : end + 1])
+        assert rises.max() <= bound, (a, int(np.argmax(rises)) + a + 1, rises.max(), bound)
+        assert h[end] < 0.99 * h[a]
+
+
+def test_quad3_conservative_rule_reaches_the_section_6_4_outcomes(
+    quad3_conservative: CoreRun,
+) -> None:
+    """The §6.4 outcomes on the fixed-point core with CONSERVATIVE: H jumps
+    at each failure and then falls as the survivors reconfigure, and the
+    last robot re-centres (within 2 cm of the brute-force optimum and of
+    the centre).  Slower than the default in stage 1 (H within 0.1 % of the
+    stage's final value after ~123 updates instead of ~35), a little slower
+    in stages 2 and 3 (~33 and ~27 updates instead of ~27 and ~25).
+    """
+    sc = quad3_failures(STAGE)
+    run = quad3_conservative
+    h = run.cost
+    assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
+    assert covered_fraction(run.states[STAGE - 1], sc.env, sc.camera) > 0.9
+    for t in (STAGE, 2 * STAGE):
+        jump = h[t] - h[t - 1]
+        assert jump > 0.1 * h[t - 1]  # losing a camera uncovers Q
+        fall = h[t] - h[t + STAGE - 1]
+        assert fall > 0.1 * jump  # the others move to recover some of it
+        live = run.alive[t]
+        moved = np.linalg.norm(run.states[t + STAGE - 1][live] - run.states[t][live], axis=1)
+        assert moved.min() > 0.05  # every survivor reconfigured
+        slow = np.flatnonzero(h[t : t + STAGE] > h[t + STAGE - 1] * (1 + 1e-3))
+        assert slow.size == 0 or slow.max() < 100
+    slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
+    assert slow0.max() < 150
+    rule = CONSERVATIVE
+    last = run.states[-1][run.alive[-1]]
+    assert last.shape == (1, 3)
+    best = minimise_single_camera(sc.env, sc.camera, sc.phi, (rule.z_min, rule.z_max))
+    centre = np.array(sc.env.geometry.centroid.coords[0])
+    before = run.states[2 * STAGE - 1][run.alive[-1]][0]
+    assert float(np.linalg.norm(before[:2] - centre)) > 0.3  # it was off-centre
+    assert float(np.linalg.norm(last[0] - best.state)) < 0.02
+    assert float(np.linalg.norm(last[0, :2] - centre)) < 0.02
 
 
 def test_quad3_last_robot_recentres(quad3: CoreRun) -> None:

@@ -3,7 +3,10 @@
 §6.4 (quad3-failures): three robots, two failures; §6.5 (quad10-nonconvex):
 ten robots over a nonconvex environment with velocity noise and random link
 failures. Runs use the recommended step rule and the run-time
-discretisation (dq = 1 cm, 2 cm squares).
+discretisation (dq = 1 cm, 2 cm squares); §6.4 also runs with the
+conservative rule (CONSERVATIVE, see firmware/docs/camera-reference.md,
+"Which step rule guarantees descent"), which makes H non-increasing up to
+the discretisation bound alone.
 """
 
 from __future__ import annotations
@@ -25,9 +28,15 @@ from hil.reference.camera_sim import SimulationResult, simulate
 
 STAGE = 200
 
+#: The conservative step rule: the adaptive rule with its gain capped at its
+#: initial value 0.1 (x1.1 / x0.5 within [0.02, 0.1]).  The cap removes the
+#: default's overshoots (two robots stepping together with grown gains); the
+#: decrease on a gradient reversal removes fixed-gain k = 0.1's period-2
+#: oscillation.  Slower: stage 1 takes ~120 updates instead of ~33.
+CONSERVATIVE = StepRule(gain=0.1, gain_max=0.1)
 
-@pytest.fixture(scope="module")
-def quad3() -> SimulationResult:
+
+def _quad3_run(rule: StepRule) -> SimulationResult:
     sc = quad3_failures(STAGE)
     return simulate(
         sc.initial,
@@ -35,10 +44,25 @@ def quad3() -> SimulationResult:
         sc.camera,
         sc.phi,
         Discretisation(),
-        StepRule(),
+        rule,
         3 * STAGE,
         removals=sc.removals,
     )
+
+
+def _largest_gain(rule: StepRule) -> float:
+    """The largest gain ``rule`` can apply (gain_max, or the fixed gain)."""
+    return rule.gain_max if rule.adaptive else rule.gain
+
+
+@pytest.fixture(scope="module")
+def quad3() -> SimulationResult:
+    return _quad3_run(StepRule())
+
+
+@pytest.fixture(scope="module")
+def quad3_conservative() -> SimulationResult:
+    return _quad3_run(CONSERVATIVE)
 
 
 def _fd_gradient(states: FloatArray, i: int) -> FloatArray:
@@ -55,41 +79,132 @@ def _fd_gradient(states: FloatArray, i: int) -> FloatArray:
     return out
 
 
+def _stage_end_gradient_error(run: SimulationResult, end: int) -> float:
+    """e_max: the largest distance, over the live robots at index ``end``,
+    of the discretised gradient from finite differences of the exact H."""
+    sc = quad3_failures(STAGE)
+    live = run.states[end][run.alive[end]]
+    return max(
+        float(
+            np.linalg.norm(
+                gradient(
+                    live[i],
+                    np.delete(live, i, 0),
+                    sc.env,
+                    sc.camera.scaled(),
+                    sc.phi,
+                    Discretisation(),
+                )
+                - _fd_gradient(live, i)
+            )
+        )
+        for i in range(len(live))
+    )
+
+
 def test_quad3_cost_never_increases_between_failures(quad3: SimulationResult) -> None:
-    """Noise-free gradient descent: H falls monotonically within each stage.
+    """Noise-free gradient descent with the ADAPTIVE default: H within each
+    stage rises by no more than gain_max * (1e-2)^2.
 
     The step follows the *discretised* gradient g + e, so near an equilibrium
     (true gradient ~ -e) a step can raise the true H by up to about
     k |e|^2 <= gain_max * e_max^2. e_max is measured below at the stage ends
     (<= 1e-2 in prior units), so increases above 1e-4 (prior units, i.e.
     4e-5 of H) would be real ascent, not discretisation.
+
+    The adaptive default does not guarantee descent: it trades strict
+    monotonicity for speed. Its gain grows by 1.1 per update while a
+    robot's gradient keeps its direction, so robots stepping together can
+    overshoot the joint minimum; the rule then sees the gradient reverse
+    and halves the gain. Such overshoots are bounded, and each is followed
+    by a gain decrease. On these unrounded SI inputs none happens to occur
+    (largest rise 1.2e-6); on the firmware's quantised inputs the same rule
+    overshoots once in stage 2 (+2.6e-4 at update 230, above this test's
+    1e-4; see tests/firmware/test_camera_behaviour.py), and caps of 0.15
+    to 0.5 instead of 1 still leave such overshoots in some runs (other
+    stage lengths, starts or inputs). So this test passing is a
+    property of this run, not a guarantee of the rule. The strict property,
+    with no allowance beyond the measured discretisation bound, is asserted
+    with the conservative rule in
+    test_quad3_conservative_rule_cost_non_increasing_up_to_discretisation.
     """
     sc = quad3_failures(STAGE)
     rule = StepRule()
     h = quad3.cost / sc.camera.w
     for a in (0, STAGE, 2 * STAGE):
         end = a + STAGE - 1
-        live = quad3.states[end][quad3.alive[end]]
-        e_max = max(
-            float(
-                np.linalg.norm(
-                    gradient(
-                        live[i],
-                        np.delete(live, i, 0),
-                        sc.env,
-                        sc.camera.scaled(),
-                        sc.phi,
-                        Discretisation(),
-                    )
-                    - _fd_gradient(live, i)
-                )
-            )
-            for i in range(len(live))
-        )
+        e_max = _stage_end_gradient_error(quad3, end)
         assert e_max <= 1e-2
         rises = np.diff(h[a : end + 1])
         assert rises.max() <= rule.gain_max * 1e-2**2, (a, int(np.argmax(rises)) + a)
         assert h[end] < 0.99 * h[a]
+
+
+def test_quad3_conservative_rule_cost_non_increasing_up_to_discretisation(
+    quad3_conservative: SimulationResult,
+) -> None:
+    """Thesis §6.3-6.4: H is non-increasing between failures (noise free).
+
+    With CONSERVATIVE every rise of H within a stage stays below
+    gain_max * e_max^2, where e_max is each stage's own measured gradient
+    error (at the stage end, as in the test above) and gain_max = 0.1 the
+    largest gain the rule can apply. That is the discretisation bound alone:
+    a step -k (g + e) with true gradient g changes H by about
+    -k (|g|^2 + g.e) <= k |e|^2 / 4 per robot, at most 3 k e_max^2 / 4 for
+    three robots stepping together. No overshoot allowance. Measured: the
+    largest rises are -2.0e-5 (H falls at every update), 8.8e-7 and
+    1.1e-6 against bounds of 4.7e-6, 2.0e-6 and 6.8e-6.
+    """
+    sc = quad3_failures(STAGE)
+    rule = CONSERVATIVE
+    h = quad3_conservative.cost / sc.camera.w
+    for a in (0, STAGE, 2 * STAGE):
+        end = a + STAGE - 1
+        e_max = _stage_end_gradient_error(quad3_conservative, end)
+        assert e_max <= 1e-2, (a, e_max)
+        rises = np.diff(h[a : end + 1])
+        bound = _largest_gain(rule) * e_max**2
+        assert rises.max() <= bound, (a, int(np.argmax(rises)) + a + 1, rises.max(), bound)
+        assert h[end] < 0.99 * h[a]
+
+
+def test_quad3_conservative_rule_reaches_the_section_6_4_outcomes(
+    quad3_conservative: SimulationResult,
+) -> None:
+    """The §6.4 outcomes with CONSERVATIVE: H jumps at each failure and then
+    falls as the survivors reconfigure, and the last robot re-centres.
+
+    Slower than the default in stage 1 (H within 0.1 % of the stage's final
+    value after ~121 updates instead of ~33; the three robots still creep
+    ~1.7 mm per update at its end), a little slower in stages 2 and 3 (~33
+    and ~28 instead of ~26 and ~25).
+    """
+    sc = quad3_failures(STAGE)
+    run = quad3_conservative
+    h = run.cost / sc.camera.w
+    assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
+    assert covered_fraction(run.states[STAGE - 1], sc.env, sc.camera) > 0.9
+    for t in (STAGE, 2 * STAGE):
+        jump = h[t] - h[t - 1]
+        assert jump > 0.1 * h[t - 1]  # losing a camera uncovers Q
+        fall = h[t] - h[t + STAGE - 1]
+        assert fall > 0.1 * jump  # the others reconfigure to recover some
+        live = run.alive[t]
+        moved = np.linalg.norm(run.states[t + STAGE - 1][live] - run.states[t][live], axis=1)
+        assert moved.min() > 0.05  # every survivor reconfigured
+        slow = np.flatnonzero(h[t : t + STAGE] > h[t + STAGE - 1] * (1 + 1e-3))
+        assert slow.size == 0 or slow.max() < 100
+    slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
+    assert slow0.max() < 150
+    rule = CONSERVATIVE
+    last = run.states[-1][run.alive[-1]]
+    assert last.shape == (1, 3)
+    best = minimise_single_camera(sc.env, sc.camera, sc.phi, (rule.z_min, rule.z_max))
+    centre = np.array(sc.env.geometry.centroid.coords[0])
+    before = run.states[2 * STAGE - 1][run.alive[-1]][0]
+    assert float(np.linalg.norm(before[:2] - centre)) > 0.3  # it was off-centre
+    assert float(np.linalg.norm(last[0] - best.state)) < 0.02
+    assert float(np.linalg.norm(last[0, :2] - centre)) < 0.02
 
 
 def test_quad3_failures_make_h_jump_then_fall(quad3: SimulationResult) -> None:

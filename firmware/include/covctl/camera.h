@@ -58,7 +58,9 @@
  *             factors are 1); the translational step is min(max_step,
  *             k |grad_xyz|) along -grad_xyz, the yaw step -k dH/dpsi
  *             clipped to +-max_yaw_step; then z is clamped to
- *             [z_min, z_max] and psi wrapped to [-pi, pi].
+ *             [z_min, z_max] and psi wrapped to [-pi, pi].  The adaptive
+ *             defaults trade strict descent for speed; gain = gain_max =
+ *             0.1 is the conservative choice (see cam_config_t).
  *   waypoint  p_i + step.
  *
  * How it is computed (and why it agrees with the float reference to
@@ -237,6 +239,19 @@ typedef struct {
     fx_t dq;                          /* boundary spacing, m (0.01) */
     fx_t pitch;                       /* square side, m (0.02); rounded down
                                          to an even number of LSB */
+    /* Step rule (the reference's StepRule; see "step" above).  The
+     * recommended defaults, gain 0.2 adapted x1.1 / x0.5 within [0.02, 1],
+     * are fast but do not guarantee descent: robots stepping together with
+     * grown gains can overshoot the joint minimum (bounded, followed by a
+     * gain decrease; once on the thesis's Sec. 6.4 run, +2.4e-4 of
+     * H~ ~ 2.4).  The conservative rule gain = gain_max = 0.1 (same factors)
+     * keeps every rise of H within the discretisation bound gain_max e^2
+     * (e the gradient's discretisation error, <= 2 dq) on the Sec. 6.4
+     * runs, measured, not proven, at the price of a slower first stage
+     * (~123 instead of ~35 updates).  Fixed gains (adapt_up = adapt_down =
+     * 1) down to 0.05 oscillate where a field of view is tangent to Q's
+     * edge and exceed that bound.  camera-reference.md, "Which step rule
+     * guarantees descent", has the measurements. */
     fx_t gain;                        /* initial k, m per m of gradient */
     fx_t max_step;                    /* m per update */
     fx_t max_yaw_step;                /* rad per update, <= pi */
