@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import ctypes as C  # noqa: N812  (C.Structure reads like the C it mirrors)
 import math
-import os
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
+from hil.firmware_lib import check_abi, open_library
 from hil.qformat import FX_ONE, to_fx
 from hil.reference.camera import (
     Camera,
@@ -45,8 +44,6 @@ LINE_RANGES = MAX_POLYS * (MAX_POLY_VERTS // 2 + 2 * MAX_POLY_VERTS)
 LINE_BREAKS = 2 * (LINE_RANGES + MAX_NEIGHBOURS) + 2
 Q32 = float(1 << 32)
 
-REPO = Path(__file__).resolve().parent.parent
-DEFAULT_LIB = REPO / "build" / "host" / "libcovctl.so"
 
 FLAG_NAMES = {
     1 << 0: "no_neighbours",
@@ -219,19 +216,8 @@ ABI_STRUCTS: tuple[tuple[int, type[C.Structure]], ...] = (
 @lru_cache(maxsize=4)
 def load_library(path: str | None = None) -> C.CDLL:
     """Load libcovctl.so (``COVCTL_LIB`` overrides the path) and check the ABI."""
-    lib_path = Path(path or os.environ.get("COVCTL_LIB", str(DEFAULT_LIB)))
-    if not lib_path.exists():
-        raise FileNotFoundError(f"{lib_path} not found: run `make firmware` first")
-    lib = C.CDLL(str(lib_path))
-    lib.camera_struct_size.restype = C.c_uint32
-    lib.camera_struct_size.argtypes = [C.c_uint32]
-    for which, struct in ABI_STRUCTS:
-        size = lib.camera_struct_size(which)
-        if size != C.sizeof(struct):
-            raise RuntimeError(
-                f"ABI mismatch for {struct.__name__}: library {size} bytes, "
-                f"binding {C.sizeof(struct)} bytes"
-            )
+    lib = open_library(path)
+    check_abi(lib, "camera_struct_size", ABI_STRUCTS)
     lib.cam_config_init.restype = C.c_int
     lib.cam_config_init.argtypes = [C.POINTER(Config)]
     lib.cam_state_init.restype = C.c_int

@@ -8,11 +8,9 @@ module mirrors its structs, checks their sizes against the library's own
 from __future__ import annotations
 
 import ctypes as C  # noqa: N812  (C.Structure reads like the C it mirrors)
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -23,6 +21,7 @@ from hil.coverage_params import (
     MAX_NEIGHBOURS,
     CoverageParams,
 )
+from hil.firmware_lib import check_abi, open_library
 from hil.qformat import FX_ONE, to_fx
 
 GEO_MAX_VERTS = 56
@@ -30,8 +29,6 @@ GRID_MAX = 256
 LINE_SEEDS = 18
 LAMBDA_LEN = MAX_BASIS * (MAX_BASIS + 1) // 2
 
-REPO = Path(__file__).resolve().parent.parent
-DEFAULT_LIB = REPO / "build" / "host" / "libcovctl.so"
 
 FLAG_NAMES = {
     1 << 0: "no_neighbours",
@@ -194,19 +191,9 @@ class CoreError(ValueError):
 @lru_cache(maxsize=4)
 def load_library(path: str | None = None) -> C.CDLL:
     """Load libcovctl.so (``COVCTL_LIB`` overrides the path) and check the ABI."""
-    lib_path = Path(path or os.environ.get("COVCTL_LIB", str(DEFAULT_LIB)))
-    if not lib_path.exists():
-        raise FileNotFoundError(f"{lib_path} not found: run `make firmware` first")
-    lib = C.CDLL(str(lib_path))
-    lib.covctl_struct_size.restype = C.c_uint32
-    lib.covctl_struct_size.argtypes = [C.c_uint32]
-    for which, struct in ((1, Config), (2, State), (3, Neighbour), (4, Work), (5, Output)):
-        size = lib.covctl_struct_size(which)
-        if size != C.sizeof(struct):
-            raise RuntimeError(
-                f"ABI mismatch for {struct.__name__}: library {size} bytes, "
-                f"binding {C.sizeof(struct)} bytes"
-            )
+    lib = open_library(path)
+    check_abi(lib, "covctl_struct_size",
+              ((1, Config), (2, State), (3, Neighbour), (4, Work), (5, Output)))
     lib.cov_config_init.restype = C.c_int
     lib.cov_config_init.argtypes = [C.POINTER(Config)]
     lib.cov_state_init.restype = C.c_int

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hil.camera_core import load_library as load_camera_library
+from hil.firmware_lib import check_abi
 from hil.qformat import FX_ONE, to_fx
 
 Q32 = float(1 << 32)
@@ -109,13 +110,7 @@ class PidError(ValueError):
 def load_library() -> C.CDLL:
     """libcovctl.so with the PID's signatures (struct sizes checked)."""
     lib = load_camera_library()
-    for which, struct in ((7, Config), (8, State), (9, Output)):
-        size = lib.camera_struct_size(which)
-        if size != C.sizeof(struct):
-            raise RuntimeError(
-                f"ABI mismatch for pid {struct.__name__}: library {size}, "
-                f"binding {C.sizeof(struct)}"
-            )
+    check_abi(lib, "camera_struct_size", ((7, Config), (8, State), (9, Output)), "pid ")
     lib.pid_config_defaults.restype = C.c_int
     lib.pid_config_defaults.argtypes = [C.POINTER(Config)]
     lib.pid_config_init.restype = C.c_int

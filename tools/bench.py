@@ -33,12 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tools import bench_camera
+from tools.bench_common import BUILD, OUT, REPO, key_values, run
 
-REPO = Path(__file__).resolve().parent.parent
-BUILD = REPO / "build"
 BENCH_SRC = REPO / "bench" / "bench_coverage.c"
 ARM_SRC = REPO / "bench" / "arm"
-OUT = BUILD / "bench"
 HOST_BIN = OUT / "bench_coverage"
 ARM_ELF = OUT / "arm" / "bench_cm3.elf"
 CM3_LIB = BUILD / "cortex-m3" / "libcovctl.a"
@@ -77,36 +75,8 @@ FOCUS = (16, 20, "strips", "ring")  # the issue's case
 # ---------------------------------------------------------------- helpers
 
 
-def run(
-    cmd: Sequence[str | Path], timeout: float = 600.0, cwd: Path = REPO
-) -> subprocess.CompletedProcess[str]:
-    """Runs cmd (from the repository root unless told otherwise); raises with
-    its output on failure."""
-    args = [str(c) for c in cmd]
-    proc = subprocess.run(
-        args,
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        stdin=subprocess.DEVNULL,
-        check=False,
-    )
-    if proc.returncode != 0:
-        raise RuntimeError(
-            f"command failed ({proc.returncode}): {' '.join(args)}\n{proc.stdout}\n{proc.stderr}"
-        )
-    return proc
 
 
-def key_values(text: str) -> dict[str, str]:
-    """``key=value`` lines of a benchmark's output."""
-    out: dict[str, str] = {}
-    for line in text.splitlines():
-        key, sep, value = line.partition("=")
-        if sep and key and " " not in key:
-            out[key.strip()] = value.strip()
-    return out
 
 
 def fmt_int(v: float) -> str:

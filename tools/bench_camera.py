@@ -22,16 +22,13 @@ repository root: ``.venv/bin/python -m tools.bench_camera``.
 from __future__ import annotations
 
 import re
-import subprocess
 import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-BUILD = REPO / "build"
+from tools.bench_common import BUILD, OUT, REPO, key_values, run
+
 BENCH_SRC = REPO / "bench" / "bench_camera.c"
-OUT = BUILD / "bench"
 HOST_BIN = OUT / "bench_camera"
 HOST_LIB = BUILD / "host" / "libcovctl.a"
 
@@ -62,27 +59,8 @@ WARN: tuple[str, ...] = (
 )
 
 
-def run(cmd: Sequence[str | Path], timeout: float = 600.0) -> subprocess.CompletedProcess[str]:
-    """Runs cmd from the repository root; raises with its output on failure."""
-    args = [str(c) for c in cmd]
-    proc = subprocess.run(
-        args, cwd=REPO, capture_output=True, text=True, timeout=timeout,
-        stdin=subprocess.DEVNULL, check=False,
-    )
-    if proc.returncode != 0:
-        raise RuntimeError(
-            f"command failed ({proc.returncode}): {' '.join(args)}\n{proc.stdout}\n{proc.stderr}"
-        )
-    return proc
 
 
-def key_values(text: str) -> dict[str, str]:
-    out: dict[str, str] = {}
-    for line in text.splitlines():
-        key, sep, value = line.partition("=")
-        if sep and key and " " not in key:
-            out[key.strip()] = value.strip()
-    return out
 
 
 def table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
