@@ -22,6 +22,7 @@
       <entry value="16" name="COVCTL_NODE_KEY_LOADED"><description>A signing key is loaded: commands must be signed.</description></entry>
       <entry value="32" name="COVCTL_NODE_IN_DEAD_ZONE"><description>Within the dead zone of the waypoint: wheels stopped.</description></entry>
       <entry value="64" name="COVCTL_NODE_OVERRIDE"><description>Waypoint set by the ground station (SET_POSITION_TARGET_LOCAL_NED), coverage step still runs.</description></entry>
+      <entry value="128" name="COVCTL_NODE_FC_FAULT"><description>Quad-rotor: the flight controller reported a non-zero status, or no FC_STATE_ATT within the timeout.</description></entry>
     </enum>
     <enum name="COVCTL_NB_FLAGS" bitmask="true">
       <description>Per-neighbour flags of COVCTL_STEP_NB.</description>
@@ -106,6 +107,38 @@
       <field type="uint32_t" name="can_unknown">CAN frames with an id this node does not handle.</field>
       <field type="uint32_t" name="tx_dropped">Outgoing frames dropped (link full).</field>
       <field type="uint32_t" name="storage_errors">Non-volatile storage read/write failures.</field>
+    </message>
+    <message id="47005" name="COVCTL_NB_POSE">
+      <description>Another quad-rotor's pose (its Vicon pose, relayed by the harness or the ground station to every robot it may concern).  No standard message carries x, y, z and yaw of another system: LOCAL_POSITION_NED has no yaw and ATT_POS_MOCAP no system field.  East-North-Up frame, Q16.16.</description>
+      <field type="uint64_t" name="time_usec" units="us">Time of the pose measurement (simulated time in lockstep).</field>
+      <field type="int32_t" name="x">East, Q16.16 m.</field>
+      <field type="int32_t" name="y">North, Q16.16 m.</field>
+      <field type="int32_t" name="z">Up (height), Q16.16 m.</field>
+      <field type="int32_t" name="psi">Yaw counter-clockwise from East, Q16.16 rad in [-pi, pi].</field>
+      <field type="uint8_t" name="id">Robot id (system id) the pose belongs to, 1..250.</field>
+    </message>
+    <message id="47006" name="COVCTL_CAM_STEP">
+      <description>One Algorithm 2 step of a quad-rotor node (cam_step): its inputs as decoded (own pose, the neighbours' poses in the order the step saw them) and its outputs, enough for the float reference to re-run the step.  East-North-Up frame; poses Q16.16 m and rad; gradient Q31.32 in prior units.</description>
+      <field type="uint64_t" name="time_usec" units="us">Node time of the step (simulated time in lockstep).</field>
+      <field type="int64_t[4]" name="grad">dH~/dp: x, y, z (prior units, m), psi (m^2), Q31.32.</field>
+      <field type="uint32_t" name="step">cam_state steps after this step.</field>
+      <field type="int32_t[4]" name="pose">Own pose given to cam_step: x, y, z, psi, Q16.16.</field>
+      <field type="int32_t[4]" name="waypoint">Waypoint: x, y, z, psi, Q16.16.</field>
+      <field type="int32_t" name="gain_used">Gain k applied this step, Q16.16.</field>
+      <field type="int32_t" name="step_len">Translational step length, Q16.16 m.</field>
+      <field type="uint32_t" name="cam_flags">cam_output_t.flags (CAM_FLAG_* of covctl/camera.h).</field>
+      <field type="uint32_t" name="sat_step">Saturation events in this step.</field>
+      <field type="uint32_t" name="bad_radio">Radio frames rejected since boot (bad CRC, length, field, signature).</field>
+      <field type="uint32_t" name="bad_can">CAN frames rejected since boot (transport CRC, length, field).</field>
+      <field type="int32_t[8]" name="nb_x">Neighbour East, Q16.16 m.</field>
+      <field type="int32_t[8]" name="nb_y">Neighbour North, Q16.16 m.</field>
+      <field type="int32_t[8]" name="nb_z">Neighbour height, Q16.16 m.</field>
+      <field type="int32_t[8]" name="nb_psi">Neighbour yaw, Q16.16 rad.</field>
+      <field type="uint8_t[8]" name="nb_id">Neighbour robot ids.</field>
+      <field type="uint8_t" name="n_nb">Neighbours given to cam_step (0..8).</field>
+      <field type="uint8_t" name="rc">cam_step return code (0 = CAM_OK).</field>
+      <field type="uint8_t" name="node_flags" enum="COVCTL_NODE_FLAGS" display="bitmask">Node state.</field>
+      <field type="uint8_t" name="fc_status">Last FC_STATE_ATT.status from the flight controller (255: none received).</field>
     </message>
   </messages>
 </mavlink>

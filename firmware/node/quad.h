@@ -1,0 +1,157 @@
+/*
+ * quad.h - the quad-rotor node program's logic (thesis Sec. 6.3-6.4):
+ * Algorithm 2 (covctl/camera.h, cam_step) every coverage period (1 Hz), the
+ * position PID (covctl/pid.h, pid_update) at 33 Hz producing attitude and
+ * thrust commands for the flight controller, and the links of one robot:
+ *
+ *   radio (MAVLink 2)  in:  ATT_POS_MOCAP (own Vicon pose, 50 Hz, NED),
+ *                           COVCTL_NB_POSE (other robots' poses, relayed),
+ *                           SYSTEM_TIME (lockstep clock), TIMESYNC,
+ *                           PARAM_* (gains), COMMAND_LONG (signed)
+ *                      out: HEARTBEAT, COVCTL_LINK_STATS, SYSTEM_TIME
+ *                           (lockstep tick done), COVCTL_CAM_STEP,
+ *                           PARAM_VALUE, COMMAND_ACK, STATUSTEXT, TIMESYNC
+ *   CAN (on board)     in:  FC_STATE_ATT, FC_STATE_RATE
+ *                      out: FC_ATT_CMD (every PID update)
+ *
+ * The logic owns no I/O: it writes through qd_io_t (the same shape as the
+ * SwarmBot's sb_io_t), so the event loop (quad_main.c over hal.h) and tests
+ * drive it alike.  Time works as in swarmbot.h: free-running on the HAL
+ * clock, or lockstep on the harness's SYSTEM_TIME.
+ *
+ * Scheduling (node time t, us): the coverage step at multiples of
+ * period_ms; the PID at t_k = ceil(k 10^6 / 33) us (k = 0, 1, ...), the
+ * first t_k at or after the current time, so in lockstep with 1 ms ticks
+ * every update lands on the first tick at or after 1/33 s multiples.  In
+ * one tick: coverage step first (its waypoint is the PID's new target),
+ * then the PID, then the heartbeat.
+ *
+ * The PID runs (FC_ATT_CMD arm = 1) while armed, with a fresh Vicon pose
+ * and a waypoint (the first coverage step's); otherwise the command is
+ * arm = 0 with zero attitude and thrust, and the PID state is reset.
+ *
+ * FC_ATT_CMD encoding from the PID's Q16.16 outputs (rounded to nearest,
+ * halves away from zero, clamped to the signal's range):
+ *   roll, pitch   round(v 10000 / 2^16)        (0.0001 rad)
+ *   yaw_rate      round(v 1000 / 2^16)         (0.001 rad/s)
+ *   thrust        round(t hover 4000 / 2^32)   (0.00025 of full thrust;
+ *                 the PID's 1.0 is hover, FC_HOVER the hover fraction)
+ */
+#ifndef COVCTL_NODE_QUAD_H
+#define COVCTL_NODE_QUAD_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "can_frame.h"
+#include "covctl/camera.h"
+#include "covctl/pid.h"
+#include "node_link.h"
+
+/* Neighbours tracked and given to cam_step (COVCTL_CAM_STEP carries 8). */
+#define QD_MAX_NB 8U
+#define QD_COMPID 1U /* MAV_COMP_ID_AUTOPILOT1 */
+#define QD_FC_STATUS_NONE 255U
+
+typedef struct {
+    size_t (*radio_write)(void *ctx, const uint8_t *buf, size_t len);
+    int (*can_send)(void *ctx, const can_frame_t *f);
+    int (*store_read)(void *ctx, uint32_t off, void *buf, uint32_t len);
+    int (*store_write)(void *ctx, uint32_t off, const void *buf, uint32_t len);
+    void *ctx;
+} qd_io_t;
+
+/* Everything PARAM_* edits and storage keeps (the environment, camera and
+ * discretisation are the Sec. 6.4 set-up, compiled in). */
+typedef struct {
+    pid_config_t pid;        /* dt, g and magic are not parameters */
+    fx_t cam_gain;
+    fx_t cam_max_step;
+    fx_t cam_max_yaw_step;
+    fx_t cam_z_min;
+    fx_t cam_z_max;
+    fx_t cam_adapt_up;
+    fx_t cam_adapt_down;
+    fx_t cam_gain_min;
+    fx_t cam_gain_max;
+    fx_t fc_hover;           /* hover thrust as a fraction of full thrust */
+    uint32_t period_ms;      /* coverage step period */
+    uint32_t pose_timeout_ms;
+    uint32_t nb_timeout_ms;
+    uint32_t fc_timeout_ms;
+} qd_settings_t;
+
+typedef struct {
+    uint8_t id;              /* 0: free slot */
+    cam_pose_t pose;
+    uint64_t time;           /* node time of reception */
+} qd_nb_t;
+
+typedef struct {
+    uint32_t can_rx;
+    uint32_t can_bad_frame;  /* reported by the transport (HAL) */
+    uint32_t can_bad_field;
+    uint32_t can_unknown;
+    uint32_t can_tx_dropped;
+    uint32_t storage_errors;
+} qd_can_counters_t;
+
+typedef struct {
+    qd_io_t io;
+    nl_link_t link;
+    uint8_t sysid;
+    uint8_t lockstep;
+    uint8_t armed;
+    uint8_t tick_pending;
+    uint8_t time_valid;
+    uint8_t have_pose;
+    uint8_t have_wp;
+    uint8_t pid_running;
+    uint8_t cmd_seq;
+    uint8_t node_flags;
+    uint8_t fc_status;
+    uint8_t n_in;            /* neighbours given to the last step */
+    uint64_t boot_mono;
+    uint64_t now;
+    uint64_t next_step;
+    uint64_t next_pid;
+    uint64_t next_hb;
+    uint64_t pose_time;
+    uint64_t fc_time;
+    cam_pose_t pose;         /* latest Vicon pose, East-North-Up */
+    cam_pose_t waypoint;
+    int16_t fc_att[3];       /* FC_STATE_ATT roll, pitch, yaw (raw) */
+    uint16_t fc_battery;     /* FC_STATE_RATE battery (raw, mV) */
+    uint32_t sat;
+    qd_settings_t set;
+    qd_can_counters_t can;
+    pid_config_t pid_cfg;
+    pid_state_t pid_st;
+    pid_output_t pid_out;
+    cam_config_t cfg;
+    cam_state_t st;
+    cam_work_t work;
+    cam_output_t out;
+    cam_pose_t nbin[QD_MAX_NB];
+    uint8_t nbin_id[QD_MAX_NB];
+    qd_nb_t nb[QD_MAX_NB];
+} qd_node_t;
+
+/* Defaults: pid_config_defaults, the reference's StepRule defaults, 1 Hz,
+ * hover at half thrust. */
+void qd_default_settings(qd_settings_t *s);
+
+/* The Sec. 6.4 camera problem with the step rule of s (cam_config_init's
+ * result). */
+int qd_camera_config(cam_config_t *c, const qd_settings_t *s);
+
+void qd_init(qd_node_t *n, const qd_io_t *io, uint8_t sysid, int lockstep, int armed,
+             int insecure, const uint8_t *key, uint64_t mono_us);
+size_t qd_radio_bytes(qd_node_t *n, const uint8_t *buf, size_t len, uint64_t mono_us);
+void qd_radio_idle(qd_node_t *n, uint64_t mono_us);
+void qd_can_frame(qd_node_t *n, const can_frame_t *f);
+void qd_can_transport_errors(qd_node_t *n, uint32_t errors);
+void qd_run(qd_node_t *n, uint64_t mono_us);
+uint32_t qd_idle_us(const qd_node_t *n, uint64_t mono_us);
+
+#endif /* COVCTL_NODE_QUAD_H */
