@@ -23,15 +23,13 @@ int f32_to_fixed(uint32_t bits, unsigned frac, int64_t lo, int64_t hi, int64_t *
         mant |= 0x800000U;
         shift = (int)exp_field - 150 + (int)frac;
     }
-    if (mant == 0U) {
-        mag = 0;
+    if (mant == 0U || shift < -40) {
+        mag = 0; /* zero, or below half an LSB */
     } else if (shift >= 0) {
         if (shift > 38) {
             return -1; /* >= 2^62: out of any range we accept */
         }
         mag = mant << (unsigned)shift;
-    } else if (shift < -40) {
-        mag = 0; /* below half an LSB */
     } else {
         unsigned s = (unsigned)(-shift);
         uint64_t q = mant >> s;

@@ -135,7 +135,7 @@ static int param_at(sb_settings_t *s, unsigned idx, char name[17], int32_t **val
         return -1;
     }
     k = idx - N_SCALARS;
-    for (a = 0; a < N_ARRAYS && k >= arrays[a].count; a++) {
+    for (a = 0; a + 1U < N_ARRAYS && k >= arrays[a].count; a++) { /* idx < N_PARAMS */
         k -= arrays[a].count;
     }
     len = strlen(arrays[a].prefix);
@@ -343,7 +343,6 @@ static sb_nb_t *nb_slot(sb_node_t *n, uint8_t id)
         uint64_t t;
         if (n->nb[i].id == 0U) {
             oldest = i;
-            oldest_t = 0;
             break;
         }
         t = n->nb[i].rb_time > n->nb[i].ahat_time ? n->nb[i].rb_time : n->nb[i].ahat_time;
@@ -413,6 +412,7 @@ static unsigned gather_neighbours(sb_node_t *n)
         }
         /* insertion by (range, id) */
         j = nc;
+        /* cppcheck-suppress uninitvar ; cand[0 .. nc-1] are written, j - 1 < nc */
         while (j > 0U && (n->nb[cand[j - 1U]].range_mm > e->range_mm ||
                           (n->nb[cand[j - 1U]].range_mm == e->range_mm &&
                            n->nb[cand[j - 1U]].id > e->id))) {
@@ -423,6 +423,7 @@ static unsigned gather_neighbours(sb_node_t *n)
         nc++;
     }
     cnt = nc < COV_MAX_NEIGHBOURS ? nc : COV_MAX_NEIGHBOURS;
+    /* cppcheck-suppress knownConditionTrueFalse ; cnt counts the fresh neighbours, not always 0 */
     for (i = 1; i < cnt; i++) { /* the chosen ones by id */
         uint8_t c = cand[i];
         j = i;
@@ -432,6 +433,7 @@ static unsigned gather_neighbours(sb_node_t *n)
         }
         cand[j] = c;
     }
+    /* cppcheck-suppress knownConditionTrueFalse ; as above: cnt is not always 0 */
     for (i = 0; i < cnt; i++) {
         const sb_nb_t *e = &n->nb[cand[i]];
         cov_neighbour_t *o = &n->nbin[i];
@@ -462,7 +464,7 @@ static void send_ahat(sb_node_t *n)
 {
     mavlink_covctl_ahat_t a;
     unsigned k;
-    uint8_t buf[8];
+    uint8_t buf[8] = {0};
     memset(&a, 0, sizeof a);
     a.step = n->st.steps;
     a.epoch = (uint8_t)(n->st.steps & 0xFFU);
@@ -632,7 +634,7 @@ static void control_step(sb_node_t *n)
 static void motor_task(sb_node_t *n)
 {
     struct swarmbot_motor_motor_cmd_t m;
-    uint8_t buf[8];
+    uint8_t buf[8] = {0};
     int go = n->armed && n->have_wp && n->have_pose &&
              fresh(n, n->pose_time, n->set.pose_timeout_ms);
     memset(&m, 0, sizeof m);

@@ -116,7 +116,9 @@ class StreamBus(can.BusABC):
                 return None, False
             chunk = os.read(self.fd, 4096)
             if not chunk:
-                return None, False
+                # python-can's recv() would call us again at once: a closed
+                # stream is an error of the interface, not "no frame yet"
+                raise can.CanOperationError(f"CAN stream on fd {self.fd} closed by its peer")
             self.pending += self.decoder.feed(chunk)
         f = self.pending.pop(0)
         return (

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.protocol import can_db, can_stream, mavlink_dialect, ned
+from hil.protocol.mav_parse import parse_all
 from tests.firmware.build_helpers import REPO, describe, make
 
 NODE_SAN = REPO / "build" / "node" / "host-san" / "swarmbot"
@@ -133,7 +134,7 @@ class Node:
                 data = b""
             self.radio_log += data
             now = time.time()
-            for m in self.rx.parse_buffer(data) or []:
+            for m in parse_all(self.rx, data):
                 self.tlog.append((now, m.get_msgbuf()))
                 out.msgs.append(m)
         return out

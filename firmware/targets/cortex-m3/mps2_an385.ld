@@ -4,7 +4,10 @@
  * The regions are the node's budget, not the board's (4 MB each): 64 KB of
  * code and 16 KB of RAM, so a node that outgrows them fails to link.  The
  * 1 KB NVRAM region stands for the robot's non-volatile storage (EEPROM or
- * FRAM on a real board); it is not part of the RAM budget.
+ * FRAM on a real board); it is not part of the RAM budget.  It is a COPY
+ * (not allocated) section: no program header covers it, so loading the ELF
+ * leaves it alone and a loader can provision it (QEMU: -device loader,
+ * file=nv.bin,addr=0x20100000), as a flashing tool writes the EEPROM.
  */
 MEMORY
 {
@@ -33,30 +36,30 @@ SECTIONS
 
     .data :
     {
-        _sdata = .;
+        cm3_data_start = .;
         *(.data*)
         . = ALIGN(4);
-        _edata = .;
+        cm3_data_end = .;
     } > RAM AT > FLASH
-    _sidata = LOADADDR(.data);
+    cm3_data_load = LOADADDR(.data);
 
     .bss (NOLOAD) :
     {
-        _sbss = .;
+        cm3_bss_start = .;
         *(.bss*)
         *(COMMON)
         . = ALIGN(4);
-        _ebss = .;
+        cm3_bss_end = .;
     } > RAM
 
     .stack (NOLOAD) :
     {
         . = ALIGN(8);
         . = . + STACK_SIZE;
-        _estack = .;
+        cm3_stack_top = .;
     } > RAM
 
-    .nvram (NOLOAD) :
+    .nvram (COPY) :
     {
         *(.nvram)
     } > NVRAM

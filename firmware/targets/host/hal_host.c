@@ -16,8 +16,9 @@
  * Writes block for at most 1 s (the harness reads every link), then drop
  * and count.  The node exits when the radio link reaches end of file.
  */
-#define _DEFAULT_SOURCE /* cfmakeraw */
-#define _POSIX_C_SOURCE 200809L
+/* Feature-test macros are the application's to define (POSIX), not reserved use. */
+#define _DEFAULT_SOURCE /* cfmakeraw */ /* NOLINT(bugprone-reserved-identifier,cert-dcl37-c) */
+#define _POSIX_C_SOURCE 200809L /* NOLINT(bugprone-reserved-identifier,cert-dcl37-c) */
 
 #include <errno.h>
 #include <fcntl.h>
@@ -50,7 +51,7 @@ static size_t can_in_off;
 
 static void die_usage(const char *why)
 {
-    fprintf(stderr, "swarmbot: %s\n"
+    (void)fprintf(stderr, "swarmbot: %s\n"
             "usage: swarmbot --id N --radio PATH|fd:N --can PATH|fd:N [--storage FILE]\n"
             "                [--key-file FILE] [--lockstep] [--armed] [--insecure]\n", why);
 }
@@ -120,17 +121,17 @@ static int load_key(const char *path, uint8_t key[HAL_KEY_LEN])
     int hi = -1;
     FILE *fp = fopen(path, "r");
     if (fp == NULL) {
-        fprintf(stderr, "swarmbot: cannot open key file %s: %s\n", path, strerror(errno));
+        (void)fprintf(stderr, "swarmbot: cannot open key file %s: %s\n", path, strerror(errno));
         return -1;
     }
     if (fstat(fileno(fp), &st) != 0 || (st.st_mode & 077) != 0) {
-        fprintf(stderr, "swarmbot: key file %s must not be accessible to group or others "
+        (void)fprintf(stderr, "swarmbot: key file %s must not be accessible to group or others "
                         "(chmod 600)\n", path);
-        fclose(fp);
+        (void)fclose(fp);
         return -1;
     }
     n = fread(text, 1, sizeof text - 1U, fp);
-    fclose(fp);
+    (void)fclose(fp);
     for (i = 0; i < n; i++) {
         int v = hexval((unsigned char)text[i]);
         if (v < 0) {
@@ -152,7 +153,7 @@ static int load_key(const char *path, uint8_t key[HAL_KEY_LEN])
         }
     }
     if (got != HAL_KEY_LEN || hi >= 0) {
-        fprintf(stderr, "swarmbot: key file %s must hold exactly 64 hex digits\n", path);
+        (void)fprintf(stderr, "swarmbot: key file %s must hold exactly 64 hex digits\n", path);
         return -1;
     }
     return 0;
@@ -221,14 +222,15 @@ int hal_init(int argc, char **argv, hal_boot_t *boot)
     radio_fd = open_link(radio);
     can_fd = open_link(can);
     if (radio_fd < 0 || can_fd < 0) {
-        fprintf(stderr, "swarmbot: cannot open %s: %s\n", radio_fd < 0 ? radio : can,
+        (void)fprintf(stderr, "swarmbot: cannot open %s: %s\n", radio_fd < 0 ? radio : can,
                 strerror(errno));
         return -1;
     }
     if (storage != NULL) {
         storage_fd = open_storage(storage);
         if (storage_fd < 0) {
-            fprintf(stderr, "swarmbot: cannot open storage %s: %s\n", storage, strerror(errno));
+            (void)fprintf(stderr, "swarmbot: cannot open storage %s: %s\n", storage,
+                          strerror(errno));
             return -1;
         }
     }
