@@ -33,6 +33,45 @@ class ScenarioError(ValueError):
 
 
 @dataclass(frozen=True)
+class Fault:
+    """One scheduled fault of the HIL run: ``kill`` stops a robot's node
+    (SIGKILL) at ``at_s``; ``revive`` starts it again; ``signal`` sends it a
+    signal (e.g. SIGSEGV), an unscheduled-crash drill."""
+
+    robot: int  # robot id, 1..count
+    action: str  # "kill" | "revive" | "signal"
+    at_s: float
+    signal: str = ""
+
+
+FAULT_ACTIONS = ("kill", "revive", "signal")
+
+
+@dataclass(frozen=True)
+class HilConfig:
+    """What the hardware-in-the-loop run (hil/hil_run.py) needs beyond the
+    coverage set-up: the [hil] table of a scenario; every field optional."""
+
+    tick_ms: int = 20  # harness tick; the overhead camera runs at 1000 / tick_ms Hz
+    ir_range: float = math.inf  # m
+    ir_range_noise: float = 0.0  # m, standard deviation
+    ir_bearing_noise: float = 0.0  # rad, standard deviation
+    ir_rate_hz: float = 10.0  # IR range/bearing updates
+    ir_loss: float = 0.0  # probability that one IR frame is lost
+    camera_noise: float = 0.0  # m, standard deviation per axis
+    camera_heading_noise: float = 0.0  # rad
+    camera_latency_ms: int = 0
+    camera_dropout: float = 0.0  # probability that one pose message is lost
+    wheel_max: float = 0.2  # m/s, wheel-speed limit of the motor board
+    actuator_noise: float = 0.0  # relative standard deviation of each wheel's speed
+    can_bitrate: int = 500_000  # bit/s of each robot's on-board bus
+    can_loss: float = 0.0  # probability that one CAN frame is lost on the wire
+    radio_loss: float = 0.0  # probability that one radio message to a node is lost
+    radio_bit_error: float = 0.0  # probability that one radio message gets a bit flipped
+    faults: tuple[Fault, ...] = ()
+
+
+@dataclass(frozen=True)
 class CoverageScenario:
     """An Algorithm 1 scenario (thesis Secs. 4.8 and 5.3)."""
 
@@ -52,6 +91,7 @@ class CoverageScenario:
     sensing_range: float
     dt: float = 1.0  # seconds per control step
     extra: dict[str, Any] = field(default_factory=dict)
+    hil: HilConfig = field(default_factory=lambda: HilConfig())
 
     def start_positions(self, seed: int | None = None) -> FArray:
         """Explicit positions, or ``n_robots`` seeded uniform draws inside the
@@ -71,7 +111,7 @@ class CoverageScenario:
 
 
 _TOP = {"name", "algorithm", "description", "thesis_section", "steps", "seed",
-        "environment", "basis", "sensory", "controller", "robots", "dynamics"}
+        "environment", "basis", "sensory", "controller", "robots", "dynamics", "hil"}
 _SECTIONS: dict[str, set[str]] = {
     "environment": {"polygon"},
     "basis": {"grid", "centers", "sigma"},
@@ -79,7 +119,12 @@ _SECTIONS: dict[str, set[str]] = {
     "controller": {"gamma", "zeta", "a_min", "pitch", "weighting", "forget_shift"},
     "robots": {"count", "positions", "start_margin", "sensing_range"},
     "dynamics": {"model", "k_p", "max_step", "dt"},
+    "hil": {"tick_ms", "ir_range", "ir_range_noise", "ir_bearing_noise", "ir_rate_hz", "ir_loss",
+            "camera_noise", "camera_heading_noise", "camera_latency_ms", "camera_dropout",
+            "wheel_max", "actuator_noise", "can_bitrate", "can_loss", "radio_loss",
+            "radio_bit_error", "faults"},
 }
+_FAULT_KEYS = {"robot", "action", "at_s", "signal"}
 
 
 class _Reader:
@@ -264,6 +309,7 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
     model = dyn.get("model", "integrator")
     if model != "integrator":
         raise r.err("dynamics.model", f"'integrator', got {model!r}")
+    hil = _hil(r, n)
     return CoverageScenario(
         name=name,
         path=path,
@@ -280,6 +326,63 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
         max_step=r.number(dyn, "dynamics", "max_step", default=0.05, lo=0.0, lo_open=True),
         sensing_range=rng_,
         dt=r.number(dyn, "dynamics", "dt", default=1.0, lo=0.0, lo_open=True),
+        hil=hil,
+    )
+
+
+def _hil(r: _Reader, n_robots: int) -> HilConfig:
+    """The optional [hil] table."""
+    h = r.section("hil", required=False)
+    d = HilConfig()
+    faults: list[Fault] = []
+    raw = h.get("faults", [])
+    if not isinstance(raw, list):
+        raise r.err("hil.faults", "a list of {robot, action, at_s} tables")
+    for k, f in enumerate(raw):
+        name = f"hil.faults[{k}]"
+        if not isinstance(f, dict):
+            raise r.err(name, "a table {robot, action, at_s}")
+        unknown = set(f) - _FAULT_KEYS
+        if unknown:
+            raise r.err(f"{name}.{sorted(unknown)[0]}",
+                        f"one of {sorted(_FAULT_KEYS)} (unknown key)")
+        action = f.get("action")
+        if action not in FAULT_ACTIONS:
+            raise r.err(f"{name}.action", f"one of {list(FAULT_ACTIONS)}, got {action!r}")
+        sig = f.get("signal", "")
+        if action == "signal":
+            import signal as _signal
+
+            if not isinstance(sig, str) or not hasattr(_signal, sig) or not sig.startswith("SIG"):
+                raise r.err(f"{name}.signal", f"a signal name such as 'SIGSEGV', got {sig!r}")
+        elif "signal" in f:
+            raise r.err(f"{name}.signal", "no signal unless action = 'signal'")
+        faults.append(Fault(robot=r.integer(f, name, "robot", lo=1, hi=n_robots),
+                            action=str(action), at_s=r.number(f, name, "at_s", lo=0.0),
+                            signal=str(sig)))
+    faults.sort(key=lambda x: (x.at_s, x.robot))
+    return HilConfig(
+        tick_ms=r.integer(h, "hil", "tick_ms", default=d.tick_ms, lo=1, hi=1000),
+        ir_range=r.number(h, "hil", "ir_range", default=d.ir_range, lo=0.0, lo_open=True,
+                          hi=65.535) if "ir_range" in h else d.ir_range,
+        ir_range_noise=r.number(h, "hil", "ir_range_noise", default=0.0, lo=0.0),
+        ir_bearing_noise=r.number(h, "hil", "ir_bearing_noise", default=0.0, lo=0.0),
+        ir_rate_hz=r.number(h, "hil", "ir_rate_hz", default=d.ir_rate_hz, lo=0.0, lo_open=True,
+                            hi=1000.0),
+        ir_loss=r.number(h, "hil", "ir_loss", default=0.0, lo=0.0, hi=1.0),
+        camera_noise=r.number(h, "hil", "camera_noise", default=0.0, lo=0.0),
+        camera_heading_noise=r.number(h, "hil", "camera_heading_noise", default=0.0, lo=0.0),
+        camera_latency_ms=r.integer(h, "hil", "camera_latency_ms", default=0, lo=0, hi=10000),
+        camera_dropout=r.number(h, "hil", "camera_dropout", default=0.0, lo=0.0, hi=1.0),
+        wheel_max=r.number(h, "hil", "wheel_max", default=d.wheel_max, lo=0.0, lo_open=True,
+                           hi=1.0),
+        actuator_noise=r.number(h, "hil", "actuator_noise", default=0.0, lo=0.0, hi=1.0),
+        can_bitrate=r.integer(h, "hil", "can_bitrate", default=d.can_bitrate, lo=10_000,
+                              hi=1_000_000),
+        can_loss=r.number(h, "hil", "can_loss", default=0.0, lo=0.0, hi=1.0),
+        radio_loss=r.number(h, "hil", "radio_loss", default=0.0, lo=0.0, hi=1.0),
+        radio_bit_error=r.number(h, "hil", "radio_bit_error", default=0.0, lo=0.0, hi=1.0),
+        faults=tuple(faults),
     )
 
 

@@ -1,0 +1,212 @@
+"""The shadow check of a HIL run: for every control step of every node, the
+float64 reference (hil/reference/coverage.py) re-runs the step on exactly
+the inputs that node decoded, as its telemetry reports them (COVCTL_STEP:
+position, phi; COVCTL_STEP_NB: the neighbour positions as it computed them
+from range and bearing; COVCTL_NB_AHAT: the neighbour a-hats it used), from
+the node's own prior a-hat (COVCTL_AHAT), with the coverage parameters the
+node reported (PARAM_VALUE).  Per-step deviations are recorded; the run
+fails when one exceeds 1 mm (centroid), 0.1 % (a-hat, with a 1e-3 absolute
+floor) or 0.1 % (cell area)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from hil.coverage_params import EDGE_EPS_M, CoverageParams, Integration, Weighting
+from hil.qformat import FX_ONE
+from hil.reference import coverage as ref
+
+FArray = npt.NDArray[np.float64]
+
+CENTROID_TOL_M = 1e-3
+A_HAT_REL_TOL = 1e-3
+A_HAT_ABS_TOL = 1e-3
+AREA_REL_TOL = 1e-3
+NB_VORONOI = 2
+NB_AHAT_USED = 1
+
+
+def _fx(v: float) -> float:
+    """A PARAM_VALUE of a Q16.16 quantity back to its exact value."""
+    return round(float(v) * FX_ONE) / FX_ONE
+
+
+def params_from_node(values: dict[str, float]) -> CoverageParams:
+    """The coverage parameters in force on a node, from its PARAM_VALUEs
+    (REAL32 holds every Q16.16 value of these ranges exactly)."""
+    n_env = int(values["ENV_N"])
+    m = int(values["BAS_M"])
+    env = np.array([[_fx(values[f"ENV_X{k}"]), _fx(values[f"ENV_Y{k}"])] for k in range(n_env)])
+    mu = np.array([[_fx(values[f"BAS_X{k}"]), _fx(values[f"BAS_Y{k}"])] for k in range(m)])
+    sigma = np.array([_fx(values[f"BAS_S{k}"]) for k in range(m)])
+    return CoverageParams(
+        env=env, mu=mu, sigma=sigma, gamma=_fx(values["COV_GAMMA"]),
+        zeta=_fx(values["COV_ZETA"]), a_min=_fx(values["COV_AMIN"]),
+        pitch=_fx(values["COV_PITCH"]),
+        weighting=Weighting(int(values["COV_WEIGHTING"])),
+        forget_shift=int(values["COV_FORGET"]),
+        integration=Integration(int(values["COV_INTEGRATION"])),
+    )
+
+
+@dataclass
+class Deviation:
+    robot: int
+    step: int
+    t_s: float
+    centroid_m: float
+    a_hat_rel: float
+    a_hat_abs: float
+    area_rel: float
+    n_nb: int
+    passed: bool
+
+
+@dataclass
+class StepRecord:
+    """What one node step reported, for the run's time series."""
+
+    robot: int
+    step: int
+    t_s: float
+    pos: FArray
+    waypoint: FArray
+    centroid: FArray
+    a_hat: FArray
+    voronoi_ids: list[int]
+    n_nb: int
+    flags: int
+    sat_total: int
+
+
+@dataclass
+class ShadowCheck:
+    """The shadow check of every node of a run."""
+
+    params: CoverageParams | None = None
+    states: dict[int, ref.RobotState] = field(default_factory=dict)
+    last_step: dict[int, int] = field(default_factory=dict)
+    deviations: list[Deviation] = field(default_factory=list)
+    records: list[StepRecord] = field(default_factory=list)
+    skipped_rc: int = 0  # steps the node reported as failed (rc != 0)
+    ambiguous: int = 0  # a ~EDGE_EPS edge decided differently: not compared
+    incomplete: int = 0  # telemetry of a step missing a part
+    restarts: int = 0
+    failures: int = 0
+
+    def state(self, robot: int) -> ref.RobotState:
+        assert self.params is not None
+        if robot not in self.states:
+            self.states[robot] = ref.RobotState.initial(self.params)
+        return self.states[robot]
+
+    def feed(self, robot: int, msgs: list[Any], t_s: float) -> None:
+        """One tick's messages from one node."""
+        steps = [m for m in msgs if m.get_type() == "COVCTL_STEP"]
+        if not steps:
+            return
+        if self.params is None:
+            raise RuntimeError("shadow check: the node's parameters are not known")
+        for st in steps:
+            self._step(robot, st, msgs, t_s)
+
+    def _step(self, robot: int, st: Any, msgs: list[Any], t_s: float) -> None:
+        p = self.params
+        assert p is not None
+        k = int(st.step)
+        if k <= self.last_step.get(robot, 0):
+            # the node restarted: its learning state began again
+            self.states[robot] = ref.RobotState.initial(p)
+            self.restarts += 1
+        self.last_step[robot] = k
+        if st.rc != 0:
+            self.skipped_rc += 1
+            return
+        nbs = sorted((m for m in msgs if m.get_type() == "COVCTL_STEP_NB" and m.step == k),
+                     key=lambda m: m.first)
+        ahs = {m.id: m for m in msgs if m.get_type() == "COVCTL_NB_AHAT" and m.step == k}
+        own = [m for m in msgs if m.get_type() == "COVCTL_AHAT" and m.step == k]
+        ids: list[int] = []
+        nb_pos: list[list[float]] = []
+        nb_ah: list[FArray | None] = []
+        vor: list[bool] = []
+        missing = 0
+        for msg in nbs:
+            for i in range(msg.count):
+                ids.append(int(msg.id[i]))
+                nb_pos.append([msg.x[i] / FX_ONE, msg.y[i] / FX_ONE])
+                vor.append(bool(msg.flags[i] & NB_VORONOI))
+                a = ahs.get(msg.id[i]) if msg.flags[i] & NB_AHAT_USED else None
+                missing += int(bool(msg.flags[i] & NB_AHAT_USED) and a is None)
+                nb_ah.append(None if a is None else np.array(a.a_hat[: p.m]) / FX_ONE)
+        if len(ids) != st.n_nb or not own or missing:
+            self.incomplete += 1
+            return
+        fw_a = np.array(own[0].a_hat[: p.m]) / FX_ONE
+        pos = np.array([st.pos_x, st.pos_y]) / FX_ONE
+        rs = self.state(robot)
+        r = ref.step(p, rs, pos, st.phi / FX_ONE, np.array(nb_pos).reshape(-1, 2), nb_ah)
+        centroid = np.array([st.centroid_x, st.centroid_y]) / FX_ONE
+        self.records.append(StepRecord(
+            robot, k, t_s, pos, np.array([st.waypoint_x, st.waypoint_y]) / FX_ONE, centroid,
+            fw_a.copy(), [j for j, v in zip(ids, vor, strict=True) if v], len(ids),
+            int(st.cov_flags), int(st.sat_total)))
+        rs.a_hat = fw_a.copy()  # continue from the node's own state
+        if not np.array_equal(np.array(vor, dtype=bool), r.cell.voronoi):
+            amb = np.abs(r.cell.edge_len - EDGE_EPS_M) < 1e-4
+            if np.any((np.array(vor, dtype=bool) != r.cell.voronoi) & ~amb):
+                self.failures += 1
+                self.deviations.append(Deviation(robot, k, t_s, float("nan"), float("nan"),
+                                                 float("nan"), float("nan"), len(ids), False))
+            else:
+                self.ambiguous += 1
+            return
+        dc = float(np.hypot(*(centroid - r.sums.centroid)))
+        err = np.abs(fw_a - r.a_hat)
+        rel = err / np.maximum(np.abs(r.a_hat), 1e-300)
+        area = st.cell_area / 2.0**32
+        da = abs(area - r.area) / r.area if r.area > 0 else 0.0
+        a_bad = bool(np.any((rel > A_HAT_REL_TOL) & (err > A_HAT_ABS_TOL)))
+        ok = dc <= CENTROID_TOL_M and not a_bad and da <= AREA_REL_TOL
+        if not ok:
+            self.failures += 1
+        self.deviations.append(Deviation(robot, k, t_s, dc, float(rel.max()), float(err.max()),
+                                         da, len(ids), ok))
+
+    @property
+    def steps_compared(self) -> int:
+        return sum(1 for d in self.deviations if np.isfinite(d.centroid_m))
+
+    @property
+    def passed(self) -> bool:
+        return self.failures == 0 and self.incomplete == 0 and self.steps_compared > 0
+
+    def summary(self) -> dict[str, Any]:
+        ok = [d for d in self.deviations if np.isfinite(d.centroid_m)]
+
+        def worst(attr: str) -> dict[str, Any]:
+            if not ok:
+                return {"value": None}
+            d = max(ok, key=lambda x: getattr(x, attr))
+            return {"value": getattr(d, attr), "robot": d.robot, "step": d.step}
+
+        return {
+            "steps_compared": self.steps_compared,
+            "nodes_compared": len({d.robot for d in ok}),
+            "max_centroid_dev_m": worst("centroid_m"),
+            "max_a_hat_rel": worst("a_hat_rel"),
+            "max_a_hat_abs": worst("a_hat_abs"),
+            "max_area_rel": worst("area_rel"),
+            "failures": self.failures,
+            "ambiguous_voronoi_steps": self.ambiguous,
+            "incomplete_telemetry_steps": self.incomplete,
+            "failed_steps_rc": self.skipped_rc,
+            "restarts_seen": self.restarts,
+            "tolerances": {"centroid_m": CENTROID_TOL_M, "a_hat_rel": A_HAT_REL_TOL,
+                           "a_hat_abs": A_HAT_ABS_TOL, "area_rel": AREA_REL_TOL},
+            "passed": self.passed,
+        }
