@@ -1,0 +1,61 @@
+"""Worst-case stack of the node programs on Cortex-M3 fits their stack region.
+
+The node sources are compiled exactly as mk/node.mk and mk/quad.mk compile
+them for Cortex-M3, plus -fcallgraph-info=su; the deepest path of the call
+graph from main (frame sizes from -fstack-usage) must leave room for the
+libgcc helpers it reaches and one exception frame inside the linker
+script's 1,536-byte stack.  No recursion (an acyclic graph) is part of it.
+"""
+
+from __future__ import annotations
+
+import shlex
+from pathlib import Path
+
+import pytest
+
+from tests.firmware.build_helpers import REPO, describe, make, require_tool, run
+from tools.bench import deepest_path, load_call_graph
+
+STACK_REGION = 1536  # firmware/targets/cortex-m3/mps2_an385.ld
+# libgcc 64-bit division (__aeabi_uldivmod 16 + __udivmoddi4 32, measured from
+# the linked image by tools/bench.py) and an interrupt's stacked frame with
+# its handler (8 words + a small handler frame)
+RESERVE = 48 + 96
+
+# program -> (make variable with its Cortex-M3 flags, make variable with its sources)
+PROGRAMS = {
+    "swarmbot": ("NODE_CM3_CFLAGS", "NODE_ALL_SRC"),
+    "quad": ("QUAD_CM3_CFLAGS", "QUAD_ALL_SRC"),
+}
+
+
+def make_var(name: str) -> list[str]:
+    proc = run(["make", "-s", "--no-print-directory", "--eval", "print-%: ; @echo $($*)",
+                f"print-{name}"])
+    assert proc.returncode == 0, describe(proc)
+    return shlex.split(proc.stdout.strip())
+
+
+@pytest.mark.parametrize("program", sorted(PROGRAMS))
+def test_worst_case_stack_fits(program: str, tmp_path: Path) -> None:
+    gcc = require_tool("arm-none-eabi-gcc")
+    proc = make("protocol")
+    assert proc.returncode == 0, describe(proc)
+    flags_var, sources_var = PROGRAMS[program]
+    flags = make_var(flags_var)
+    sources = make_var(sources_var)
+    assert any(src.endswith("_main.c") for src in sources)
+    assert "-fstack-usage" in flags
+    for src in [*sources, "firmware/targets/cortex-m3/hal_cm3.c"]:
+        obj = tmp_path / (Path(src).stem + ".o")
+        p = run([gcc, *flags, "-fcallgraph-info=su", "-c", str(REPO / src), "-o", str(obj)])
+        assert p.returncode == 0, describe(p)
+    nodes = load_call_graph(tmp_path)
+    roots = [k for k, v in nodes.items() if v.name == "main"]
+    assert len(roots) == 1
+    depth, path, _ = deepest_path(nodes, roots[0])
+    assert depth + RESERVE <= STACK_REGION, (
+        f"{program}: {depth} B deepest ({' -> '.join(path)}) + {RESERVE} B reserve "
+        f"> {STACK_REGION} B stack"
+    )
