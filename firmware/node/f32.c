@@ -95,3 +95,14 @@ uint32_t f32_from_fixed(int64_t v, unsigned frac)
     }
     return sign | ((uint32_t)exp_field << 23) | (uint32_t)(m & 0x7FFFFFU);
 }
+
+int f32_to_int(uint32_t bits, int32_t lo, int32_t hi, int32_t *out)
+{
+    int64_t v;
+    if (f32_to_fixed(bits, 16U, (int64_t)lo * 65536, (int64_t)hi * 65536, &v) != 0 ||
+        (v & 0xFFFF) != 0) {
+        return -1;
+    }
+    *out = (int32_t)(v / 65536);
+    return 0;
+}

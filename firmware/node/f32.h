@@ -22,6 +22,11 @@ int f32_is_special(uint32_t bits);
  * infinity, or out of [lo, hi]; *out unchanged). */
 int f32_to_fixed(uint32_t bits, unsigned frac, int64_t lo, int64_t hi, int64_t *out);
 
+/* An integral value in [lo, hi]: 0 and *out set, or -1 (NaN, infinity, a
+ * fraction, or out of range; *out unchanged).  PARAM_SET carries integers
+ * as REAL32. */
+int f32_to_int(uint32_t bits, int32_t lo, int32_t hi, int32_t *out);
+
 /* The binary32 nearest to v / 2^frac (frac 0..62). */
 uint32_t f32_from_fixed(int64_t v, unsigned frac);
 

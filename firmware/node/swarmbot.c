@@ -748,18 +748,6 @@ static int for_us(const sb_node_t *n, uint8_t sys, uint8_t comp)
     return sys == n->sysid && (comp == 0U || comp == SB_COMPID);
 }
 
-/* Integral float -> integer in [lo, hi]. */
-static int f32_int(uint32_t bits, int32_t lo, int32_t hi, int32_t *out)
-{
-    int64_t v;
-    if (f32_to_fixed(bits, 16U, (int64_t)lo * 65536, (int64_t)hi * 65536, &v) != 0 ||
-        (v & 0xFFFF) != 0) {
-        return -1;
-    }
-    *out = (int32_t)(v / 65536);
-    return 0;
-}
-
 static void handle_param_set(sb_node_t *n, const mavlink_message_t *msg)
 {
     mavlink_param_set_t p;
@@ -795,7 +783,7 @@ static void handle_param_set(sb_node_t *n, const mavlink_message_t *msg)
             }
             *v = (int32_t)val;
         } else {
-            if (f32_int(bits, lo, hi, &iv) != 0) {
+            if (f32_to_int(bits, lo, hi, &iv) != 0) {
                 n->link.cnt.bad_field++;
                 send_param(n, idx);
                 return;
@@ -869,7 +857,7 @@ static void handle_command(sb_node_t *n, const mavlink_message_t *msg)
     }
     persist_signing(n);
     MAV_GET_F32(&c.param1, &bits);
-    if (f32_int(bits, -1000000, 1000000, &p1) != 0) {
+    if (f32_to_int(bits, -1000000, 1000000, &p1) != 0) {
         n->link.cnt.bad_field++;
         command_ack(n, msg, c.command, MAV_RESULT_DENIED);
         return;
