@@ -1,0 +1,121 @@
+"""Geometry the console draws: Voronoi cells of the robots it knows (shapely),
+a quad-rotor's circular field of view, the estimated sensory function
+phi_hat(q) = K(q)^T a_hat and the coverage cost H."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely.geometry import MultiPoint, Point, Polygon
+
+FArray = npt.NDArray[np.float64]
+
+
+def voronoi_cells(env: Polygon, points: FArray) -> list[Polygon]:
+    """The Voronoi cell of each point (n x 2) clipped to ``env``, in input
+    order; coincident points share their cell (the first keeps it, the others
+    get an empty polygon)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    n = pts.shape[0]
+    if n == 0:
+        return []
+    if n == 1:
+        return [env]
+    minx, miny, maxx, maxy = env.bounds
+    span = max(maxx - minx, maxy - miny, float(np.ptp(pts, axis=0).max()), 1.0)
+    frame = shapely.box(min(minx, pts[:, 0].min()) - 10 * span,
+                        min(miny, pts[:, 1].min()) - 10 * span,
+                        max(maxx, pts[:, 0].max()) + 10 * span,
+                        max(maxy, pts[:, 1].max()) + 10 * span)
+    regions = shapely.get_parts(shapely.voronoi_polygons(
+        MultiPoint([tuple(p) for p in pts]), extend_to=frame, ordered=True))
+    cells: list[Polygon] = [Polygon() for _ in range(n)]
+    if len(regions) != n:  # coincident points: match regions to points by location
+        tree = shapely.STRtree(regions)
+        owner = tree.query(shapely.points(pts), predicate="intersects")
+        seen: set[int] = set()
+        for i, k in zip(owner[0], owner[1], strict=True):
+            if int(k) in seen or not cells[int(i)].is_empty:
+                continue
+            seen.add(int(k))
+            clipped = regions[int(k)].intersection(env)
+            cells[int(i)] = clipped if isinstance(clipped, Polygon) else Polygon()
+        return cells
+    clipped = shapely.intersection(regions, env)
+    for i in range(n):
+        c = clipped[i]
+        cells[i] = c if isinstance(c, Polygon) else Polygon()
+    return cells
+
+
+def voronoi_neighbours(cells: Sequence[Polygon], min_edge: float = 1e-3) -> list[list[int]]:
+    """Pairs of cells sharing an edge longer than ``min_edge`` (the firmware's
+    1 mm rule), as neighbour lists."""
+    n = len(cells)
+    out: list[list[int]] = [[] for _ in range(n)]
+    live = [i for i in range(n) if not cells[i].is_empty]
+    if len(live) < 2:
+        return out
+    geoms = np.array([cells[i] for i in live], dtype=object)
+    tree = shapely.STRtree(geoms)
+    a, b = tree.query(geoms, predicate="intersects")
+    keep = a < b
+    a, b = a[keep], b[keep]
+    bounds = shapely.boundary(geoms)
+    shared = shapely.length(shapely.intersection(bounds[a], bounds[b]))
+    for i, j, length in zip(a, b, shared, strict=True):
+        if length > min_edge:
+            out[live[int(i)]].append(live[int(j)])
+            out[live[int(j)]].append(live[int(i)])
+    for lst in out:
+        lst.sort()
+    return out
+
+
+def fov_radius(z: float, half_angle: float) -> float:
+    """Radius on the ground of a downward camera's circular field of view at
+    height z (thesis Sec. 6.3: r = z tan(theta))."""
+    return max(0.0, z) * math.tan(half_angle)
+
+
+def fov_disc(x: float, y: float, z: float, half_angle: float) -> Polygon:
+    return Point(x, y).buffer(fov_radius(z, half_angle), quad_segs=32)
+
+
+def basis(mu: FArray, sigma: FArray, q: FArray) -> FArray:
+    """Gaussian basis K(q) (n x m), thesis form exp(-d^2 / 2 s^2) / (2 pi s^2)."""
+    d2 = ((q[:, None, :] - mu[None, :, :]) ** 2).sum(axis=2)
+    s2 = sigma[None, :] ** 2
+    return np.asarray(np.exp(-d2 / (2.0 * s2)) / (2.0 * np.pi * s2))
+
+
+def phi_hat(mu: FArray, sigma: FArray, a: FArray, q: FArray) -> FArray:
+    return basis(mu, sigma, q) @ a
+
+
+def grid(env: Polygon, nx: int, ny: int) -> tuple[FArray, FArray, float]:
+    """Cell centres of an nx x ny grid over env's bounds, the mask of those in
+    env, and the area of one grid cell."""
+    minx, miny, maxx, maxy = env.bounds
+    dx, dy = (maxx - minx) / nx, (maxy - miny) / ny
+    xs = minx + (np.arange(nx) + 0.5) * dx
+    ys = miny + (np.arange(ny) + 0.5) * dy
+    gx, gy = np.meshgrid(xs, ys)
+    q = np.column_stack([gx.ravel(), gy.ravel()])
+    inside = shapely.contains_xy(env, q[:, 0], q[:, 1])
+    return q, np.asarray(inside, dtype=np.float64), dx * dy
+
+
+def coverage_cost(q: FArray, weight: FArray, positions: FArray) -> float:
+    """H = sum over the Voronoi partition of 1/2 |q - p_i|^2 phi(q) dq: each
+    grid point belongs to its nearest robot; ``weight`` is phi(q) dA (0
+    outside the environment)."""
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    if p.shape[0] == 0:
+        return float("nan")
+    d2 = ((q[:, None, :] - p[None, :, :]) ** 2).sum(axis=2).min(axis=1)
+    return float(0.5 * (d2 * weight).sum())
