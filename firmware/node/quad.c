@@ -39,23 +39,46 @@ void qd_default_settings(qd_settings_t *s)
     s->pose_timeout_ms = 200U;   /* 10 Vicon periods */
     s->nb_timeout_ms = 2000U;
     s->fc_timeout_ms = 500U;
+    {
+        /* Sec. 6.4: the skewed rectangle of hil/reference/camera_scenarios.py
+         * (QUAD3_POLYGON) */
+        static const int32_t vx[4] = {-96862, 53346, 96862, -53346};
+        static const int32_t vy[4] = {-72942, -46465, 72942, 46465};
+        unsigned k;
+        s->env.n_polys = 1U;
+        s->env.n_verts[0] = 4U;
+        for (k = 0; k < 4U; k++) {
+            s->env.x[k] = vx[k];
+            s->env.y[k] = vy[k];
+        }
+    }
 }
 
 int qd_camera_config(cam_config_t *c, const qd_settings_t *s)
 {
-    /* Sec. 6.4: the skewed rectangle of hil/reference/camera_scenarios.py
-     * (QUAD3_POLYGON), a = 1e-6, b = 1e-2 m, w = 1e-6 m^2 (a~ = 1),
-     * theta = 35 deg, phi = 1, dq = 0.01 m, pitch = 0.02 m. */
-    static const int32_t vx[4] = {-96862, 53346, 96862, -53346};
-    static const int32_t vy[4] = {-72942, -46465, 72942, 46465};
+    /* Sec. 6.4: a = 1e-6, b = 1e-2 m, w = 1e-6 m^2 (a~ = 1), theta = 35 deg,
+     * phi = 1, dq = 0.01 m, pitch = 0.02 m; the environment of s (counts
+     * beyond the limits are left for cam_config_init to refuse). */
+    unsigned p;
     unsigned k;
+    unsigned base = 0;
     memset(c, 0, sizeof *c);
     c->fov = CAM_FOV_CIRCLE;
-    c->n_polys = 1U;
-    c->n_verts[0] = 4U;
-    for (k = 0; k < 4U; k++) {
-        c->verts[0][k].x = vx[k];
-        c->verts[0][k].y = vy[k];
+    if (s->env.n_polys < 1U || s->env.n_polys > CAM_MAX_POLYS) {
+        return CAM_ERR_POLY_COUNT;
+    }
+    c->n_polys = (uint8_t)s->env.n_polys;
+    for (p = 0; p < s->env.n_polys; p++) {
+        unsigned nv = s->env.n_verts[p];
+        if (nv < 3U || nv > CAM_MAX_POLY_VERTS || base + nv > QD_ENV_VERTS) {
+            return CAM_ERR_POLY_VERTS;
+        }
+        c->n_verts[p] = (uint8_t)nv;
+        for (k = 0; k < nv; k++) {
+            c->verts[p][k].x = s->env.x[base + k];
+            c->verts[p][k].y = s->env.y[base + k];
+        }
+        base += nv;
     }
     c->a_w = FX_ONE;
     c->b = 655;
@@ -127,11 +150,82 @@ static const qd_param_t params[] = {
     U32P("NODE_FC_TO_MS", fc_timeout_ms, 10, 600000),
 };
 
-#define N_PARAMS ((unsigned)(sizeof params / sizeof params[0]))
+#define N_SCALARS ((unsigned)(sizeof params / sizeof params[0]))
+/* then ENV_NP, ENV_NV<p> (p < CAM_MAX_POLYS), ENV_X<k>, ENV_Y<k> (k < QD_ENV_VERTS) */
+#define IDX_ENV_NP N_SCALARS
+#define IDX_ENV_NV (IDX_ENV_NP + 1U)
+#define IDX_ENV_X (IDX_ENV_NV + CAM_MAX_POLYS)
+#define IDX_ENV_Y (IDX_ENV_X + QD_ENV_VERTS)
+#define N_PARAMS (IDX_ENV_Y + QD_ENV_VERTS)
 
-static int32_t *param_ptr(qd_settings_t *s, unsigned idx)
+enum { PC_SETTING = 0, PC_ENV_COUNT = 1, PC_ENV_VERTEX = 2 };
+
+typedef struct {
+    char name[17];
+    uint8_t kind;
+    uint8_t cls;
+    int32_t lo;
+    int32_t hi;
+} qd_param_info_t;
+
+static void indexed_name(char name[17], const char *prefix, unsigned k)
 {
-    return (int32_t *)(void *)((uint8_t *)s + params[idx].off);
+    size_t len = 0;
+    while (prefix[len] != '\0' && len < 12U) {
+        name[len] = prefix[len];
+        len++;
+    }
+    if (k >= 10U) {
+        name[len++] = (char)('0' + (char)(k / 10U));
+    }
+    name[len] = (char)('0' + (char)(k % 10U));
+}
+
+/* Name, kind, class and range of parameter idx < N_PARAMS. */
+static void param_info(unsigned idx, qd_param_info_t *pi)
+{
+    memset(pi, 0, sizeof *pi);
+    if (idx < N_SCALARS) {
+        memcpy(pi->name, params[idx].name, strlen(params[idx].name));
+        pi->kind = params[idx].kind;
+        pi->cls = PC_SETTING;
+        pi->lo = params[idx].lo;
+        pi->hi = params[idx].hi;
+    } else if (idx < IDX_ENV_X) {
+        pi->kind = PK_U32;
+        pi->cls = PC_ENV_COUNT;
+        if (idx == IDX_ENV_NP) {
+            memcpy(pi->name, "ENV_NP", 6);
+            pi->lo = 1;
+            pi->hi = (int32_t)CAM_MAX_POLYS;
+        } else {
+            indexed_name(pi->name, "ENV_NV", idx - IDX_ENV_NV);
+            pi->lo = 3;
+            pi->hi = (int32_t)CAM_MAX_POLY_VERTS;
+        }
+    } else {
+        indexed_name(pi->name, idx < IDX_ENV_Y ? "ENV_X" : "ENV_Y",
+                     idx < IDX_ENV_Y ? idx - IDX_ENV_X : idx - IDX_ENV_Y);
+        pi->kind = PK_FX;
+        pi->cls = PC_ENV_VERTEX;
+        pi->lo = -POS_LIMIT_FX;
+        pi->hi = POS_LIMIT_FX;
+    }
+}
+
+/* Where parameter idx lives: a setting in s, an environment field in e. */
+static int32_t *param_ptr(qd_settings_t *s, qd_env_t *e, unsigned idx)
+{
+    if (idx < N_SCALARS) {
+        return (int32_t *)(void *)((uint8_t *)s + params[idx].off);
+    }
+    if (idx == IDX_ENV_NP) {
+        return (int32_t *)(void *)&e->n_polys;
+    }
+    if (idx < IDX_ENV_X) {
+        return (int32_t *)(void *)&e->n_verts[idx - IDX_ENV_NV];
+    }
+    return idx < IDX_ENV_Y ? &e->x[idx - IDX_ENV_X] : &e->y[idx - IDX_ENV_Y];
 }
 
 /* ------------------------------------------------------------ helpers */
@@ -186,11 +280,12 @@ static void statustext(qd_node_t *n, uint8_t severity, const char *text)
 static void send_param(qd_node_t *n, unsigned idx)
 {
     mavlink_param_value_t p;
-    size_t len = strlen(params[idx].name);
-    int32_t v = *param_ptr(&n->set, idx);
+    qd_param_info_t pi;
+    int32_t v = *param_ptr(&n->set, &n->env_stage, idx);
+    param_info(idx, &pi);
     memset(&p, 0, sizeof p);
-    memcpy(p.param_id, params[idx].name, len);
-    MAV_PUT_F32(&p.param_value, f32_from_fixed(v, params[idx].kind == PK_FX ? 16U : 0U));
+    memcpy(p.param_id, pi.name, 16);
+    MAV_PUT_F32(&p.param_value, f32_from_fixed(v, pi.kind == PK_FX ? 16U : 0U));
     p.param_type = MAV_PARAM_TYPE_REAL32;
     p.param_count = (uint16_t)N_PARAMS;
     p.param_index = (uint16_t)idx;
@@ -221,6 +316,7 @@ static int apply_settings(qd_node_t *n, const qd_settings_t *s)
     }
     n->set = *s;
     n->set.pid = pc;
+    n->env_stage = s->env;
     n->pid_cfg = pc;
     (void)pid_state_init(&n->pid_st, &n->pid_cfg);
     (void)cam_state_init(&n->st, &n->cfg);
@@ -306,7 +402,7 @@ static void coverage_step(qd_node_t *n)
     unsigned k;
     int rc;
     n->node_flags = node_flags(n);
-    if (!n->armed || (n->node_flags & COVCTL_NODE_POSE_STALE) != 0U) {
+    if (!n->armed || n->landing || (n->node_flags & COVCTL_NODE_POSE_STALE) != 0U) {
         return;
     }
     nn = gather_neighbours(n);
@@ -352,12 +448,30 @@ static void coverage_step(qd_node_t *n)
     NL_SEND(&n->link, COVCTL_CAM_STEP, &s);
 }
 
+/* One PID period of a landing: touchdown disarms; otherwise the target's z
+ * descends by QD_LAND_RATE / 33 Hz towards 0 (x, y and yaw held). */
+static void land_task(qd_node_t *n)
+{
+    fx_t dz = (fx_t)(QD_LAND_RATE_FX / (int32_t)PID_HZ);
+    if (n->have_pose && n->pose.z <= QD_TOUCHDOWN_Z_FX && n->waypoint.z <= QD_TOUCHDOWN_Z_FX) {
+        n->armed = 0U;
+        n->landing = 0U;
+        statustext(n, MAV_SEVERITY_INFO, "landed, disarmed");
+        return;
+    }
+    n->waypoint.z = n->waypoint.z > dz ? n->waypoint.z - dz : 0;
+}
+
 static void pid_task(qd_node_t *n)
 {
     struct quadrotor_fc_fc_att_cmd_t m;
     uint8_t buf[8] = {0};
-    int go = n->armed && n->have_wp && n->have_pose &&
-             fresh(n, n->pose_time, n->set.pose_timeout_ms);
+    int go;
+    if (n->landing) {
+        land_task(n);
+    }
+    go = n->armed && n->have_wp && n->have_pose &&
+         fresh(n, n->pose_time, n->set.pose_timeout_ms);
     memset(&m, 0, sizeof m);
     if (go) {
         pid_pose_t target;
@@ -499,12 +613,10 @@ static int for_us(const qd_node_t *n, uint8_t sys, uint8_t comp)
 static int find_param(const char *id)
 {
     unsigned idx;
-    char name[17];
+    qd_param_info_t pi;
     for (idx = 0; idx < N_PARAMS; idx++) {
-        size_t len = strlen(params[idx].name);
-        memset(name, 0, sizeof name);
-        memcpy(name, params[idx].name, len);
-        if (strncmp(name, id, 16) == 0) {
+        param_info(idx, &pi);
+        if (strncmp(pi.name, id, 16) == 0) {
             return (int)idx;
         }
     }
@@ -514,11 +626,15 @@ static int find_param(const char *id)
 static void handle_param_set(qd_node_t *n, const mavlink_message_t *msg)
 {
     mavlink_param_set_t p;
-    qd_settings_t s;
+    static qd_settings_t s; /* 300 bytes: off the stack */
+    qd_param_info_t pi;
     int idx;
     uint32_t bits;
     int64_t val;
     int32_t iv;
+    int32_t *slot;
+    int rc;
+    static qd_env_t stage;
     mavlink_msg_param_set_decode(msg, &p);
     if (!for_us(n, p.target_system, p.target_component)) {
         n->link.cnt.ignored++;
@@ -533,26 +649,48 @@ static void handle_param_set(qd_node_t *n, const mavlink_message_t *msg)
         n->link.cnt.ignored++;
         return;
     }
-    s = n->set;
+    param_info((unsigned)idx, &pi);
     MAV_GET_F32(&p.param_value, &bits);
-    if (params[idx].kind == PK_FX) {
-        if (f32_to_fixed(bits, 16U, params[idx].lo, params[idx].hi, &val) != 0) {
+    if (pi.kind == PK_FX) {
+        if (f32_to_fixed(bits, 16U, pi.lo, pi.hi, &val) != 0) {
             n->link.cnt.bad_field++;
             send_param(n, (unsigned)idx);
             return;
         }
-        *param_ptr(&s, (unsigned)idx) = (int32_t)val;
-    } else {
-        if (f32_to_int(bits, params[idx].lo, params[idx].hi, &iv) != 0) {
-            n->link.cnt.bad_field++;
-            send_param(n, (unsigned)idx);
-            return;
-        }
-        *param_ptr(&s, (unsigned)idx) = iv;
-    }
-    if (apply_settings(n, &s) != 0) {
+        iv = (int32_t)val;
+    } else if (f32_to_int(bits, pi.lo, pi.hi, &iv) != 0) {
         n->link.cnt.bad_field++;
-        statustext(n, MAV_SEVERITY_WARNING, "param rejected: invalid configuration");
+        send_param(n, (unsigned)idx);
+        return;
+    }
+    if (pi.cls == PC_ENV_VERTEX) {
+        *param_ptr(&n->set, &n->env_stage, (unsigned)idx) = iv; /* staged */
+        send_param(n, (unsigned)idx);
+        return;
+    }
+    s = n->set;
+    if (pi.cls == PC_ENV_COUNT) {
+        s.env = n->env_stage;
+        slot = param_ptr(&s, &s.env, (unsigned)idx);
+    } else {
+        slot = param_ptr(&s, &s.env, (unsigned)idx);
+        stage = n->env_stage; /* staged vertex edits survive a setting's change */
+    }
+    *slot = iv;
+    rc = apply_settings(n, &s);
+    if (pi.cls == PC_SETTING) {
+        n->env_stage = stage;
+    }
+    if (rc != 0) {
+        n->link.cnt.bad_field++;
+        if (pi.cls == PC_ENV_COUNT) {
+            /* the staged vertices stay staged; the counts in force stand */
+            n->env_stage.n_polys = n->set.env.n_polys;
+            memcpy(n->env_stage.n_verts, n->set.env.n_verts, sizeof n->env_stage.n_verts);
+            statustext(n, MAV_SEVERITY_WARNING, "env rejected: polygons not simple or too large");
+        } else {
+            statustext(n, MAV_SEVERITY_WARNING, "param rejected: invalid configuration");
+        }
     }
     send_param(n, (unsigned)idx); /* the value in force */
 }
@@ -618,9 +756,28 @@ static void handle_command(qd_node_t *n, const mavlink_message_t *msg)
     case MAV_CMD_COMPONENT_ARM_DISARM:
         if (p1 == 0 || p1 == 1) {
             n->armed = (uint8_t)p1;
+            n->landing = 0U;
             result = MAV_RESULT_ACCEPTED;
         } else {
             result = MAV_RESULT_DENIED;
+        }
+        break;
+    case MAV_CMD_NAV_LAND:
+        if (!n->armed) {
+            result = MAV_RESULT_DENIED;
+            statustext(n, MAV_SEVERITY_WARNING, "land refused: not armed");
+        } else if (!n->have_pose || !fresh(n, n->pose_time, n->set.pose_timeout_ms)) {
+            result = MAV_RESULT_TEMPORARILY_REJECTED;
+            statustext(n, MAV_SEVERITY_WARNING, "land refused: no fresh Vicon pose");
+        } else {
+            if (!n->landing) {
+                n->landing = 1U;
+                n->waypoint.c = n->pose.c;
+                n->waypoint.z = n->pose.z;
+                n->waypoint.psi = n->pose.psi;
+                n->have_wp = 1U;
+            }
+            result = MAV_RESULT_ACCEPTED;
         }
         break;
     case MAV_CMD_PREFLIGHT_STORAGE:

@@ -7,7 +7,8 @@
  *   radio (MAVLink 2)  in:  ATT_POS_MOCAP (own Vicon pose, 50 Hz, NED),
  *                           COVCTL_NB_POSE (other robots' poses, relayed),
  *                           SYSTEM_TIME (lockstep clock), TIMESYNC,
- *                           PARAM_* (gains), COMMAND_LONG (signed)
+ *                           PARAM_* (gains, environment), COMMAND_LONG
+ *                           (signed: arm/disarm, storage, NAV_LAND)
  *                      out: HEARTBEAT, COVCTL_LINK_STATS, SYSTEM_TIME
  *                           (lockstep tick done), COVCTL_CAM_STEP,
  *                           PARAM_VALUE, COMMAND_ACK, STATUSTEXT, TIMESYNC
@@ -48,6 +49,29 @@
 #include "covctl/pid.h"
 #include "node_link.h"
 
+/*
+ * The environment Q is a parameter set (default: the Sec. 6.4 skewed
+ * rectangle): ENV_NP polygons, ENV_NV<p> vertices each, the vertices of
+ * polygon p following those of polygons 0..p-1 in ENV_X<k>, ENV_Y<k>
+ * (Q16.16 m, East-North).  Vertex edits are staged (their PARAM_VALUE echoes
+ * the staged value, nothing changes in flight); setting ENV_NP or an
+ * ENV_NV<p> commits the staged polygons: if the camera core accepts them
+ * (cam_config_init: counts, range, simple polygons, frame size) they are in
+ * force, else the count is refused (PARAM_VALUE of the value in force and a
+ * STATUSTEXT) and nothing changes.  The harness sets the vertices, then the
+ * counts.
+ *
+ * MAV_CMD_NAV_LAND (armed, with a fresh Vicon pose): the coverage steps
+ * stop, the PID target holds the current x, y and yaw and its z descends at
+ * QD_LAND_RATE to 0; at z <= QD_TOUCHDOWN_Z the node disarms.  Refused with
+ * MAV_RESULT_DENIED when disarmed, MAV_RESULT_TEMPORARILY_REJECTED without a
+ * fresh pose; COMMAND_ACK ACCEPTED otherwise (also when already landing).
+ * Arming again ends a landing.
+ */
+#define QD_ENV_VERTS (CAM_MAX_POLYS * CAM_MAX_POLY_VERTS)
+#define QD_LAND_RATE_FX 16384     /* 0.25 m/s, Q16.16 */
+#define QD_TOUCHDOWN_Z_FX 3277    /* 0.05 m, Q16.16 */
+
 /* Neighbours tracked and given to cam_step (COVCTL_CAM_STEP carries 8). */
 #define QD_MAX_NB 8U
 #define QD_COMPID 1U /* MAV_COMP_ID_AUTOPILOT1 */
@@ -61,7 +85,14 @@ typedef struct {
     void *ctx;
 } qd_io_t;
 
-/* Everything PARAM_* edits and storage keeps (the environment, camera and
+typedef struct {
+    uint32_t n_polys;                 /* ENV_NP */
+    uint32_t n_verts[CAM_MAX_POLYS];  /* ENV_NV<p> */
+    int32_t x[QD_ENV_VERTS];          /* ENV_X<k>, Q16.16 m */
+    int32_t y[QD_ENV_VERTS];          /* ENV_Y<k> */
+} qd_env_t;
+
+/* Everything PARAM_* edits and storage keeps (the camera and the
  * discretisation are the Sec. 6.4 set-up, compiled in). */
 typedef struct {
     pid_config_t pid;        /* dt, g and magic are not parameters */
@@ -79,6 +110,7 @@ typedef struct {
     uint32_t pose_timeout_ms;
     uint32_t nb_timeout_ms;
     uint32_t fc_timeout_ms;
+    qd_env_t env;            /* the environment Q */
 } qd_settings_t;
 
 typedef struct {
@@ -111,6 +143,7 @@ typedef struct {
     uint8_t node_flags;
     uint8_t fc_status;
     uint8_t n_in;            /* neighbours given to the last step */
+    uint8_t landing;         /* MAV_CMD_NAV_LAND in progress */
     uint64_t boot_mono;
     uint64_t now;
     uint64_t next_step;
@@ -120,6 +153,7 @@ typedef struct {
     uint64_t fc_time;
     cam_pose_t pose;         /* latest Vicon pose, East-North-Up */
     cam_pose_t waypoint;
+    qd_env_t env_stage;      /* ENV_* as edited, committed by ENV_NP / ENV_NV */
     int16_t fc_att[3];       /* FC_STATE_ATT roll, pitch, yaw (raw) */
     uint16_t fc_battery;     /* FC_STATE_RATE battery (raw, mV) */
     uint32_t sat;
