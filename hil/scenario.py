@@ -10,13 +10,16 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 from shapely.geometry import Point, Polygon
 
 from hil.coverage_params import MAX_BASIS, MAX_ENV_VERTS, CoverageParams, Weighting
+
+if TYPE_CHECKING:
+    from hil.scenario_camera import CameraScenario
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 FArray = npt.NDArray[np.float64]
@@ -191,8 +194,10 @@ class _Reader:
         return a
 
 
-def load(name_or_path: str | Path) -> CoverageScenario:
-    """Load a scenario by name (``swarmbot-sim16``) or path, validating it all."""
+def load(name_or_path: str | Path) -> CoverageScenario | CameraScenario:
+    """Load a scenario by name (``swarmbot-sim16``) or path, validating it all;
+    ``algorithm = "camera"`` files (Algorithm 2) are read by
+    hil/scenario_camera.py."""
     path = Path(name_or_path)
     if not path.suffix:
         path = SCENARIO_DIR / f"{name_or_path}.toml"
@@ -203,6 +208,10 @@ def load(name_or_path: str | Path) -> CoverageScenario:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(path, "(syntax)", f"valid TOML ({e})") from None
+    if data.get("algorithm") == "camera":
+        from hil import scenario_camera
+
+        return scenario_camera.parse(path, data)
     return parse(path, data)
 
 

@@ -1,0 +1,737 @@
+"""The quad-rotor swarm of an Algorithm 2 scenario (thesis Secs. 6.4, 6.5) as
+real node processes (the host build of firmware/node/quad.c) in lockstep
+with an emulated world: ``python -m hil.hil_quad --scenario quad3-failures``.
+
+The harness owns simulated time.  Each tick (``hil.tick_ms``, 10 ms, so the
+nodes' 33 Hz PID lands on 30/40 ms gaps as on the bench):
+
+1. scheduled faults (kill = the robot is removed, Sec. 6.4; revive;
+   signal) take effect;
+2. the CAN buses run one tick (hil/link_can.py): the flight-controller
+   boards (hil/fc_board.py) take the nodes' FC_ATT_CMD frames and answer
+   with FC_STATE_ATT / FC_STATE_RATE;
+3. the Vicon poses (50 Hz, ATT_POS_MOCAP in NED, hil/sensor_vicon.py) and
+   the neighbour relay (COVCTL_NB_POSE at ``hil.relay_rate_hz``, lossy with
+   a communication range, Sec. 6.5) go to the radios with SYSTEM_TIME; the
+   harness waits until every node answered the tick, decodes its
+   telemetry, shadow-checks every COVCTL_CAM_STEP (hil/shadow_camera.py)
+   and forwards everything to the UDP MAVLink endpoint;
+4. the bodies move one tick under the held commands (hil/world_quad.py).
+
+Before the first tick each node is configured by PARAM_SET from the
+scenario (step rule, period, hover thrust, environment) and every
+PARAM_VALUE echo is checked; a node that will not take its parameters
+stops the run with an error naming the parameter.  Every random draw is
+seeded from the run's seed.  The run directory gets summary.json (algorithm
+"camera"), timeseries.csv/.npz, shadow.csv, mavlink.tlog, can.asc, the
+nodes' logs and the figures fov.png and cost.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import select
+import signal
+import socket
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+import numpy.typing as npt
+
+from hil import scenario as scen
+from hil import scenario_camera as scam
+from hil.camera_core import CameraProblem, quantise_problem
+from hil.camera_figures import cost_over_time, fields_of_view
+from hil.fc_board import FlightController
+from hil.hil_run import UDP_DEFAULT, HilResult, HilSetupError, Tlog, _fault_arg
+from hil.link_can import EmulatedCanBus
+from hil.link_serial import PtyLink
+from hil.progress import Progress
+from hil.protocol import mavlink_dialect, ned, signing
+from hil.qformat import FX_ONE
+from hil.reference.camera import StepRule, cost_grid, covered_fraction
+from hil.reference.camera_model import Environment
+from hil.run_record import write_csv, write_summary
+from hil.sensor_vicon import NeighbourRelay, Vicon, ViconFix
+from hil.shadow_camera import CameraShadow
+from hil.supervisor import REPO, NodeReport, Supervisor
+from hil.world_quad import AttitudeCommand, QuadWorld
+
+FArray = npt.NDArray[np.float64]
+QUAD_BINARY = REPO / "build" / "node" / "host" / "quad"
+ACK_TIMEOUT_S = 10.0
+SIGNING_TIMESTAMP0 = 10**11  # the harness's first signing timestamp (10 us units)
+PARAM_TIMEOUT_S = 10.0
+# What the quad node compiles in (firmware/node/quad.c qd_camera_config).
+NODE_CAMERA = {"a": 1e-6, "b": 1e-2, "theta_deg": 35.0, "w": 1e-6}
+NODE_DQ = 0.01
+NODE_PITCH = 0.02
+NODE_MAX_POLYS = 1
+NODE_MAX_VERTS = 16
+RULE_PARAMS = {"gain": "CAM_GAIN", "max_step": "CAM_MAX_STEP", "max_yaw_step": "CAM_MAX_YAW",
+               "z_max": "CAM_Z_MAX", "z_min": "CAM_Z_MIN", "adapt_up": "CAM_ADAPT_UP",
+               "adapt_down": "CAM_ADAPT_DN", "gain_min": "CAM_GAIN_MIN",
+               "gain_max": "CAM_GAIN_MAX"}
+
+
+@dataclass
+class QuadRobot:
+    rid: int
+    bus: EmulatedCanBus
+    fc: FlightController
+    radio: PtyLink | None = None
+    alive: bool = False
+    starts: int = 0
+    params: dict[str, float] = field(default_factory=dict)
+    statustext: list[str] = field(default_factory=list)
+
+
+def fxq(v: float) -> float:
+    """v as a Q16.16 parameter holds it."""
+    return round(v * FX_ONE) / FX_ONE
+
+
+class QuadHilRun:
+    def __init__(self, sc: scam.CameraScenario, out: Path, seed: int, steps: int, *,
+                 binary: Path = QUAD_BINARY, faults: Sequence[scen.Fault] = (),
+                 udp: tuple[str, int] | None = UDP_DEFAULT, progress: bool = True,
+                 extra_args: dict[int, Sequence[str]] | None = None,
+                 cost_stride: int = 1) -> None:
+        self.sc = sc
+        self.cfg = sc.hil
+        self.out = out
+        self.seed = seed
+        self.steps = steps
+        self.period_ms = sc.period_ms
+        self.cost_stride = max(1, cost_stride)
+        self.faults = sorted([*sc.hil.faults, *faults], key=lambda f: (f.at_s, f.robot))
+        self.progress_on = progress
+        out.mkdir(parents=True, exist_ok=True)
+        self._check_node_problem()
+        self.mod = mavlink_dialect.load()
+        self.gcs = mavlink_dialect.mavlink(255, 190)
+        # commands (PARAM_SET) are signed with the run's key, derived from its
+        # seed so that the same seed gives the same bytes on the wire
+        self.key = signing.key_from_passphrase(f"covctl hil run {seed}")
+        self.key_file = out / "nodes" / "run.key"
+        self.gcs_cmd = mavlink_dialect.mavlink(255, 190)
+        signing.enable(self.gcs_cmd, self.key, timestamp=SIGNING_TIMESTAMP0)
+        self.sup = Supervisor(out, binary=binary, extra_args=dict(extra_args or {}))
+        signing.write_key_file(self.key_file, self.key)
+        n = sc.n_robots
+        for i in range(n):  # a run begins with blank node storage (signing timestamps)
+            (out / "nodes" / f"robot{i + 1}.nv").unlink(missing_ok=True)
+        self.world = QuadWorld(pos=sc.start[:, :3].copy(), yaw=sc.start[:, 3].copy(),
+                               drag=sc.drag, hover=sc.hover,
+                               velocity_noise_std=sc.velocity_noise_std, seed=seed)
+        for i in range(n):  # hovering at the start, until the first command lands
+            self.world.command(i, AttitudeCommand(thrust=sc.hover, armed=True, t_s=0.0))
+        self.vicon = Vicon(self.cfg.vicon_noise, self.cfg.vicon_yaw_noise,
+                           self.cfg.vicon_latency_ms, self.cfg.vicon_dropout, seed)
+        self.relay = NeighbourRelay(sc.comm_range, seed)
+        self.latest: dict[int, ViconFix] = {}
+        self.can_log_path = out / "can.asc"
+        self.can_log = can.ASCWriter(str(self.can_log_path))
+        self.tlog = Tlog(out / "mavlink.tlog")
+        self.udp_addr = udp
+        self.udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if udp else None
+        self.udp_sent = 0
+        self.udp_errors = 0
+        self.robots = [QuadRobot(i + 1, EmulatedCanBus(i + 1, self.cfg.can_bitrate,
+                                                       loss=self.cfg.can_loss, seed=seed,
+                                                       listener=self.can_log),
+                                 FlightController(i + 1)) for i in range(n)]
+        self.problem = quantise_problem(sc.env, sc.camera, sc.phi, sc.disc, sc.rule)
+        self.shadow = CameraShadow()
+        self.node_link_stats: dict[int, dict[str, Any]] = {}
+        self.events: list[dict[str, Any]] = []
+        self.crashes: list[NodeReport] = []
+        self.removals: list[tuple[float, int]] = []
+        self.tick_times: list[float] = []
+        self.tick_poses: list[FArray] = []
+        self.tick_present: list[list[bool]] = []
+        self.h_t: list[float] = []
+        self.h: list[float] = []
+        self.t_ms = 0
+        self.sent_by_type: dict[str, int] = {}
+        self.recv_by_type: dict[str, int] = {}
+        self.radio_totals: dict[str, int] = {}
+        self.params_set = 0
+        self.node_problem: CameraProblem | None = None
+
+    # ------------------------------------------------------------ set-up
+    def _check_node_problem(self) -> None:
+        """The node compiles the Sec. 6.4 camera, phi and discretisation in."""
+        sc = self.sc
+        have = {"a": sc.camera.a, "b": sc.camera.b, "theta_deg": math.degrees(sc.theta),
+                "w": sc.camera.w}
+        for k, v in NODE_CAMERA.items():
+            if not math.isclose(have[k], v, rel_tol=1e-9):
+                raise HilSetupError(f"{sc.path}: field 'camera.{k}': the quad node compiles "
+                                    f"in {v} (Sec. 6.4), the scenario asks for {have[k]}")
+        if not sc.phi.is_constant or not math.isclose(sc.phi.constant, 1.0):
+            raise HilSetupError(f"{sc.path}: field 'importance.constant': the quad node "
+                                "compiles in phi = 1")
+        if not (math.isclose(sc.disc.dq, NODE_DQ) and math.isclose(sc.disc.pitch, NODE_PITCH)):
+            raise HilSetupError(f"{sc.path}: fields 'controller.dq', 'controller.pitch': the "
+                                f"quad node compiles in {NODE_DQ} and {NODE_PITCH} m")
+        polys = sc.env.polygons
+        if len(polys) > NODE_MAX_POLYS or any(len(p) > NODE_MAX_VERTS for p in polys):
+            raise HilSetupError(f"{sc.path}: field 'environment.polygons': the quad node "
+                                f"holds {NODE_MAX_POLYS} polygon of up to {NODE_MAX_VERTS} "
+                                "vertices")
+
+    def wanted_params(self) -> list[tuple[str, float]]:
+        """The PARAM_SETs that configure a node for the scenario, in order
+        (vertices staged, then the counts commit the environment)."""
+        r = self.sc.rule
+        out = [(name, float(getattr(r, key))) for key, name in RULE_PARAMS.items()]
+        out += [("FC_HOVER", self.sc.hover), ("NODE_PERIOD_MS", float(self.period_ms))]
+        k = 0
+        for p in self.sc.env.polygons:
+            for x, y in p:
+                out += [(f"ENV_X{k}", float(x)), (f"ENV_Y{k}", float(y))]
+                k += 1
+        for j, p in enumerate(self.sc.env.polygons):
+            out.append((f"ENV_NV{j}", float(len(p))))
+        out.append(("ENV_NP", float(len(self.sc.env.polygons))))
+        return out
+
+    def _configure(self, r: QuadRobot) -> None:
+        """PARAM_SET every wanted value, then check each echo."""
+        assert r.radio is not None
+        want = self.wanted_params()
+        for name, v in want:
+            self._send(r, self.mod.MAVLink_param_set_message(
+                r.rid, 1, name.encode(), v, 9), control=True, signed=True)
+        self._send(r, self.mod.MAVLink_param_request_list_message(r.rid, 1), control=True)
+        r.radio.flush()
+        echoes: dict[str, float] = {}
+        deadline = time.monotonic() + PARAM_TIMEOUT_S
+        last = {name: i for i, (name, _) in enumerate(want)}
+        n_total: int | None = None
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([r.radio.master], [], [], 0.2)
+            if not ready:
+                if not self.sup.alive(r.rid):
+                    break
+                continue
+            for m in r.radio.read():
+                self._recv(r, m)
+                if m.get_type() == "PARAM_VALUE":
+                    n_total = int(m.param_count)
+                    if m.param_id in last and m.param_id not in echoes:
+                        echoes[m.param_id] = float(m.param_value)
+            if len(echoes) == len(last) and n_total is not None \
+                    and len(r.params) >= n_total:
+                break
+        for name, v in want:
+            if name not in echoes:
+                raise HilSetupError(f"robot {r.rid}: no PARAM_VALUE echo of {name} within "
+                                    f"{PARAM_TIMEOUT_S} s (not a parameter of this node, or "
+                                    "the node is not answering; node output: "
+                                    f"{self.sup.output(r.rid).strip()[-300:]!r})")
+            got = echoes[name]
+            exp = fxq(v) if not name.startswith("NODE_") and not name.startswith("ENV_N") \
+                else v
+            if abs(got - exp) > 1e-6 * max(1.0, abs(exp)) + 1.0 / FX_ONE:
+                why = "; ".join(r.statustext[-3:]) or "no STATUSTEXT"
+                raise HilSetupError(f"robot {r.rid}: the node refused parameter {name} = {v} "
+                                    f"(it holds {got}; {why})")
+        self.params_set += len(want)
+        self.node_problem = self._problem_from_node(r)
+
+    def _problem_from_node(self, r: QuadRobot) -> CameraProblem:
+        """The problem as the node reports it (environment and step rule by
+        PARAM_VALUE; camera, phi and discretisation compiled in)."""
+        p = r.params
+        n_polys = int(p["ENV_NP"])
+        polys: list[list[list[float]]] = []
+        k = 0
+        for j in range(n_polys):
+            nv = int(p[f"ENV_NV{j}"])
+            polys.append([[p[f"ENV_X{k + i}"], p[f"ENV_Y{k + i}"]] for i in range(nv)])
+            k += nv
+        rule = StepRule(**{key: p[name] for key, name in RULE_PARAMS.items()})
+        return quantise_problem(Environment(polys), self.sc.camera, self.sc.phi, self.sc.disc,
+                                rule)
+
+    # ------------------------------------------------------------ nodes
+    def _start(self, r: QuadRobot) -> None:
+        r.radio = PtyLink(r.rid, loss=self.cfg.radio_loss, bit_error=self.cfg.radio_bit_error,
+                          seed=self.seed + 1000 * r.starts)
+        r.bus.connect()
+        self.sup.start(r.rid, r.radio.slave, r.bus.node_fd, key_file=self.key_file)
+        r.radio.close_slave()
+        r.bus.release_node_end()
+        r.alive = True
+        r.starts += 1
+        r.params = {}
+        self._configure(r)
+        if self.shadow.problem is None:
+            self.shadow.problem = self.node_problem
+        self.world.restore(r.rid - 1)
+
+    def _down(self, r: QuadRobot) -> None:
+        r.alive = False
+        self._close_radio(r)
+        r.bus.disconnect()
+        self.world.remove(r.rid - 1)
+        self.removals.append((self.t_ms / 1000.0, r.rid))
+
+    def _crashed(self, rep: NodeReport) -> None:
+        r = self.robots[rep.robot - 1]
+        self._down(r)
+        self.crashes.append(rep)
+        self.events.append({"t_s": rep.t_s, "robot": rep.robot, "event": "crash",
+                            "returncode": rep.returncode, "signal": rep.signal})
+        if self.progress_on:
+            sys.stderr.write("\n" + rep.describe() + "\n")
+
+    def _fault(self, f: scen.Fault) -> None:
+        r = self.robots[f.robot - 1]
+        t_s = self.t_ms / 1000.0
+        ev: dict[str, Any] = {"t_s": t_s, "robot": f.robot, "event": f.action}
+        if f.action == "kill" and r.alive:
+            self.sup.kill(r.rid, t_s)
+            self._down(r)
+        elif f.action == "revive" and not r.alive:
+            self._start(r)
+        elif f.action == "signal" and r.alive:
+            ev["signal"] = f.signal
+            self.sup.signal(r.rid, int(getattr(signal, f.signal)))
+        else:
+            ev["ignored"] = "robot already " + ("up" if r.alive else "down")
+        self.events.append(ev)
+
+    # ------------------------------------------------------------ io
+    def _send(self, r: QuadRobot, msg: Any, control: bool = False,
+              signed: bool = False) -> None:
+        """One message to a node; injected radio faults spare the harness's
+        control messages (SYSTEM_TIME, configuration).  ``signed``: a command
+        (PARAM_SET), signed with the run's key."""
+        assert r.radio is not None
+        buf = bytes(msg.pack(self.gcs_cmd if signed else self.gcs))
+        sent = r.radio.queue(buf, faults=not control)
+        name = msg.get_type()
+        self.sent_by_type[name] = self.sent_by_type.get(name, 0) + 1
+        if sent is not None:
+            self.tlog.add(self.t_ms * 1000, sent)
+
+    def _recv(self, r: QuadRobot, m: Any) -> None:
+        """Bookkeeping of one message from a node: tlog, UDP, counters."""
+        buf = bytes(m.get_msgbuf())
+        self.tlog.add(self.t_ms * 1000, buf)
+        name = m.get_type()
+        self.recv_by_type[name] = self.recv_by_type.get(name, 0) + 1
+        if self.udp is not None and self.udp_addr is not None:
+            try:
+                self.udp.sendto(buf, self.udp_addr)
+                self.udp_sent += 1
+            except OSError:
+                self.udp_errors += 1
+        if name == "PARAM_VALUE":
+            r.params[m.param_id] = float(m.param_value)
+        elif name == "STATUSTEXT":
+            r.statustext.append(str(m.text))
+        elif name == "COVCTL_LINK_STATS":
+            self.node_link_stats[r.rid] = {k: v for k, v in m.to_dict().items()
+                                           if k != "mavpackettype"}
+
+    def _fc(self, t_s: float) -> None:
+        """The flight controllers take the commands the buses delivered and
+        queue their answers for the next bus tick."""
+        for i, r in enumerate(self.robots):
+            while True:
+                msg = r.bus.recv(timeout=0)
+                if msg is None:
+                    break
+                cmd = r.fc.command(msg, t_s)
+                if cmd is None:
+                    continue
+                if r.alive:
+                    self.world.command(i, cmd)
+                    for f in r.fc.state(cmd, float(self.world.yaw[i])):
+                        r.bus.send(f)
+
+    def _radio_inputs(self, t_ms: int) -> None:
+        period = max(1, round(1000.0 / self.cfg.vicon_rate_hz))
+        if t_ms % period == 0:
+            present = [r.alive for r in self.robots]
+            for fx in self.vicon.capture(t_ms, self.world.poses, present):
+                self.latest[fx.robot] = fx
+                r = self.robots[fx.robot]
+                if r.alive:
+                    n, e = ned.en_to_ned(fx.x, fx.y)
+                    self._send(r, self.mod.MAVLink_att_pos_mocap_message(
+                        fx.t_us, ned.quat_from_heading(fx.yaw), n, e, -fx.z))
+        rperiod = max(1, round(1000.0 / self.cfg.relay_rate_hz))
+        if t_ms % rperiod == 0:
+            alive = [r.alive for r in self.robots]
+            for rel in self.relay.relay(self.latest, self.world.pos, alive):
+                fx = rel.fix
+                self._send(self.robots[rel.receiver], self.mod.MAVLink_covctl_nb_pose_message(
+                    time_usec=fx.t_us, x=round(fx.x * FX_ONE), y=round(fx.y * FX_ONE),
+                    z=round(fx.z * FX_ONE), psi=round(fx.yaw * FX_ONE), id=fx.robot + 1))
+
+    def _tick_nodes(self, t_ms: int) -> None:
+        pending: dict[int, QuadRobot] = {}
+        for r in self.robots:
+            if r.alive and r.radio is not None:
+                self._send(r, self.mod.MAVLink_system_time_message(0, t_ms), control=True)
+                r.radio.flush()
+                pending[r.radio.master] = r
+        msgs: dict[int, list[Any]] = {r.rid: [] for r in pending.values()}
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        t_s = t_ms / 1000.0
+        while pending:
+            ready, _, _ = select.select(list(pending), [], [], 0.2)
+            for fd in ready:
+                r = pending[fd]
+                assert r.radio is not None
+                got = r.radio.read()
+                msgs[r.rid] += got
+                if any(m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == t_ms for m in got):
+                    del pending[fd]
+            for rep in self.sup.poll(t_s):
+                self._crashed(rep)
+                pending = {fd: r for fd, r in pending.items() if r.rid != rep.robot}
+            if pending and time.monotonic() > deadline:
+                for r in list(pending.values()):
+                    hung = self.sup.kill(r.rid, t_s, scheduled=False)
+                    if hung is not None:
+                        hung.output += f"\n(harness: tick {t_ms} ms not answered within " \
+                                       f"{ACK_TIMEOUT_S} s; killed)"
+                        self._crashed(hung)
+                pending = {}
+        for rid, got in msgs.items():
+            r = self.robots[rid - 1]
+            for m in got:
+                self._recv(r, m)
+                if m.get_type() == "COVCTL_CAM_STEP":
+                    self.shadow.feed(rid, m, t_s)
+
+    # ------------------------------------------------------------ run
+    def _cost(self, t_s: float) -> None:
+        live = [i for i in range(self.world.n) if not self.world.removed[i]]
+        st = self.world.pos[live]
+        h = cost_grid(st, self.sc.env, self.sc.camera.scaled(), self.sc.phi, self.sc.disc.pitch)
+        self.h_t.append(t_s)
+        self.h.append(h)
+
+    def run(self) -> HilResult:
+        tick = self.cfg.tick_ms
+        wall0 = time.monotonic()
+        end_ms = self.steps * self.period_ms
+        prog = Progress("hil-quad", end_ms // tick + 1) if self.progress_on else None
+        faults = list(self.faults)
+        k = 0
+        try:
+            for r in self.robots:
+                self._start(r)
+            while self.t_ms <= end_ms:
+                t_ms = self.t_ms
+                t_s = t_ms / 1000.0
+                while faults and faults[0].at_s * 1000.0 <= t_ms + 1e-9:
+                    self._fault(faults.pop(0))
+                for r in self.robots:
+                    if r.alive:
+                        r.bus.tick(t_s, tick / 1000.0)
+                self._fc(t_s)
+                self._radio_inputs(t_ms)
+                self._tick_nodes(t_ms)
+                if t_ms % (self.period_ms * self.cost_stride) == 0:
+                    self._cost(t_s)
+                self.tick_times.append(t_s)
+                self.tick_poses.append(self.world.poses.copy())
+                self.tick_present.append([not x for x in self.world.removed])
+                self.world.step(tick / 1000.0, t_s)
+                self.t_ms += tick
+                k += 1
+                if prog is not None:
+                    prog(min(k, prog.total), prog.total)
+        finally:
+            for r in self.robots:
+                self._close_radio(r)
+            self.sup.stop_all()
+            for r in self.robots:
+                r.bus.shutdown()
+            self.can_log.stop()
+            self.tlog.close()
+            if self.udp is not None:
+                self.udp.close()
+        return self._finish(time.monotonic() - wall0)
+
+    # ------------------------------------------------------------ record
+    def _close_radio(self, r: QuadRobot) -> None:
+        if r.radio is not None:
+            for k, v in r.radio.counters.as_dict().items():
+                self.radio_totals[k] = self.radio_totals.get(k, 0) + v
+            r.radio.close()
+            r.radio = None
+
+    def _links(self, elapsed: float) -> dict[str, Any]:
+        per_can = []
+        tot: dict[str, float] = {}
+        for r in self.robots:
+            c = r.bus.counters.as_dict()
+            per_can.append({"robot": r.rid, **c, "mean_load": r.bus.load(elapsed),
+                            "flight_controller": r.fc.counters.as_dict()})
+            for k2, v in c.items():
+                tot[k2] = max(tot.get(k2, 0.0), v) if k2 == "max_tick_load" else \
+                    tot.get(k2, 0) + v
+        fc_tot: dict[str, int] = {}
+        for r in self.robots:
+            for k2, n in r.fc.counters.as_dict().items():
+                fc_tot[k2] = fc_tot.get(k2, 0) + n
+        return {
+            "radio": {"messages_sent_by_type": dict(sorted(self.sent_by_type.items())),
+                      "messages_received_by_type": dict(sorted(self.recv_by_type.items())),
+                      **self.radio_totals},
+            "vicon": {"poses_sent": self.vicon.sent, "poses_dropped": self.vicon.dropped,
+                      "rate_hz": self.cfg.vicon_rate_hz,
+                      "latency_ms": self.cfg.vicon_latency_ms},
+            "neighbour_relay": {"delivered": self.relay.delivered, "lost": self.relay.lost,
+                                "comm_range_m": self.sc.comm_range,
+                                "rate_hz": self.cfg.relay_rate_hz},
+            "can": {"bitrate": self.cfg.can_bitrate, "log": self.can_log_path.name, **tot,
+                    "per_robot": per_can},
+            "flight_controller": fc_tot,
+            "node_reported": [{"robot": k2, **v} for k2, v in
+                              sorted(self.node_link_stats.items())],
+            "injected": {"radio_loss": self.cfg.radio_loss,
+                         "radio_bit_error": self.cfg.radio_bit_error,
+                         "can_loss": self.cfg.can_loss, "vicon_dropout": self.cfg.vicon_dropout,
+                         "velocity_noise_std": self.sc.velocity_noise_std},
+            "udp": {"endpoint": f"{self.udp_addr[0]}:{self.udp_addr[1]}" if self.udp_addr
+                    else None, "datagrams_sent": self.udp_sent, "errors": self.udp_errors},
+        }
+
+    def _stages(self) -> list[dict[str, Any]]:
+        """H at the end of each stage (just before each removal, and at the
+        end) and just after each removal."""
+        t = np.array(self.h_t)
+        h = np.array(self.h)
+        out = []
+        start = 0.0
+        for t_rm, robot in [*self.removals, (math.inf, 0)]:
+            before = np.flatnonzero((t < t_rm - 1e-9) & (t >= start - 1e-9))
+            after = np.flatnonzero(t >= t_rm - 1e-9)
+            if before.size == 0:
+                continue
+            st: dict[str, Any] = {"start_s": start, "end_s": float(t[before[-1]]),
+                                  "h_start": float(h[before[0]]), "h_end": float(h[before[-1]]),
+                                  "h_min": float(h[before].min())}
+            if math.isfinite(t_rm):
+                st["removed_robot"] = robot
+                st["removed_at_s"] = t_rm
+                st["h_after_removal"] = float(h[after[0]]) if after.size else None
+            out.append(st)
+            start = t_rm
+        return out
+
+    def _finish(self, wall: float) -> HilResult:
+        sim_time = self.tick_times[-1] if self.tick_times else 0.0
+        sh = self.shadow.summary()
+        unscheduled = [c for c in self.crashes if not c.scheduled]
+        poses = np.array(self.tick_poses)
+        present = np.array(self.tick_present, dtype=bool)
+        final_present = present[-1]
+        live_final = poses[-1][final_present]
+        h = np.array(self.h)
+        cam = self.sc.camera
+        metrics: dict[str, Any] = {
+            "h_units": "prior units (H / w), float reference on the true poses",
+            "h_initial": float(h[0]) if h.size else None,
+            "h_final": float(h[-1]) if h.size else None,
+            "stages": self._stages(),
+            "covered_fraction_initial": float(covered_fraction(poses[0][:, :3], self.sc.env,
+                                                               cam)),
+            "covered_fraction_final": float(covered_fraction(live_final[:, :3], self.sc.env,
+                                                             cam)) if live_final.size else 0.0,
+            "mean_z_initial_m": float(poses[0][:, 2].mean()),
+            "mean_z_final_m": float(live_final[:, 2].mean()) if live_final.size else None,
+            "spread_x_initial_m": float(np.ptp(poses[0][:, 0])),
+            "spread_x_final_m": float(np.ptp(live_final[:, 0])) if live_final.size else None,
+            "wall_time_s": wall,
+            "real_time_factor": sim_time / wall if wall > 0 else None,
+            "node_steps": len(self.shadow.records),
+            "ground_contacts": self.world.ground_contacts,
+        }
+        summary: dict[str, Any] = {
+            "scenario": self.sc.name,
+            "algorithm": "camera",
+            "thesis_section": self.sc.thesis_section,
+            "seed": self.seed,
+            "steps": self.steps,
+            "sim_time_s": sim_time,
+            "tick_ms": self.cfg.tick_ms,
+            "environment": {"polygons": self.sc.env.polygons},
+            "camera": {"a": cam.a, "b": cam.b, "theta": self.sc.theta, "w": cam.w,
+                       "fov": "circle"},
+            "importance": {"constant": self.sc.phi.constant},
+            "step_rule": {k: getattr(self.sc.rule, k) for k in RULE_PARAMS},
+            "robots": [
+                {"id": r.rid, "alive": r.alive,
+                 "final_pose": self.world.poses[r.rid - 1].tolist(),
+                 "final_a_hat": None, "starts": r.starts,
+                 "steps": sum(1 for x in self.shadow.records if x.robot == r.rid)}
+                for r in self.robots
+            ],
+            "metrics": metrics,
+            "reference_check": {**sh, "passed": bool(sh["passed"])},
+            "nodes": {
+                "binary": str(self.sup.binary),
+                "params_set": self.params_set,
+                "events": self.events,
+                "crashes": [c.as_dict() for c in unscheduled],
+                "stopped": [c.as_dict() for c in self.crashes if c.scheduled]
+                + [c.as_dict() for c in self.sup.reports if c.scheduled],
+                "statustext": {r.rid: r.statustext[-10:] for r in self.robots},
+            },
+            "faults": [f.__dict__ for f in self.faults],
+            "removals": [{"t_s": t, "robot": rid} for t, rid in self.removals],
+            "links": self._links(sim_time),
+        }
+        write_summary(self.out, summary)
+        self._series(poses)
+        title = f"{self.sc.name}: HIL, {len(self.robots)} nodes, {self.steps} steps, " \
+                f"seed {self.seed}"
+        fields_of_view(self.sc.env, self.sc.theta, cam.b, poses, final_present,
+                       self.out / "fov.png", title)
+        if h.size:
+            cost_over_time(np.array(self.h_t), h, self.removals, self.out / "cost.png",
+                           f"{self.sc.name}: coverage cost H (thesis Fig. 6-7)")
+        code = 0 if summary["reference_check"]["passed"] and not unscheduled else 1
+        return HilResult(summary, self.out, code)
+
+    def _series(self, poses: FArray) -> None:
+        write_csv(self.out / "timeseries.csv", {"t_s": np.array(self.h_t),
+                                                "h": np.array(self.h)})
+        devs = self.shadow.deviations
+        if devs:
+            write_csv(self.out / "shadow.csv", {
+                "robot": np.array([d.robot for d in devs]),
+                "step": np.array([d.step for d in devs]),
+                "t_s": np.array([d.t_s for d in devs]),
+                "cosine_deficit": np.array([d.cosine_deficit for d in devs]),
+                "magnitude_rel": np.array([d.magnitude_rel for d in devs]),
+                "waypoint_dev_m": np.array([d.waypoint_m for d in devs]),
+                "grad_norm": np.array([d.grad_norm for d in devs]),
+                "n_nb": np.array([d.n_nb for d in devs]),
+                "passed": np.array([d.passed for d in devs], dtype=np.float64)})
+        recs = self.shadow.records
+        np.savez_compressed(
+            self.out / "timeseries.npz", tick_t_s=np.array(self.tick_times), tick_poses=poses,
+            tick_present=np.array(self.tick_present, dtype=bool), h_t_s=np.array(self.h_t),
+            h=np.array(self.h),
+            step_robot=np.array([x.robot for x in recs], dtype=np.int64),
+            step_t_s=np.array([x.t_s for x in recs]),
+            step_pose=np.array([x.pose for x in recs]).reshape(-1, 4),
+            step_waypoint=np.array([x.waypoint for x in recs]).reshape(-1, 4))
+
+
+def print_summary(s: dict[str, Any], out: Path) -> None:
+    mt = s["metrics"]
+    rc = s["reference_check"]
+    ln = s["links"]
+    alive = sum(1 for r in s["robots"] if r["alive"])
+    print(f"scenario {s['scenario']} (thesis {s['thesis_section']}), seed {s['seed']}, "
+          f"{s['steps']} coverage updates, {s['sim_time_s']:.2f} s simulated")
+    print(f"  nodes                 {len(s['robots'])} started, {alive} alive at the end, "
+          f"{len(s['nodes']['crashes'])} crashed, {len(s['nodes']['events'])} fault events, "
+          f"{s['nodes']['params_set']} parameters set")
+    print(f"  real-time factor      {mt['real_time_factor']:.1f} x "
+          f"(wall {mt['wall_time_s']:.1f} s)")
+    for k, st in enumerate(mt["stages"]):
+        tail = ""
+        if "removed_robot" in st:
+            tail = f"; robot {st['removed_robot']} removed at {st['removed_at_s']:.0f} s -> " \
+                   f"H {st['h_after_removal']:.4f}"
+        print(f"  stage {k + 1} H / w         {st['h_start']:.4f} -> {st['h_end']:.4f} "
+              f"(t {st['start_s']:.0f}-{st['end_s']:.0f} s){tail}")
+    print(f"  covered fraction      {mt['covered_fraction_initial']:.3f} -> "
+          f"{mt['covered_fraction_final']:.3f}; mean z {mt['mean_z_initial_m']:.3f} -> "
+          f"{mt['mean_z_final_m'] or float('nan'):.3f} m")
+
+    def v(key: str) -> float:
+        x = rc[key]["value"]
+        return float("nan") if x is None else float(x)
+
+    print(f"  shadow check          {rc['steps_compared']} steps of {rc['nodes_compared']} "
+          f"nodes; max cosine deficit {v('max_cosine_deficit'):.2e}, magnitude rel "
+          f"{v('max_magnitude_rel'):.2e}, waypoint {v('max_waypoint_dev_m') * 1e3:.4f} mm; "
+          f"{rc['failures']} failures -> {'PASSED' if rc['passed'] else 'FAILED'}")
+    c = ln["can"]
+    fc = ln["flight_controller"]
+    print(f"  CAN                   {int(c['to_node'])} frames to nodes, {int(c['from_node'])} "
+          f"from, {int(c['dropped'])} dropped, {int(c['bad_from_node'])} bad; FC commands "
+          f"{fc['commands']} ({fc['bad']} bad); peak tick load {c['max_tick_load'] * 100:.0f} %")
+    vi = ln["vicon"]
+    nr = ln["neighbour_relay"]
+    print(f"  Vicon / relay         {vi['poses_sent']} poses ({vi['poses_dropped']} dropped); "
+          f"{nr['delivered']} neighbour poses ({nr['lost']} lost); UDP "
+          f"{ln['udp']['datagrams_sent']} datagrams to {ln['udp']['endpoint']}")
+    for cr in s["nodes"]["crashes"]:
+        print(f"  CRASH robot {cr['robot']} at {cr['t_s']:.2f} s: "
+              f"{cr['signal'] or 'exit ' + str(cr['returncode'])}; "
+              f"{(cr['output'].strip().splitlines() or ['(no output)'])[-1]}")
+    print(f"  run directory         {out}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m hil.hil_quad",
+                                 description="Quad-rotor HIL run: node processes in lockstep")
+    ap.add_argument("--scenario", default="quad3-failures")
+    ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/hil-NAME)")
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--steps", type=int, default=None,
+                    help="coverage updates (default: the scenario's)")
+    ap.add_argument("--binary", type=Path, default=QUAD_BINARY)
+    ap.add_argument("--fault", type=_fault_arg, action="append", default=[],
+                    help="ROBOT:kill|revive|signal:AT_S[:SIGNAME] (repeatable)")
+    ap.add_argument("--udp", default="127.0.0.1:14550",
+                    help="udpout endpoint for the telemetry ('' for none)")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        sc = scam.load(args.scenario)
+    except scen.ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for f in args.fault:
+        if not 1 <= f.robot <= sc.n_robots:
+            print(f"error: --fault robot {f.robot}: expected 1..{sc.n_robots}", file=sys.stderr)
+            return 2
+    seed = sc.seed if args.seed is None else args.seed
+    steps = sc.steps if args.steps is None else args.steps
+    if steps < 1:
+        print("error: --steps must be >= 1", file=sys.stderr)
+        return 2
+    udp = None
+    if args.udp:
+        host, _, port = args.udp.rpartition(":")
+        udp = (host, int(port))
+    out = args.out or Path("runs") / f"hil-{sc.name}"
+    try:
+        run = QuadHilRun(sc, out, seed, steps, binary=args.binary, faults=args.fault, udp=udp,
+                         progress=not args.no_progress)
+        res = run.run()
+    except (HilSetupError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print_summary(res.summary, out)
+    return res.exit_code
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("MAVLINK20", "1")
+    sys.exit(main())

@@ -1,0 +1,405 @@
+"""The quad-rotor HIL end to end (hil/hil_quad.py): quad node processes over
+real ptys and the CAN emulator in lockstep with the quad-rotor world, every
+COVCTL_CAM_STEP shadow-checked against the float reference; the thesis's
+Sec. 6.4 outcome (H jumps at each removal, then falls; the last robot
+re-centres) and Sec. 6.5 outcome (fields of view spread, the robots rise);
+the run record; the scenario loader's errors; closed-form checks of the
+world model."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+import pytest
+
+from hil import scenario as scen
+from hil import scenario_camera as scam
+from hil.hil_quad import QUAD_BINARY, QuadHilRun
+from hil.hil_run import HilResult, HilSetupError
+from hil.pid_core import thrust_acceleration
+from hil.reference.camera_model import Environment
+from hil.reference.camera_optimise import minimise_single_camera
+from hil.run_record import validate
+from hil.sensor_vicon import NeighbourRelay, Vicon
+from hil.world_quad import HOVER, AttitudeCommand, G, QuadWorld
+from tests.firmware.build_helpers import describe, make
+
+REPO = Path(__file__).resolve().parents[2]
+STAGE_S = 40  # the short Sec. 6.4 run: three stages of 40 updates (the thesis's are longer)
+QUAD10_STEPS = 30
+
+_built: list[Path] = []
+
+
+def quad_binary() -> Path:
+    if not _built:
+        proc = make("quad-host")
+        assert proc.returncode == 0, describe(proc)
+        _built.append(QUAD_BINARY)
+    return _built[0]
+
+
+def short_quad3(tmp: Path, stage_s: int = STAGE_S, **hil: Any) -> scam.CameraScenario:
+    """quad3-failures with the kills after ``stage_s`` and 2 ``stage_s`` updates."""
+    sc = scam.load("quad3-failures")
+    faults = (scen.Fault(1, "kill", float(stage_s)), scen.Fault(2, "kill", 2.0 * stage_s))
+    return replace(sc, steps=3 * stage_s, hil=replace(sc.hil, faults=faults, **hil))
+
+
+def run(sc: scam.CameraScenario, out: Path, steps: int | None = None,
+        **kw: Any) -> HilResult:
+    return QuadHilRun(sc, out, sc.seed, sc.steps if steps is None else steps,
+                      binary=quad_binary(), progress=False, udp=None, **kw).run()
+
+
+@pytest.fixture(scope="module")
+def quad3(tmp_path_factory: pytest.TempPathFactory) -> HilResult:
+    out = tmp_path_factory.mktemp("quad3")
+    return run(short_quad3(out), out / "run")
+
+
+@pytest.fixture(scope="module")
+def quad10(tmp_path_factory: pytest.TempPathFactory) -> HilResult:
+    out = tmp_path_factory.mktemp("quad10")
+    return run(scam.load("quad10-nonconvex"), out / "run", QUAD10_STEPS)
+
+
+# ---------------------------------------------------------------- Sec. 6.4
+
+
+def test_quad3_h_jumps_at_each_removal_then_falls(quad3: HilResult) -> None:
+    s = quad3.summary
+    st = s["metrics"]["stages"]
+    assert [x.get("removed_robot") for x in st] == [1, 2, None]
+    assert st[0]["h_end"] < 0.7 * st[0]["h_start"]  # three cameras cover Q
+    for k in (0, 1):
+        jump = st[k]["h_after_removal"] - st[k]["h_end"]
+        assert jump > 0.1 * st[k]["h_end"], (k, st[k])  # losing a camera uncovers Q
+        fall = st[k + 1]["h_start"] - st[k + 1]["h_end"]
+        assert fall > 0.1 * jump, (k, st[k + 1])  # the survivors reconfigure
+        assert st[k + 1]["h_start"] == pytest.approx(st[k]["h_after_removal"])
+
+
+def test_quad3_last_robot_recentres(quad3: HilResult) -> None:
+    s = quad3.summary
+    sc = scam.load("quad3-failures")
+    alive = [r for r in s["robots"] if r["alive"]]
+    assert [r["id"] for r in alive] == [3]
+    best = minimise_single_camera(sc.env, sc.camera, sc.phi, (sc.rule.z_min, sc.rule.z_max))
+    centre = np.array(sc.env.geometry.centroid.coords[0])
+    final = np.array(alive[0]["final_pose"][:3])
+    data = np.load(quad3.out / "timeseries.npz")
+    t = data["tick_t_s"]
+    before = data["tick_poses"][np.flatnonzero(t < 2 * STAGE_S)[-1], 2, :3]
+    assert float(np.linalg.norm(before[:2] - centre)) > 0.3  # it was off-centre
+    assert float(np.linalg.norm(final[:2] - centre)) < 0.05, final
+    assert abs(final[2] - best.state[2]) < 0.05, (final, best.state)
+
+
+def test_quad3_every_step_shadow_checked(quad3: HilResult) -> None:
+    s = quad3.summary
+    rc = s["reference_check"]
+    assert quad3.exit_code == 0 and rc["passed"] and rc["failures"] == 0
+    # one step a second while alive: robot 1 for 40 s, robot 2 for 80, robot 3 for 120
+    steps = {r["id"]: r["steps"] for r in s["robots"]}
+    assert steps == {1: STAGE_S, 2: 2 * STAGE_S, 3: 3 * STAGE_S + 1}, steps
+    assert rc["steps_compared"] == sum(steps.values())
+    assert rc["max_cosine_deficit"]["value"] <= 1e-3
+    assert rc["max_magnitude_rel"]["value"] <= 0.01
+    assert rc["max_waypoint_dev_m"]["value"] <= 1e-3
+
+
+def test_quad3_faults_counted_and_nodes_configured(quad3: HilResult) -> None:
+    s = quad3.summary
+    assert [(e["robot"], e["event"]) for e in s["nodes"]["events"]] == [(1, "kill"), (2, "kill")]
+    assert [(x["robot"], x["signal"]) for x in s["nodes"]["stopped"]] == [(1, "SIGKILL"),
+                                                                           (2, "SIGKILL")]
+    assert [(x["robot"], x["t_s"]) for x in s["removals"]] == [(1, STAGE_S), (2, 2 * STAGE_S)]
+    assert not s["nodes"]["crashes"]
+    assert s["nodes"]["params_set"] == 3 * 21
+    fc = s["links"]["flight_controller"]
+    assert fc["bad"] == 0 and fc["commands"] > 0 and fc["armed_commands"] == fc["commands"]
+
+
+def test_quad3_run_record(quad3: HilResult) -> None:
+    s = json.loads((quad3.out / "summary.json").read_text())
+    validate(s)
+    assert s["algorithm"] == "camera"
+    cam = s["camera"]
+    assert (cam["a"], cam["b"], cam["w"], cam["fov"]) == (1e-6, 1e-2, 1e-6, "circle")
+    assert cam["theta"] == pytest.approx(math.radians(35.0))
+    assert all(len(r["final_pose"]) == 4 for r in s["robots"])
+    for name in ("fov.png", "cost.png", "timeseries.csv", "shadow.csv", "can.asc"):
+        assert (quad3.out / name).stat().st_size > 0, name
+
+
+def test_quad3_tlog_readable_by_pymavlink(quad3: HilResult) -> None:
+    code = (
+        "import sys; from hil.protocol import mavlink_dialect as d; d.load(); "
+        "from pymavlink import mavutil; "
+        "m = mavutil.mavlink_connection(sys.argv[1], dialect='covctl'); n = {}\n"
+        "while True:\n"
+        "    x = m.recv_match()\n"
+        "    if x is None: break\n"
+        "    n[x.get_type()] = n.get(x.get_type(), 0) + 1\n"
+        "import json; print(json.dumps(n))")
+    out = subprocess.run([sys.executable, "-c", code, str(quad3.out / "mavlink.tlog")],
+                         capture_output=True, text=True, timeout=120, check=False,
+                         env={"MAVLINK20": "1", "PYTHONPATH": str(REPO)})
+    assert out.returncode == 0, out.stderr
+    counts = json.loads(out.stdout.strip())
+    s = quad3.summary
+    assert "BAD_DATA" not in counts
+    assert counts["COVCTL_CAM_STEP"] == s["reference_check"]["steps_compared"]
+    assert counts["ATT_POS_MOCAP"] == s["links"]["radio"]["messages_sent_by_type"]["ATT_POS_MOCAP"]
+
+
+def test_quad3_can_log_readable_by_python_can(quad3: HilResult) -> None:
+    msgs = list(can.LogReader(str(quad3.out / "can.asc")))
+    c = quad3.summary["links"]["can"]
+    assert len(msgs) == c["to_node"] + c["from_node"]
+    assert {m.arbitration_id for m in msgs} == {0x100, 0x110, 0x111}
+    assert {m.channel for m in msgs} == {1, 2, 3}
+
+
+# ---------------------------------------------------------------- Sec. 6.5
+
+
+def test_quad10_fields_of_view_spread_and_rise(quad10: HilResult) -> None:
+    s = quad10.summary
+    m = s["metrics"]
+    assert quad10.exit_code == 0 and s["reference_check"]["passed"]
+    assert s["reference_check"]["steps_compared"] == 10 * (QUAD10_STEPS + 1)
+    assert m["covered_fraction_initial"] < 0.2 and m["covered_fraction_final"] > 0.8
+    assert m["mean_z_initial_m"] < 0.5 and m["mean_z_final_m"] > 0.8
+    assert m["spread_x_initial_m"] < 0.7 and m["spread_x_final_m"] > 1.5
+    assert m["h_final"] < 0.6 * m["h_initial"]
+    nr = s["links"]["neighbour_relay"]
+    assert nr["lost"] > 0 and nr["delivered"] > 0  # the Sec. 6.5 link failures happened
+    # the nodes took the U-shaped environment (8 vertices) by PARAM_SET
+    assert s["nodes"]["params_set"] == 10 * (11 + 16 + 2)
+
+
+# ---------------------------------------------------------------- links and faults
+
+
+def test_link_faults_counted_and_the_shadow_check_holds(tmp_path: Path) -> None:
+    sc = short_quad3(tmp_path, 4, radio_bit_error=0.02, radio_loss=0.02, can_loss=0.01,
+                     vicon_dropout=0.05)
+    res = run(sc, tmp_path / "faults", 8)
+    s = res.summary
+    assert res.exit_code == 0 and s["reference_check"]["passed"]
+    radio, c = s["links"]["radio"], s["links"]["can"]
+    assert radio["corrupted"] > 0 and radio["dropped"] > 0 and c["dropped"] > 0
+    assert s["links"]["vicon"]["poses_dropped"] > 0
+    rep = s["links"]["node_reported"]
+    assert sum(r["radio_bad_crc"] + r["radio_bad_field"] for r in rep) > 0
+
+
+def test_same_seed_same_run(tmp_path: Path) -> None:
+    sc = replace(scam.load("quad10-nonconvex"), start=scam.load("quad10-nonconvex").start[:4])
+    a = run(sc, tmp_path / "a", 3)
+    b = run(sc, tmp_path / "b", 3)
+    for name in ("mavlink.tlog",):
+        ta = (tmp_path / "a" / name).read_bytes()
+        tb = (tmp_path / "b" / name).read_bytes()
+        assert ta == tb
+    np.testing.assert_array_equal(np.load(tmp_path / "a" / "timeseries.npz")["tick_poses"],
+                                  np.load(tmp_path / "b" / "timeseries.npz")["tick_poses"])
+    assert a.summary["metrics"]["h_final"] == b.summary["metrics"]["h_final"]
+
+
+def test_node_that_refuses_its_environment_stops_the_run(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two polygons are more than the node holds: the harness refuses before
+    starting a node; with that check lifted the node does not answer for the
+    second polygon's ENV_NV1 (a parameter it does not have) and the run
+    stops naming the parameter.  (The node's refusal of a polygon that is not simple, with
+    its STATUSTEXT, is tests/node/test_quad_env_land.py's.)"""
+    import hil.hil_quad
+
+    sc = scam.load("quad3-failures")
+    far = [[3.0, 3.0], [4.0, 3.0], [4.0, 4.0]]
+    two = replace(sc, env=Environment([sc.env.polygons[0], far]))
+    with pytest.raises(HilSetupError, match=r"environment\.polygons"):
+        run(two, tmp_path / "two", 2)
+    monkeypatch.setattr(hil.hil_quad, "NODE_MAX_POLYS", 2)
+    monkeypatch.setattr(hil.hil_quad, "PARAM_TIMEOUT_S", 1.0)
+    with pytest.raises(HilSetupError, match=r"robot 1: no PARAM_VALUE echo of ENV_NV1"):
+        run(two, tmp_path / "two-node", 2)
+
+
+@pytest.mark.slow
+def test_quad3_full_length(tmp_path: Path) -> None:
+    """The thesis-length Sec. 6.4 run (three stages of 150 updates)."""
+    res = run(scam.load("quad3-failures"), tmp_path / "full")
+    s = res.summary
+    assert res.exit_code == 0 and s["reference_check"]["passed"]
+    st = s["metrics"]["stages"]
+    for k in (0, 1):
+        assert st[k]["h_after_removal"] - st[k]["h_end"] > 0.1 * st[k]["h_end"]
+        assert st[k + 1]["h_end"] < st[k + 1]["h_start"]
+
+
+# ---------------------------------------------------------------- scenario loader
+
+
+def _write(tmp: Path, text: str) -> Path:
+    p = tmp / "s.toml"
+    p.write_text(text)
+    return p
+
+
+def _edit(old: str, new: str) -> str:
+    base = (REPO / "hil" / "scenarios" / "quad3-failures.toml").read_text()
+    assert old in base, old
+    return base.replace(old, new, 1)
+
+
+@pytest.mark.parametrize(("old", "new", "field"), [
+    ("seed = 1", "seed = 1\nspeed = 2", "speed"),
+    ("\nw = 1e-6", "\nw = 1e-6\nzoom = 2", "camera.zoom"),
+    ("theta_deg = 35.0", "theta_deg = 95.0", "camera.theta_deg"),
+    ("theta_deg = 35.0", "theta_deg = 0.0", "camera.theta_deg"),
+    ("theta_deg = 35.0", "theta_deg = '35'", "camera.theta_deg"),
+    ("\nw = 1e-6", "\nw = 0.0", "camera.w"),
+    ("\nw = 1e-6", "\nw = -1e-6", "camera.w"),
+    ("a = 1e-6\n", "", "camera.a"),
+    ("steps = 450", "steps = 4.5", "steps"),
+    ("count = 3", "count = 4", "robots.positions"),
+    ("[-0.9, -0.75, 0.5]", "[-3.0, -0.75, 0.5]", "robots.positions[0]"),
+    ("[-0.9, -0.75, 0.5]", "[-0.9, -0.75, 0.005]", "robots.positions[0]"),
+    ("polygons = [[[-1.478, -1.113], [0.814, -0.709], [1.478, 1.113], [-0.814, 0.709]]]",
+     "polygons = [[[-1.478, -1.113], [1.478, 1.113], [0.814, -0.709], [-0.814, 0.709]]]",
+     "environment.polygons[0]"),
+    ("polygons = [[[-1.478, -1.113], [0.814, -0.709], [1.478, 1.113], [-0.814, 0.709]]]",
+     "polygons = [[[0, 0], [1, 1]]]", "environment.polygons[0]"),
+    ("polygons = [[[-1.478, -1.113], [0.814, -0.709], [1.478, 1.113], [-0.814, 0.709]]]",
+     "polygons = []", "environment.polygons"),
+    ("z_min = 0.3", "z_min = 5.0", "controller.z_min"),
+    ("gain_min = 0.02", "gain_min = 2.0", "controller.gain_min"),
+    ('action = "kill", at_s = 150.0', 'action = "explode", at_s = 150.0', "hil.faults[0].action"),
+    ("{ robot = 1,", "{ robot = 9,", "hil.faults[0].robot"),
+    ("vicon_rate_hz = 50.0", "vicon_rate_hz = 30.0", "hil.vicon_rate_hz"),
+    ("vicon_dropout = 0.0", "vicon_dropout = 1.0", "hil.vicon_dropout"),
+    ('algorithm = "camera"', 'algorithm = "kamera"', "algorithm"),
+])
+def test_scenario_errors_name_file_field_expected(tmp_path: Path, old: str, new: str,
+                                                  field: str) -> None:
+    p = _write(tmp_path, _edit(old, new))
+    with pytest.raises(scen.ScenarioError) as e:
+        scam.load(p)
+    assert e.value.field == field, str(e.value)
+    assert str(p) in str(e.value) and "expected" in str(e.value)
+
+
+def test_scenario_files_load_with_the_thesis_parameters() -> None:
+    from hil.reference.camera_scenarios import QUAD3_POLYGON, QUAD10_POLYGON, quad10_nonconvex
+
+    q3 = scam.load("quad3-failures")
+    assert q3.n_robots == 3 and q3.thesis_section == "6.4" and q3.steps == 450
+    assert np.allclose(q3.env.polygons[0], QUAD3_POLYGON)
+    assert [(f.robot, f.action, f.at_s) for f in q3.hil.faults] == [(1, "kill", 150.0),
+                                                                     (2, "kill", 300.0)]
+    assert q3.camera.a == 1e-6 and q3.camera.b == 1e-2 and q3.camera.w == 1e-6
+    assert q3.theta == pytest.approx(math.radians(35.0))
+    q10 = scam.load("quad10-nonconvex")
+    ref = quad10_nonconvex()
+    assert np.allclose(q10.env.polygons[0], QUAD10_POLYGON)
+    assert np.allclose(q10.start[:, :3], ref.initial, atol=1e-4)
+    assert q10.velocity_noise_std == ref.velocity_noise_std and q10.comm_range == ref.comm_range
+
+
+def test_scenario_dispatch_by_algorithm() -> None:
+    sc = scen.load("quad3-failures")
+    assert isinstance(sc, scam.CameraScenario)
+    assert isinstance(scen.load("swarmbot-sim16"), scen.CoverageScenario)
+
+
+# ---------------------------------------------------------------- world and sensors
+
+
+def test_hover_thrust_holds_altitude() -> None:
+    w = QuadWorld(pos=np.array([[0.3, -0.2, 1.0]]), yaw=np.array([0.4]))
+    for k in range(300):  # the command refreshed at every tick (the FC's timeout is 0.5 s)
+        w.command(0, AttitudeCommand(thrust=HOVER, armed=True, t_s=k * 0.01))
+        w.step(0.01, k * 0.01)
+    assert w.pos[0] == pytest.approx([0.3, -0.2, 1.0], abs=1e-12)
+    assert w.vel[0] == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+
+
+def test_drag_terminal_velocity() -> None:
+    """A constant tilt at hover-level lift: the horizontal velocity tends to
+    a / drag (a the thrust vector's horizontal part), exactly
+    v(t) = (a / c)(1 - e^{-ct})."""
+    roll = 0.1
+    thrust = HOVER / math.cos(roll)  # vertical component of the thrust = m g
+    w = QuadWorld(pos=np.array([[0.0, 0.0, 1.0]]), yaw=np.array([0.0]), drag=0.3)
+    cmd = AttitudeCommand(roll=roll, thrust=thrust, armed=True)
+    a = thrust_acceleration(roll, 0.0, 1.0 / math.cos(roll), 0.0, G)
+    assert a[2] == pytest.approx(0.0, abs=1e-12)
+    t = 0.0
+    for _ in range(1000):
+        w.command(0, replace(cmd, t_s=t))
+        w.step(0.01, t)
+        t += 0.01
+    assert w.vel[0, :2] == pytest.approx(a[:2] / 0.3 * (1 - math.exp(-0.3 * t)), rel=1e-9)
+    assert abs(a[1]) == pytest.approx(G * math.tan(roll))  # roll right: towards -y at yaw 0
+    assert a[1] < 0
+    for _ in range(6000):
+        w.command(0, replace(cmd, t_s=t))
+        w.step(0.01, t)
+        t += 0.01
+    assert w.vel[0, 1] == pytest.approx(a[1] / 0.3, rel=1e-6)
+
+
+def test_disarmed_falls_to_the_ground() -> None:
+    w = QuadWorld(pos=np.array([[0.0, 0.0, 0.5]]), yaw=np.array([0.0]))
+    t = 0.0
+    for _ in range(100):
+        w.step(0.01, t)
+        t += 0.01
+    assert w.pos[0, 2] == 0.0 and w.ground_contacts == 1
+
+
+def test_velocity_noise_seeded_and_of_the_thesis_size() -> None:
+    def drift(seed: int, std: float) -> np.ndarray:
+        w = QuadWorld(pos=np.tile([0.0, 0.0, 1.0], (200, 1)), yaw=np.zeros(200),
+                      velocity_noise_std=std, seed=seed)
+        t = 0.0
+        for _ in range(100):
+            for i in range(200):
+                w.command(i, AttitudeCommand(thrust=HOVER, armed=True, t_s=t))
+            w.step(0.01, t)
+            t += 0.01
+        return np.array(w.pos - [0, 0, 1.0])
+
+    assert np.array_equal(drift(1, 0.01), drift(1, 0.01))
+    assert not np.array_equal(drift(1, 0.01), drift(2, 0.01))
+    assert np.array_equal(drift(1, 0.0), np.zeros((200, 3)))
+    # white velocity noise of std s, one draw per 10 ms tick: after 1 s the
+    # displacement per axis has std s * dt * sqrt(100) = s / 10
+    d = drift(3, 0.01)
+    assert float(d.std()) == pytest.approx(0.001, rel=0.1)
+
+
+def test_vicon_latency_dropout_and_relay_probability() -> None:
+    v = Vicon(latency_ms=40, seed=1)
+    poses = np.array([[1.0, 2.0, 0.5, 0.1]])
+    assert v.capture(0, poses, [True]) == [] and v.capture(20, poses, [True]) == []
+    assert [f.t_us for f in v.capture(40, poses, [True])] == [0]
+    lossy = Vicon(dropout=0.25, seed=2)
+    for t in range(4000):
+        lossy.capture(t, poses, [True])
+    assert lossy.dropped / 4000 == pytest.approx(0.25, abs=0.03)
+    relay = NeighbourRelay(comm_range=1.5, seed=3)
+    assert relay.p_link(0.0) == 1.0 and relay.p_link(0.75) == 0.5 and relay.p_link(2.0) == 0.0
+    assert NeighbourRelay().p_link(100.0) == 1.0
