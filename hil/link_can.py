@@ -17,12 +17,15 @@ SocketCAN vcan is not used here (the machines these tests run on have none).
 
 from __future__ import annotations
 
+import binascii
 import contextlib
+import functools
 import os
 import socket
 import struct
 from collections import deque
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from functools import lru_cache
 from itertools import groupby
 from typing import Any
@@ -71,10 +74,86 @@ def _crc15(bits: str) -> int:
     return crc
 
 
+def _stuff_step(state: int, bit: int) -> tuple[int, int]:
+    """One bit through the stuffer.  ``state`` is 0 before the first bit, else
+    1 + 4 * level + (run - 1) with run (1..4) the equal bits at the end of the
+    stuffed stream; returns (new state, stuff bits inserted)."""
+    if state and (state - 1) >> 2 == bit:
+        run = ((state - 1) & 3) + 2
+        if run == 5:  # a stuff bit of the opposite level starts a run of 1
+            return 1 + 4 * (1 - bit), 1
+        return 1 + 4 * bit + run - 1, 0
+    return 1 + 4 * bit, 0
+
+
+def _stuff_byte_table() -> list[list[tuple[int, int]]]:
+    """For every stuffer state and byte: (state after the byte's 8 bits, MSB
+    first; stuff bits inserted)."""
+    table = []
+    for state in range(9):
+        row = []
+        for byte in range(256):
+            st, n = state, 0
+            for k in range(7, -1, -1):
+                st, d = _stuff_step(st, (byte >> k) & 1)
+                n += d
+            row.append((st, n))
+        table.append(row)
+    return table
+
+
+_STUFF = _stuff_byte_table()
+
+
+def _stuff_int(value: int, nbits: int) -> int:
+    """Stuff bits of the ``nbits``-bit sequence ``value`` (MSB first): the
+    leading ``nbits % 8`` bits one by one, then whole bytes by table."""
+    state = 0
+    total = 0
+    head = nbits % 8
+    for k in range(nbits - 1, nbits - 1 - head, -1):
+        state, d = _stuff_step(state, (value >> k) & 1)
+        total += d
+    for b in (value & ((1 << (nbits - head)) - 1)).to_bytes((nbits - head) // 8, "big"):
+        state, d = _STUFF[state][b]
+        total += d
+    return total
+
+
+def _crc15_int(value: int, nbits: int) -> int:
+    """CRC-15 of an ``nbits``-bit sequence given as an integer (zero-padded to
+    whole bytes in front, which leaves a CRC with initial value 0 unchanged)."""
+    crc = 0
+    for b in value.to_bytes((nbits + 7) // 8, "big"):
+        crc = ((crc << 8) & 0x7FFF) ^ _CRC15[((crc >> 7) ^ b) & 0xFF]
+    return crc
+
+
 @lru_cache(maxsize=65536)
 def frame_bits(arbitration_id: int, data: bytes, extended: bool = False) -> int:
     """Bits a classic data frame takes on the wire, stuff bits included,
-    interframe space (3 bits) included."""
+    interframe space (3 bits) included.  Integer arithmetic on the frame's
+    bits (:func:`frame_bits_reference` spells the same count out as a bit
+    string; tests hold the two equal)."""
+    n = len(data)
+    if extended:
+        # SOF, base id (11), SRR = 1, IDE = 1, id extension (18), RTR, r1, r0
+        v = (((arbitration_id >> 18) & 0x7FF) << 23) | (0b11 << 21) \
+            | ((arbitration_id & 0x3FFFF) << 3)
+        nb = 35
+    else:
+        v = (arbitration_id & 0x7FF) << 3  # SOF, id (11), RTR, IDE, r0
+        nb = 15
+    v = (((v << 4) | n) << (8 * n)) | int.from_bytes(data, "big")
+    nb += 4 + 8 * n
+    v = (v << 15) | _crc15_int(v, nb)
+    nb += 15
+    # CRC delimiter, ACK slot + delimiter, EOF (7), interframe space (3)
+    return nb + _stuff_int(v, nb) + 1 + 2 + 7 + 3
+
+
+def frame_bits_reference(arbitration_id: int, data: bytes, extended: bool = False) -> int:
+    """:func:`frame_bits` by bit strings, as the frame is drawn in ISO 11898-1."""
     if extended:
         ident = f"{arbitration_id:029b}"
         head = "0" + ident[:11] + "11" + ident[11:] + "000"  # SOF id SRR IDE id RTR r1 r0
@@ -82,7 +161,6 @@ def frame_bits(arbitration_id: int, data: bytes, extended: bool = False) -> int:
         head = f"0{arbitration_id:011b}000"  # SOF id RTR IDE r0
     bits = head + f"{len(data):04b}" + "".join(f"{b:08b}" for b in data)
     bits += f"{_crc15(bits):015b}"
-    # CRC delimiter, ACK slot + delimiter, EOF (7), interframe space (3)
     return len(bits) + stuff_bits(bits) + 1 + 2 + 7 + 3
 
 
@@ -107,26 +185,15 @@ def stuff_bits(bits: str) -> int:
     return total
 
 
-def _crc16_table() -> list[int]:
-    out = []
-    for b in range(256):
-        crc = b << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
-        out.append(crc)
-    return out
-
-
-_CRC16 = _crc16_table()
-
-
 def _stream_frame(arbitration_id: int, data: bytes, extended: bool) -> bytes:
-    """can_stream.encode, with a table-driven CRC (same bytes)."""
-    body = struct.pack("<BI", len(data) | (0x10 if extended else 0), arbitration_id) + data
-    crc = 0xFFFF
-    for b in body:
-        crc = ((crc << 8) & 0xFFFF) ^ _CRC16[((crc >> 8) ^ b) & 0xFF]
-    return bytes([can_stream.SYNC]) + body + struct.pack("<H", crc)
+    """can_stream.encode without its range checks (same bytes; the harness's
+    frames are valid by construction)."""
+    body = _HEAD.pack(len(data) | (0x10 if extended else 0), arbitration_id) + data
+    return b"\xc5" + body + _CRC.pack(binascii.crc_hqx(body, 0xFFFF))
+
+
+_HEAD = struct.Struct("<BI")
+_CRC = struct.Struct("<H")
 
 
 @dataclass
@@ -143,13 +210,9 @@ class CanCounters:
         return dict(self.__dict__)
 
 
-@dataclass(order=True)
-class _Pending:
-    arbitration_id: int
-    order: int
-    data: bytes = field(compare=False)
-    extended: bool = field(compare=False)
-    origin: int = field(compare=False)
+# A frame waiting for the bus: (identifier, queue order, data, extended,
+# origin).  Tuples sort by identifier, then queue order (unique): arbitration.
+_Pending = tuple[int, int, bytes, bool, int]
 
 
 class EmulatedCanBus(can.BusABC):
@@ -164,6 +227,7 @@ class EmulatedCanBus(can.BusABC):
         self.bitrate = int(bitrate)
         self.loss = loss
         self.listener = listener
+        self._log_frame = _frame_logger(listener)
         self.rng = np.random.default_rng([seed, self.robot, 0xCA4])
         self.counters = CanCounters()
         self.channel_info = f"covctl emulated CAN, robot {self.robot}, {self.bitrate} bit/s"
@@ -183,7 +247,7 @@ class EmulatedCanBus(can.BusABC):
         self._sock, self._node_end = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         self._sock.setblocking(False)
         self._decoder = can_stream.Decoder()
-        self._pending = [p for p in self._pending if p.origin == FROM_HARNESS]
+        self._pending = [p for p in self._pending if p[4] == FROM_HARNESS]
 
     @property
     def node_fd(self) -> int:
@@ -218,7 +282,7 @@ class EmulatedCanBus(can.BusABC):
             self.counters.bad_from_node += self._decoder.errors - before
 
     def _queue(self, ident: int, data: bytes, extended: bool, origin: int) -> None:
-        self._pending.append(_Pending(ident, self._order, bytes(data), extended, origin))
+        self._pending.append((ident, self._order, bytes(data), extended, origin))
         self._order += 1
 
     # ------------------------------------------------------------ the bus
@@ -227,39 +291,55 @@ class EmulatedCanBus(can.BusABC):
         then frames go out in arbitration order while the tick lasts."""
         self._collect()
         budget = self.bitrate * dt
+        pending = self._pending
+        if not pending:
+            return
+        pending.sort()
         used = 0
-        self._pending.sort()
-        sent: list[_Pending] = []
+        n_sent = 0
         out = bytearray()
-        for p in self._pending:
-            nb = frame_bits(p.arbitration_id, p.data, p.extended)
+        bitrate = self.bitrate
+        channel = self.robot
+        listener = self.listener
+        log_frame = self._log_frame
+        loss = self.loss
+        c = self.counters
+        for ident, _order, data, extended, origin in pending:
+            nb = frame_bits(ident, data, extended)
             if used + nb > budget and used > 0:
                 break
-            sent.append(p)
-            stamp = t_s + used / self.bitrate
+            n_sent += 1
+            stamp = t_s + used / bitrate
             used += nb
-            if self.loss > 0.0 and self.rng.random() < self.loss:
-                self.counters.dropped += 1
+            if loss > 0.0 and self.rng.random() < loss:
+                c.dropped += 1
                 continue
-            msg = can.Message(timestamp=stamp, arbitration_id=p.arbitration_id,
-                              is_extended_id=p.extended, data=p.data, channel=self.robot,
-                              is_rx=p.origin == FROM_HARNESS)
-            if self.listener is not None:
-                self.listener.on_message_received(msg)
-            if p.origin == FROM_NODE:
-                self.counters.from_node += 1
+            if origin == FROM_NODE:
+                msg = can.Message(timestamp=stamp, arbitration_id=ident, is_extended_id=extended,
+                                  data=data, channel=channel, is_rx=False)
+                if log_frame is not None:
+                    log_frame(stamp, channel, ident, data, extended, False)
+                elif listener is not None:
+                    listener.on_message_received(msg)
+                c.from_node += 1
                 self._rx.append(msg)
             else:
-                self.counters.to_node += 1
-                out += _stream_frame(p.arbitration_id, p.data, p.extended)
-        del self._pending[: len(sent)]
-        self.counters.delayed += len(self._pending)
-        self.counters.bits += used
-        self.counters.max_tick_load = max(self.counters.max_tick_load, used / budget)
+                if log_frame is not None:
+                    log_frame(stamp, channel, ident, data, extended, True)
+                elif listener is not None:
+                    listener.on_message_received(can.Message(
+                        timestamp=stamp, arbitration_id=ident, is_extended_id=extended,
+                        data=data, channel=channel, is_rx=True))
+                c.to_node += 1
+                out += _stream_frame(ident, data, extended)
+        del pending[:n_sent]
+        c.delayed += len(pending)
+        c.bits += used
+        c.max_tick_load = max(c.max_tick_load, used / budget)
         if out and self._sock is not None:
             self._sock.setblocking(True)
             try:
-                self._sock.sendall(bytes(out))
+                self._sock.sendall(out)
             except OSError:
                 pass  # the node went away; the supervisor reports it
             finally:
@@ -282,6 +362,40 @@ class EmulatedCanBus(can.BusABC):
         self.disconnect()
         with contextlib.suppress(Exception):
             super().shutdown()
+
+
+class AscLog(can.ASCWriter):
+    """python-can's ASC writer with a fast path for the emulator's classic
+    data frames (:meth:`log_frame`, the same line ``on_message_received``
+    writes, without a ``can.Message`` per frame)."""
+
+    def log_frame(self, stamp: float, channel: int, ident: int, data: bytes,
+                  extended: bool, is_rx: bool) -> None:
+        if not self.header_written:
+            self.on_message_received(can.Message(
+                timestamp=stamp, arbitration_id=ident, is_extended_id=extended, data=data,
+                channel=channel, is_rx=is_rx))
+            return
+        if stamp >= self.started:
+            stamp -= self.started
+        arb = f"{ident:X}x" if extended else f"{ident:X}"
+        self.file.write(f"{stamp: 9.6f} {channel + 1}  {arb:<15} {'Rx' if is_rx else 'Tx':<4} "
+                        f"d {len(data):x} {data.hex(' ').upper()}\n")
+
+
+LogFrame = Callable[[float, int, int, bytes, bool, bool], None]
+
+
+def _frame_logger(listener: can.Listener | None) -> LogFrame | None:
+    """The fast path of a listener that is python-can's own ASC writer (its
+    ``on_message_received`` not overridden): AscLog's line writer, which
+    uses nothing but the ASCWriter's state; None for any other listener."""
+    if isinstance(listener, AscLog):
+        return listener.log_frame
+    if isinstance(listener, can.ASCWriter) and \
+            type(listener).on_message_received is can.ASCWriter.on_message_received:
+        return functools.partial(AscLog.log_frame, listener)  # type: ignore[arg-type]
+    return None
 
 
 def close_fd(fd: int) -> None:

@@ -8,6 +8,7 @@ use python-can's tools (loggers, notifiers) on a node's CAN link.
 
 from __future__ import annotations
 
+import binascii
 import os
 import select
 import struct
@@ -23,13 +24,21 @@ EXT_ID_MAX = 0x1FFFFFFF
 
 
 def crc16(data: bytes) -> int:
-    """CRC-16/CCITT-FALSE."""
+    """CRC-16/CCITT-FALSE, bit by bit (the definition; :func:`crc16_fast`
+    is the one in use)."""
     crc = 0xFFFF
     for b in data:
         crc ^= b << 8
         for _ in range(8):
             crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
     return crc
+
+
+def crc16_fast(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE by the standard library: ``binascii.crc_hqx`` is the
+    same polynomial (0x1021), unreflected, without final XOR; the initial
+    value 0xFFFF makes it CCITT-FALSE."""
+    return binascii.crc_hqx(data, 0xFFFF)
 
 
 def encode(arbitration_id: int, data: bytes, extended: bool = False) -> bytes:
@@ -39,7 +48,7 @@ def encode(arbitration_id: int, data: bytes, extended: bool = False) -> bytes:
     if arbitration_id > (EXT_ID_MAX if extended else STD_ID_MAX) or arbitration_id < 0:
         raise ValueError(f"identifier {arbitration_id:#x} out of range")
     body = struct.pack("<BI", len(data) | (0x10 if extended else 0), arbitration_id) + data
-    return bytes([SYNC]) + body + struct.pack("<H", crc16(body))
+    return bytes([SYNC]) + body + struct.pack("<H", crc16_fast(body))
 
 
 @dataclass
@@ -81,7 +90,7 @@ class Decoder:
             if len(self.buf) < need:
                 break
             body = bytes(self.buf[1 : 6 + dlc])
-            if crc16(body) != struct.unpack_from("<H", self.buf, 6 + dlc)[0]:
+            if crc16_fast(body) != struct.unpack_from("<H", self.buf, 6 + dlc)[0]:
                 self._reject()
                 continue
             out.append(Frame(struct.unpack_from("<I", body, 1)[0], body[5:], bool(flags & 0x10)))
