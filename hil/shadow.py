@@ -6,12 +6,26 @@ from range and bearing; COVCTL_NB_AHAT: the neighbour a-hats it used), from
 the node's own prior a-hat (COVCTL_AHAT), with the coverage parameters the
 node reported (PARAM_VALUE).  Per-step deviations are recorded; the run
 fails when one exceeds 1 mm (centroid), 0.1 % (a-hat, with a 1e-3 absolute
-floor) or 0.1 % (cell area)."""
+floor) or 0.1 % (cell area).
+
+The reference steps are the harness's largest cost, and nothing in the run
+depends on their outcome until the run record is written, so by default
+they run in a worker process (``python -m hil.shadow --worker``, started
+with no inherited descriptors) fed one batch per tick over a pipe: the
+worker runs exactly the in-process code on the same decoded fields in the
+same order, so the results are identical (tests/hil/test_hil_speed.py).
+``COVCTL_SHADOW_INLINE=1`` or ``ShadowCheck(background=False)`` keeps it
+in-process."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+import os
+import pickle
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -83,39 +97,167 @@ class StepRecord:
     sat_total: int
 
 
-@dataclass
+STEP_TYPES = frozenset({"COVCTL_STEP", "COVCTL_STEP_NB", "COVCTL_NB_AHAT", "COVCTL_AHAT"})
+INLINE_ENV = "COVCTL_SHADOW_INLINE"
+REPO = Path(__file__).resolve().parents[1]
+
+
+class Fields:
+    """A decoded message's type and fields, without pymavlink's object (what
+    the shadow check reads of a message; picklable, for the worker)."""
+
+    def __init__(self, mtype: str, fields: dict[str, Any]) -> None:
+        self.mtype = mtype
+        self.__dict__.update(fields)
+
+    def get_type(self) -> str:
+        return self.mtype
+
+    @classmethod
+    def of(cls, m: Any) -> Fields:
+        if isinstance(m, Fields):
+            return m
+        return cls(m.get_type(), {k: getattr(m, k) for k in m.get_fieldnames()})
+
+
+class ShadowError(RuntimeError):
+    """The shadow check's worker process failed."""
+
+
+_RESULT_FIELDS = ("states", "last_step", "deviations", "records", "skipped_rc", "ambiguous",
+                  "incomplete", "restarts", "failures")
+
+
 class ShadowCheck:
     """The shadow check of every node of a run."""
 
-    params: CoverageParams | None = None
-    states: dict[int, ref.RobotState] = field(default_factory=dict)
-    last_step: dict[int, int] = field(default_factory=dict)
-    deviations: list[Deviation] = field(default_factory=list)
-    records: list[StepRecord] = field(default_factory=list)
-    skipped_rc: int = 0  # steps the node reported as failed (rc != 0)
-    ambiguous: int = 0  # a ~EDGE_EPS edge decided differently: not compared
-    incomplete: int = 0  # telemetry of a step missing a part
-    restarts: int = 0
-    failures: int = 0
+    def __init__(self, params: CoverageParams | None = None,
+                 background: bool | None = None) -> None:
+        self._params = params
+        self.states: dict[int, ref.RobotState] = {}
+        self.last_step: dict[int, int] = {}
+        self._deviations: list[Deviation] = []
+        self._records: list[StepRecord] = []
+        self.skipped_rc = 0  # steps the node reported as failed (rc != 0)
+        self.ambiguous = 0  # a ~EDGE_EPS edge decided differently: not compared
+        self.incomplete = 0  # telemetry of a step missing a part
+        self.restarts = 0
+        self.failures = 0
+        self.background = (os.environ.get(INLINE_ENV, "") in ("", "0")
+                           if background is None else background)
+        self._worker: subprocess.Popen[bytes] | None = None
+        self._batch: list[tuple[int, list[Fields], float]] = []
+
+    # ------------------------------------------------------------ state
+    @property
+    def params(self) -> CoverageParams | None:
+        return self._params
+
+    @params.setter
+    def params(self, p: CoverageParams | None) -> None:
+        self._sync()
+        self._params = p
+
+    @property
+    def deviations(self) -> list[Deviation]:
+        self._sync()
+        return self._deviations
+
+    @property
+    def records(self) -> list[StepRecord]:
+        self._sync()
+        return self._records
 
     def state(self, robot: int) -> ref.RobotState:
-        assert self.params is not None
+        assert self._params is not None
         if robot not in self.states:
-            self.states[robot] = ref.RobotState.initial(self.params)
+            self.states[robot] = ref.RobotState.initial(self._params)
         return self.states[robot]
 
+    # ------------------------------------------------------------ input
     def feed(self, robot: int, msgs: list[Any], t_s: float) -> None:
         """One tick's messages from one node."""
-        steps = [m for m in msgs if m.get_type() == "COVCTL_STEP"]
-        if not steps:
+        if not any(m.get_type() == "COVCTL_STEP" for m in msgs):
             return
-        if self.params is None:
+        if self._params is None:
             raise RuntimeError("shadow check: the node's parameters are not known")
-        for st in steps:
-            self._step(robot, st, msgs, t_s)
+        if not self.background:
+            self._feed_now(robot, msgs, t_s)
+            return
+        self._batch.append((robot, [Fields.of(m) for m in msgs
+                                    if m.get_type() in STEP_TYPES], t_s))
+        self.flush()
+
+    def _feed_now(self, robot: int, msgs: list[Any], t_s: float) -> None:
+        for st in msgs:
+            if st.get_type() == "COVCTL_STEP":
+                self._step(robot, st, msgs, t_s)
+
+    # ------------------------------------------------------------ worker
+    def flush(self) -> None:
+        """Hands the batch so far to the worker (started on first use)."""
+        if not self._batch:
+            return
+        if self._worker is None:
+            self._worker = subprocess.Popen(
+                [sys.executable, "-m", "hil.shadow", "--worker"], stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE, close_fds=True, cwd=REPO)
+            self._send(("start", self._params, {k: getattr(self, k) for k in
+                                                ("states", "last_step")}))
+        self._send(("feed", self._batch))
+        self._batch = []
+
+    def _send(self, obj: object) -> None:
+        assert self._worker is not None and self._worker.stdin is not None
+        try:
+            pickle.dump(obj, self._worker.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            self._worker.stdin.flush()
+        except BrokenPipeError as e:
+            raise ShadowError(f"shadow check worker (pid {self._worker.pid}) "
+                              f"exited early with status {self._worker.wait()}") from e
+
+    def _sync(self) -> None:
+        """Waits for the worker's results and takes them over (the check then
+        goes on in-process until the next batch starts a new worker)."""
+        self.flush()
+        w = self._worker
+        if w is None:
+            return
+        self._worker = None
+        assert w.stdout is not None
+        self._send_to(w, ("done",))
+        try:
+            kind, res = pickle.load(w.stdout)
+        except EOFError as e:
+            raise ShadowError(f"shadow check worker (pid {w.pid}) exited with status "
+                              f"{w.wait()} without its results") from e
+        w.wait()
+        if kind != "ok":
+            raise ShadowError(f"shadow check worker failed:\n{res}")
+        self.states, self.last_step = res["states"], res["last_step"]
+        self._deviations += res["deviations"]
+        self._records += res["records"]
+        for k in ("skipped_rc", "ambiguous", "incomplete", "restarts", "failures"):
+            setattr(self, k, getattr(self, k) + res[k])
+
+    @staticmethod
+    def _send_to(w: subprocess.Popen[bytes], obj: object) -> None:
+        assert w.stdin is not None
+        try:
+            pickle.dump(obj, w.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            w.stdin.close()
+        except BrokenPipeError:
+            pass  # reported by the missing results
+
+    def close(self) -> None:
+        """Ends a worker whose results are no longer wanted."""
+        w, self._worker = self._worker, None
+        if w is not None:
+            w.kill()
+            w.wait()
 
     def _step(self, robot: int, st: Any, msgs: list[Any], t_s: float) -> None:
-        p = self.params
+        p = self._params
         assert p is not None
         k = int(st.step)
         if k <= self.last_step.get(robot, 0):
@@ -151,7 +293,7 @@ class ShadowCheck:
         rs = self.state(robot)
         r = ref.step(p, rs, pos, st.phi / FX_ONE, np.array(nb_pos).reshape(-1, 2), nb_ah)
         centroid = np.array([st.centroid_x, st.centroid_y]) / FX_ONE
-        self.records.append(StepRecord(
+        self._records.append(StepRecord(
             robot, k, t_s, pos, np.array([st.waypoint_x, st.waypoint_y]) / FX_ONE, centroid,
             fw_a.copy(), [j for j, v in zip(ids, vor, strict=True) if v], len(ids),
             int(st.cov_flags), int(st.sat_total)))
@@ -160,7 +302,7 @@ class ShadowCheck:
             amb = np.abs(r.cell.edge_len - EDGE_EPS_M) < 1e-4
             if np.any((np.array(vor, dtype=bool) != r.cell.voronoi) & ~amb):
                 self.failures += 1
-                self.deviations.append(Deviation(robot, k, t_s, float("nan"), float("nan"),
+                self._deviations.append(Deviation(robot, k, t_s, float("nan"), float("nan"),
                                                  float("nan"), float("nan"), len(ids), False))
             else:
                 self.ambiguous += 1
@@ -174,7 +316,7 @@ class ShadowCheck:
         ok = dc <= CENTROID_TOL_M and not a_bad and da <= AREA_REL_TOL
         if not ok:
             self.failures += 1
-        self.deviations.append(Deviation(robot, k, t_s, dc, float(rel.max()), float(err.max()),
+        self._deviations.append(Deviation(robot, k, t_s, dc, float(rel.max()), float(err.max()),
                                          da, len(ids), ok))
 
     @property
@@ -183,9 +325,11 @@ class ShadowCheck:
 
     @property
     def passed(self) -> bool:
+        self._sync()
         return self.failures == 0 and self.incomplete == 0 and self.steps_compared > 0
 
     def summary(self) -> dict[str, Any]:
+        self._sync()
         ok = [d for d in self.deviations if np.isfinite(d.centroid_m)]
 
         def worst(attr: str) -> dict[str, Any]:
@@ -210,3 +354,42 @@ class ShadowCheck:
                            "a_hat_abs": A_HAT_ABS_TOL, "area_rel": AREA_REL_TOL},
             "passed": self.passed,
         }
+
+
+def _worker(inp: IO[bytes], out: IO[bytes]) -> int:
+    """The worker's loop: ("start", params, state), ("feed", batch)...,
+    ("done",); answers ("ok", results) or ("error", traceback)."""
+    import traceback
+
+    sc = ShadowCheck(background=False)
+    try:
+        while True:
+            try:
+                msg = pickle.load(inp)
+            except EOFError:
+                return 1  # the harness went away without asking for the results
+            if msg[0] == "start":
+                sc._params = msg[1]
+                sc.states, sc.last_step = msg[2]["states"], msg[2]["last_step"]
+            elif msg[0] == "feed":
+                for robot, msgs, t_s in msg[1]:
+                    sc._feed_now(robot, msgs, t_s)
+            else:
+                res = {k: getattr(sc, "_" + k if k in ("deviations", "records") else k)
+                       for k in _RESULT_FIELDS}
+                pickle.dump(("ok", res), out, protocol=pickle.HIGHEST_PROTOCOL)
+                out.flush()
+                return 0
+    except Exception:
+        pickle.dump(("error", traceback.format_exc()), out)
+        out.flush()
+        return 1
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--worker"]:
+        sys.exit("usage: python -m hil.shadow --worker (started by the HIL harness)")
+    # the classes of the results must be hil.shadow's, not __main__'s
+    from hil import shadow
+
+    sys.exit(shadow._worker(sys.stdin.buffer, sys.stdout.buffer))

@@ -64,12 +64,14 @@ class Supervisor:
         (self.rundir / "nodes").mkdir(parents=True, exist_ok=True)
 
     def start(self, robot: int, radio_fd: int, can_fd: int,
-              key_file: Path | None = None) -> NodeProcess:
+              key_file: Path | None = None, lockstep: bool = True) -> NodeProcess:
+        """Starts a node; ``lockstep``: its clock is the harness's SYSTEM_TIME
+        (False: the node runs on its own monotonic clock)."""
         n = self.starts.get(robot, 0) + 1
         self.starts[robot] = n
         log = self.rundir / "nodes" / f"robot{robot}.stderr"
         args = [str(self.binary), "--id", str(robot), "--radio", f"fd:{radio_fd}",
-                "--can", f"fd:{can_fd}", "--lockstep", "--armed",
+                "--can", f"fd:{can_fd}", *(["--lockstep"] if lockstep else []), "--armed",
                 "--storage", str(self.rundir / "nodes" / f"robot{robot}.nv")]
         if key_file is not None:
             args += ["--key-file", str(key_file)]
