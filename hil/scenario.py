@@ -6,8 +6,10 @@ A scenario is checked completely before anything runs.  Any problem raises
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -71,7 +73,34 @@ class HilConfig:
     can_loss: float = 0.0  # probability that one CAN frame is lost on the wire
     radio_loss: float = 0.0  # probability that one radio message to a node is lost
     radio_bit_error: float = 0.0  # probability that one radio message gets a bit flipped
+    light_noise: float = 0.0  # phi units, standard deviation of one light-sensor reading
+    # The node's own settings (firmware/node/swarmbot.c parameter table), set
+    # by PARAM_SET before the first control step; defaults are the firmware's.
+    ctl_kv: float = 1.0  # 1/s, forward gain of the unicycle controller (CTL_KV)
+    ctl_kw: float = 2.0  # 1/s, turning gain (CTL_KW)
+    ctl_vmax: float = 0.2  # m/s, forward speed limit (CTL_VMAX)
+    ctl_wmax: float = 2.0  # rad/s, turn rate limit (CTL_WMAX)
+    ctl_deadzone: float = 0.05  # m, no motion this close to the waypoint (CTL_DEADZONE)
+    ctl_base: float = 0.12  # m, wheel separation the controller assumes (CTL_BASE)
+    node_period_ms: int = 500  # control step period (NODE_PERIOD_MS); default: dynamics.dt
+    node_motor_ms: int = 100  # motor command period (NODE_MOTOR_MS)
+    node_pose_to_ms: int = 1000  # pose older than this stops the robot (NODE_POSE_TO_MS)
+    node_phi_to_ms: int = 1000  # phi older than this is not learnt from (NODE_PHI_TO_MS)
+    node_nb_to_ms: int = 1500  # neighbour sightings older than this are dropped (NODE_NB_TO_MS)
+    node_telem: int = 1  # step telemetry on (NODE_TELEM)
     faults: tuple[Fault, ...] = ()
+
+
+@dataclass(frozen=True)
+class Light:
+    """One point light source of a measured sensory function (thesis Sec.
+    5.3.2): at (x, y), ``height`` m above the floor; the light sensor reads
+    ``intensity / (d^2 + height^2)`` from it at floor distance d."""
+
+    x: float
+    y: float
+    height: float
+    intensity: float
 
 
 @dataclass(frozen=True)
@@ -94,6 +123,7 @@ class CoverageScenario:
     sensing_range: float
     dt: float = 1.0  # seconds per control step
     extra: dict[str, Any] = field(default_factory=dict)
+    lights: tuple[Light, ...] = ()  # measured phi (sensory.lights) instead of sensory.a
     hil: HilConfig = field(default_factory=lambda: HilConfig())
 
     def start_positions(self, seed: int | None = None) -> FArray:
@@ -118,16 +148,19 @@ _TOP = {"name", "algorithm", "description", "thesis_section", "steps", "seed",
 _SECTIONS: dict[str, set[str]] = {
     "environment": {"polygon"},
     "basis": {"grid", "centers", "sigma"},
-    "sensory": {"a"},
+    "sensory": {"a", "lights"},
     "controller": {"gamma", "zeta", "a_min", "pitch", "weighting", "forget_shift"},
     "robots": {"count", "positions", "start_margin", "sensing_range"},
     "dynamics": {"model", "k_p", "max_step", "dt"},
     "hil": {"tick_ms", "ir_range", "ir_range_noise", "ir_bearing_noise", "ir_rate_hz", "ir_loss",
             "camera_noise", "camera_heading_noise", "camera_latency_ms", "camera_dropout",
             "wheel_max", "actuator_noise", "can_bitrate", "can_loss", "radio_loss",
-            "radio_bit_error", "faults"},
+            "radio_bit_error", "light_noise", "ctl_kv", "ctl_kw", "ctl_vmax", "ctl_wmax",
+            "ctl_deadzone", "ctl_base", "node_period_ms", "node_motor_ms", "node_pose_to_ms",
+            "node_phi_to_ms", "node_nb_to_ms", "node_telem", "faults"},
 }
 _FAULT_KEYS = {"robot", "action", "at_s", "signal"}
+_LIGHT_KEYS = {"x", "y", "height", "intensity"}
 
 
 class _Reader:
@@ -215,6 +248,16 @@ def load(name_or_path: str | Path) -> CoverageScenario | CameraScenario:
     return parse(path, data)
 
 
+def load_coverage(name_or_path: str | Path) -> CoverageScenario:
+    """:func:`load` for the callers that need an Algorithm 1 scenario (the
+    SwarmBot HIL, the demo): a camera scenario is an error naming it."""
+    sc = load(name_or_path)
+    if not isinstance(sc, CoverageScenario):
+        raise ScenarioError(sc.path, "algorithm", "'coverage' (an Algorithm 1 scenario), got "
+                            "'camera' (run it with the quad-rotor HIL)")
+    return sc
+
+
 def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
     """Validate parsed TOML ``data`` read from ``path``."""
     r = _Reader(path, data)
@@ -275,6 +318,10 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
 
     s_sec = r.section("sensory", required=False)
     a_true = None
+    if "a" in s_sec and "lights" in s_sec:
+        raise r.err("sensory.lights", "either sensory.a (phi in the basis) or sensory.lights "
+                    "(measured light field), not both")
+    lights = _lights(r, s_sec, poly) if "lights" in s_sec else ()
     if "a" in s_sec:
         a_true = np.asarray(s_sec["a"], dtype=np.float64)
         if a_true.shape != (m,) or not np.isfinite(a_true).all() or (a_true <= 0).any():
@@ -318,7 +365,8 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
     model = dyn.get("model", "integrator")
     if model != "integrator":
         raise r.err("dynamics.model", f"'integrator', got {model!r}")
-    hil = _hil(r, n)
+    dt = r.number(dyn, "dynamics", "dt", default=1.0, lo=0.0, lo_open=True)
+    hil = _hil(r, n, default_period_ms=round(dt * 1000.0))
     return CoverageScenario(
         name=name,
         path=path,
@@ -334,13 +382,40 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
         k_p=r.number(dyn, "dynamics", "k_p", default=0.5, lo=0.0, lo_open=True, hi=1.0),
         max_step=r.number(dyn, "dynamics", "max_step", default=0.05, lo=0.0, lo_open=True),
         sensing_range=rng_,
-        dt=r.number(dyn, "dynamics", "dt", default=1.0, lo=0.0, lo_open=True),
+        dt=dt,
         hil=hil,
+        lights=lights,
     )
 
 
-def _hil(r: _Reader, n_robots: int) -> HilConfig:
-    """The optional [hil] table."""
+def _lights(r: _Reader, sec: dict[str, Any], env: Polygon) -> tuple[Light, ...]:
+    """sensory.lights: a non-empty list of {x, y, height, intensity} tables,
+    each light above a point of the environment."""
+    raw = sec["lights"]
+    if not isinstance(raw, list) or not raw:
+        raise r.err("sensory.lights", "a non-empty list of {x, y, height, intensity} tables")
+    out: list[Light] = []
+    for k, t in enumerate(raw):
+        name = f"sensory.lights[{k}]"
+        if not isinstance(t, dict):
+            raise r.err(name, "a table {x, y, height, intensity}")
+        unknown = set(t) - _LIGHT_KEYS
+        if unknown:
+            raise r.err(f"{name}.{sorted(unknown)[0]}",
+                        f"one of {sorted(_LIGHT_KEYS)} (unknown key)")
+        lt = Light(x=r.number(t, name, "x"), y=r.number(t, name, "y"),
+                   height=r.number(t, name, "height", lo=0.0, lo_open=True),
+                   intensity=r.number(t, name, "intensity", lo=0.0, lo_open=True))
+        if not env.covers(Point(lt.x, lt.y)):
+            raise r.err(name, f"a light above a point of the environment, got "
+                        f"({lt.x}, {lt.y})")
+        out.append(lt)
+    return tuple(out)
+
+
+def _hil(r: _Reader, n_robots: int, default_period_ms: int = 500) -> HilConfig:
+    """The optional [hil] table (the node's control period defaults to
+    dynamics.dt)."""
     h = r.section("hil", required=False)
     d = HilConfig()
     faults: list[Fault] = []
@@ -370,8 +445,18 @@ def _hil(r: _Reader, n_robots: int) -> HilConfig:
                             action=str(action), at_s=r.number(f, name, "at_s", lo=0.0),
                             signal=str(sig)))
     faults.sort(key=lambda x: (x.at_s, x.robot))
+    tick_ms = r.integer(h, "hil", "tick_ms", default=d.tick_ms, lo=1, hi=1000)
+    if "node_period_ms" not in h and "hil" not in r.data and (
+            default_period_ms % tick_ms != 0 or default_period_ms < 10):
+        default_period_ms = d.node_period_ms  # no [hil] table: not a HIL scenario
+    period = r.integer(h, "hil", "node_period_ms", default=default_period_ms, lo=10, hi=60000)
+    if period % tick_ms != 0:
+        where = "hil.node_period_ms" if "node_period_ms" in h else \
+            "hil.node_period_ms (default: dynamics.dt)"
+        raise r.err(where, f"a multiple of hil.tick_ms = {tick_ms} ms (the node steps on "
+                    f"harness ticks), got {period} ms")
     return HilConfig(
-        tick_ms=r.integer(h, "hil", "tick_ms", default=d.tick_ms, lo=1, hi=1000),
+        tick_ms=tick_ms,
         ir_range=r.number(h, "hil", "ir_range", default=d.ir_range, lo=0.0, lo_open=True,
                           hi=65.535) if "ir_range" in h else d.ir_range,
         ir_range_noise=r.number(h, "hil", "ir_range_noise", default=0.0, lo=0.0),
@@ -391,8 +476,62 @@ def _hil(r: _Reader, n_robots: int) -> HilConfig:
         can_loss=r.number(h, "hil", "can_loss", default=0.0, lo=0.0, hi=1.0),
         radio_loss=r.number(h, "hil", "radio_loss", default=0.0, lo=0.0, hi=1.0),
         radio_bit_error=r.number(h, "hil", "radio_bit_error", default=0.0, lo=0.0, hi=1.0),
+        light_noise=r.number(h, "hil", "light_noise", default=0.0, lo=0.0),
+        ctl_kv=r.number(h, "hil", "ctl_kv", default=d.ctl_kv, lo=0.0, hi=100.0),
+        ctl_kw=r.number(h, "hil", "ctl_kw", default=d.ctl_kw, lo=0.0, hi=100.0),
+        ctl_vmax=r.number(h, "hil", "ctl_vmax", default=d.ctl_vmax, lo=0.0, hi=1.0),
+        ctl_wmax=r.number(h, "hil", "ctl_wmax", default=d.ctl_wmax, lo=0.0, hi=20.0),
+        ctl_deadzone=r.number(h, "hil", "ctl_deadzone", default=d.ctl_deadzone, lo=0.0,
+                              hi=10.0),
+        ctl_base=r.number(h, "hil", "ctl_base", default=d.ctl_base, lo=0.01, hi=2.0),
+        node_period_ms=period,
+        node_motor_ms=r.integer(h, "hil", "node_motor_ms", default=d.node_motor_ms, lo=10,
+                                hi=60000),
+        node_pose_to_ms=r.integer(h, "hil", "node_pose_to_ms", default=d.node_pose_to_ms,
+                                  lo=10, hi=600000),
+        node_phi_to_ms=r.integer(h, "hil", "node_phi_to_ms", default=d.node_phi_to_ms, lo=10,
+                                 hi=600000),
+        node_nb_to_ms=r.integer(h, "hil", "node_nb_to_ms", default=d.node_nb_to_ms, lo=10,
+                                hi=600000),
+        node_telem=r.integer(h, "hil", "node_telem", default=d.node_telem, lo=0, hi=255),
         faults=tuple(faults),
     )
+
+
+INJECTABLE = tuple(f.name for f in dataclasses.fields(HilConfig) if f.name != "faults")
+
+
+def with_hil_overrides(sc: CoverageScenario, items: Sequence[str],
+                       source: str = "--inject") -> CoverageScenario:
+    """The scenario with [hil] fields replaced by ``NAME=VALUE`` items (the
+    command line's ``--inject radio_loss=0.05``), validated exactly as the
+    scenario file's [hil] table is; a bad item raises :class:`ScenarioError`
+    naming it."""
+    if not items:
+        return sc
+    table: dict[str, Any] = {}
+    for f in dataclasses.fields(HilConfig):
+        v = getattr(sc.hil, f.name)
+        if f.name == "faults":
+            table["faults"] = [{"robot": x.robot, "action": x.action, "at_s": x.at_s,
+                                **({"signal": x.signal} if x.signal else {})} for x in v]
+        elif not (isinstance(v, float) and math.isinf(v)):
+            table[f.name] = v
+    for item in items:
+        name, eq, text = item.partition("=")
+        name = name.strip()
+        if not eq or not name:
+            raise ScenarioError(source, item, "NAME=VALUE, e.g. radio_loss=0.05")
+        if name not in INJECTABLE:
+            raise ScenarioError(source, name, f"one of {sorted(INJECTABLE)} (unknown name)")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise ScenarioError(source, f"hil.{name}", f"a number, got {text!r}") from None
+        table[name] = value
+    data = {"hil": table}
+    return dataclasses.replace(sc, hil=_hil(_Reader(Path(source), data), sc.n_robots,
+                                            default_period_ms=sc.hil.node_period_ms))
 
 
 def _has_reflex(v: FArray) -> bool:
@@ -400,3 +539,9 @@ def _has_reflex(v: FArray) -> bool:
     d2 = np.roll(v, -2, axis=0) - np.roll(v, -1, axis=0)
     cr = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
     return bool((cr > 1e-12).any() and (cr < -1e-12).any())
+
+
+def is_convex(v: FArray) -> bool:
+    """Whether the polygon of vertices ``v`` (either orientation) is convex."""
+    poly = Polygon(v)
+    return bool(poly.is_valid and poly.equals(poly.convex_hull) and not _has_reflex(v))

@@ -5,17 +5,19 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hil import scenario
 from hil.scenario import SCENARIO_DIR, ScenarioError
 
-COVERAGE = ["swarmbot-sim16", "sim20-consensus", "sim20-basic"]
+COVERAGE = ["swarmbot-sim16", "swarmbot-light16", "sim20-consensus", "sim20-basic"]
+LAMP = {"x": 0.3, "y": 0.6, "height": 0.5, "intensity": 40.0}
 
 
 @pytest.mark.parametrize("name", COVERAGE)
 def test_shipped_scenarios_load(name: str) -> None:
-    sc = scenario.load(name)
+    sc = scenario.load_coverage(name)
     assert sc.name == name
     start = sc.start_positions()
     assert start.shape == (sc.n_robots, 2)
@@ -25,7 +27,7 @@ def test_shipped_scenarios_load(name: str) -> None:
 
 
 def test_sim16_matches_the_thesis_setup() -> None:
-    sc = scenario.load("swarmbot-sim16")
+    sc = scenario.load_coverage("swarmbot-sim16")
     p = sc.params
     assert sc.n_robots == 16
     assert p.env.max() == pytest.approx(2.44)
@@ -39,13 +41,13 @@ def test_sim16_matches_the_thesis_setup() -> None:
 
 def test_sim20_matches_the_thesis_setup() -> None:
     for name in ("sim20-consensus", "sim20-basic"):
-        sc = scenario.load(name)
+        sc = scenario.load_coverage(name)
         assert sc.n_robots == 20 and sc.params.a_min == 0.1
         assert sc.a_true is not None
         big = sc.params.mu[sc.a_true == 100.0]
         assert sorted(map(tuple, big.round(3))) == [(0.167, 0.167), (0.833, 0.833)]
-    assert scenario.load("sim20-basic").params.zeta == 0.0
-    assert scenario.load("sim20-consensus").params.zeta > 0.0
+    assert scenario.load_coverage("sim20-basic").params.zeta == 0.0
+    assert scenario.load_coverage("sim20-consensus").params.zeta > 0.0
 
 
 def _write(tmp_path: Path, change: dict[str, object], drop: tuple[str, str] | None = None) -> Path:
@@ -78,6 +80,8 @@ def _toml(v: object) -> str:
         return "true" if v else "false"
     if isinstance(v, list):
         return "[" + ", ".join(_toml(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml(x)}" for k, x in v.items()) + "}"
     return repr(v)
 
 
@@ -97,6 +101,23 @@ def _toml(v: object) -> str:
         ({"controller.weighting": "cosine"}, None, "controller.weighting", "binary"),
         ({"sensory.a": [1.0, 2.0]}, None, "sensory.a", "9 positive numbers"),
         ({"steps": "many"}, None, "steps", "integer"),
+        ({"sensory.lights": [LAMP]}, None, "sensory.lights", "not both"),
+        ({"sensory": {"lights": []}}, None, "sensory.lights", "non-empty list"),
+        ({"sensory": {"lights": [{**LAMP, "x": 3.0}]}}, None, "sensory.lights[0]",
+         "above a point of the environment"),
+        ({"sensory": {"lights": [{**LAMP, "height": 0.0}]}}, None, "sensory.lights[0].height",
+         "> 0"),
+        ({"sensory": {"lights": [{**LAMP, "intensity": -1.0}]}}, None,
+         "sensory.lights[0].intensity", "> 0"),
+        ({"sensory": {"lights": [{**LAMP, "power": 1.0}]}}, None, "sensory.lights[0].power",
+         "unknown key"),
+        ({"sensory": {"lights": [{"x": 0.3, "y": 0.6, "height": 0.5}]}}, None,
+         "sensory.lights[0].intensity", "missing"),
+        ({"hil.node_period_ms": 30}, None, "hil.node_period_ms", "a multiple of hil.tick_ms"),
+        ({"dynamics.dt": 0.01}, None, "hil.node_period_ms (default: dynamics.dt)",
+         "a multiple of hil.tick_ms = 20 ms"),
+        ({"hil.ctl_vmax": 2.0}, None, "hil.ctl_vmax", "<= 1.0"),
+        ({"hil.light_noise": -1.0}, None, "hil.light_noise", ">= 0"),
     ],
 )
 def test_bad_scenario_names_file_field_and_expectation(
@@ -105,7 +126,7 @@ def test_bad_scenario_names_file_field_and_expectation(
 ) -> None:
     path = _write(tmp_path, change, drop)
     with pytest.raises(ScenarioError) as e:
-        scenario.load(path)
+        scenario.load_coverage(path)
     msg = str(e.value)
     assert str(path) in msg
     assert f"'{field}'" in msg
@@ -114,4 +135,53 @@ def test_bad_scenario_names_file_field_and_expectation(
 
 def test_unknown_scenario_lists_the_known_ones() -> None:
     with pytest.raises(ScenarioError, match="swarmbot-sim16"):
-        scenario.load("no-such-scenario")
+        scenario.load_coverage("no-such-scenario")
+
+
+def test_light16_follows_the_thesis_setup() -> None:
+    """Sec. 5.3.2: the Sec. 5.3.1 arena and basis; phi is two lamps at the
+    lower-left corner, no basis weights; the nodes step at 2 Hz."""
+    sc = scenario.load_coverage("swarmbot-light16")
+    assert sc.a_true is None and len(sc.lights) == 2
+    assert sc.n_robots == 16 and sc.params.m == 9 and set(sc.params.sigma) == {0.37}
+    assert all(lt.x < 1.22 and lt.y < 1.22 for lt in sc.lights)  # the lower-left quarter
+    assert sc.hil.node_period_ms == 500 and sc.hil.light_noise > 0
+
+
+def test_light_field_falls_off_with_the_inverse_square() -> None:
+    from hil.sensor_light import light_field
+
+    lamp = scenario.Light(x=1.0, y=1.0, height=0.5, intensity=40.0)
+    assert light_field([lamp], [1.0, 1.0])[0] == pytest.approx(40.0 / 0.25)
+    d = np.array([0.0, 0.5, 1.0, 2.0])
+    q = np.column_stack([1.0 + d, np.full(4, 1.0)])
+    assert light_field([lamp], q) == pytest.approx(40.0 / (d**2 + 0.25))
+    two = light_field([lamp, lamp], q)
+    assert two == pytest.approx(2 * light_field([lamp], q))
+
+
+def test_sim20_hil_tables() -> None:
+    for name in ("sim20-consensus", "sim20-basic"):
+        h = scenario.load_coverage(name).hil
+        assert h.node_period_ms == 100 and h.ctl_deadzone == 0.01 and h.ctl_vmax == 0.1
+
+
+def test_hil_overrides_validated_like_the_table() -> None:
+    sc = scenario.load_coverage("swarmbot-sim16")
+    out = scenario.with_hil_overrides(sc, ["radio_loss=0.05", "camera_latency_ms=40",
+                                           "ir_range=1.0"])
+    assert out.hil.radio_loss == 0.05 and out.hil.camera_latency_ms == 40
+    assert out.hil.ir_range == 1.0
+    assert out.hil.camera_noise == sc.hil.camera_noise  # the rest kept
+    assert scenario.with_hil_overrides(sc, []) is sc
+    for item, field, expected in [
+        ("radio_loss=1.5", "hil.radio_loss", "<= 1.0"),
+        ("ir_range=inf", "hil.ir_range", "a finite number"),
+        ("camera_latency_ms=2.5", "hil.camera_latency_ms", "an integer"),
+        ("faults=[]", "faults", "unknown name"),
+        ("tick_ms=30", "hil.node_period_ms", "a multiple of hil.tick_ms = 30"),
+    ]:
+        with pytest.raises(ScenarioError) as e:
+            scenario.with_hil_overrides(sc, [item])
+        msg = str(e.value)
+        assert msg.startswith("--inject: ") and f"'{field}'" in msg and expected in msg, msg
