@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -14,6 +16,7 @@ import numpy.typing as npt
 from hil.coverage_loop import SwarmRun, SwarmSetup
 from hil.coverage_metrics import CoverageMetrics
 from hil.reference import coverage as ref
+from hil.sensor_light import TrueField
 
 FArray = npt.NDArray[np.float64]
 
@@ -24,14 +27,18 @@ def _peaks(setup: SwarmSetup) -> FArray:
     return setup.params.mu[big]
 
 
-def trajectories(setup: SwarmSetup, run: SwarmRun, path: Path, title: str) -> Path:
-    """Robot paths over the final Voronoi cells and the true phi (Fig. 5-1)."""
+def trajectories(setup: SwarmSetup, run: SwarmRun, path: Path, title: str,
+                 field: TrueField | None = None) -> Path:
+    """Robot paths over the final Voronoi cells and the true phi (Fig. 5-1);
+    ``field``: the true phi when it is not ``setup.a_true`` (a light field,
+    Fig. 5-3: the lights are marked)."""
     p = setup.params
     env = np.vstack([p.env, p.env[:1]])
     x0, y0 = p.env.min(axis=0)
     x1, y1 = p.env.max(axis=0)
     gx, gy = np.meshgrid(np.linspace(x0, x1, 120), np.linspace(y0, y1, 120))
-    phi = ref.phi_hat(p, setup.a_true, np.column_stack([gx.ravel(), gy.ravel()]))
+    grid = np.column_stack([gx.ravel(), gy.ravel()])
+    phi = field.phi(grid) if field is not None else ref.phi_hat(p, setup.a_true, grid)
     fig, ax = plt.subplots(figsize=(6.2, 6.0))
     ax.contourf(gx, gy, phi.reshape(gx.shape), levels=14, cmap="Greys", alpha=0.45)
     ax.plot(env[:, 0], env[:, 1], "k-", lw=1.5)
@@ -44,8 +51,12 @@ def trajectories(setup: SwarmSetup, run: SwarmRun, path: Path, title: str) -> Pa
         ax.plot(tr[:, 0], tr[:, 1], "-", color="tab:orange", lw=0.7, alpha=0.8)
         ax.plot(tr[0, 0], tr[0, 1], "o", ms=3, mfc="none", mec="tab:orange")
         ax.plot(tr[-1, 0], tr[-1, 1], "o", ms=5, color="tab:red")
-    pk = _peaks(setup)
-    ax.plot(pk[:, 0], pk[:, 1], "rx", ms=10, mew=2, label="Gaussian centres of phi")
+    if field is not None and field.lights:
+        lx = np.array([[lt.x, lt.y] for lt in field.lights])
+        ax.plot(lx[:, 0], lx[:, 1], "r*", ms=12, label="light sources")
+    else:
+        pk = _peaks(setup)
+        ax.plot(pk[:, 0], pk[:, 1], "rx", ms=10, mew=2, label="Gaussian centres of phi")
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -96,3 +107,33 @@ def metric_figures(
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def cost_figure(t_s: FArray, cost: FArray, events: Sequence[dict[str, Any]], path: Path,
+                title: str) -> Path:
+    """The coverage cost H over time with node kills, crashes and revivals
+    marked (cf. Figs. 6-6, 6-7)."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    ax.plot(t_s, cost, "-", color="tab:blue", label="H (true positions, true phi)")
+    marks = {"kill": ("tab:red", "kill"), "crash": ("tab:red", "crash"),
+             "revive": ("tab:green", "revive")}
+    seen: set[str] = set()
+    for ev in events:
+        kind = str(ev.get("event", "")).removeprefix("request_")
+        if kind not in marks or ev.get("ignored"):
+            continue
+        color, label = marks[kind]
+        ax.axvline(float(ev["t_s"]), color=color, ls="--", lw=1.0,
+                   label=None if label in seen else f"robot {label}")
+        ax.annotate(str(ev.get("robot", "")), (float(ev["t_s"]), float(np.nanmax(cost))),
+                    fontsize=7, color=color)
+        seen.add(label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("coverage cost H")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

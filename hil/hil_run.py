@@ -20,6 +20,17 @@ overhead camera's 50 Hz):
 4. the unicycle bodies move for one tick under the wheel speeds the motor
    boards were given (limits and actuator noise, hil/world_unicycle.py).
 
+Before the first tick (t = 0, before any control step) and whenever a node
+is revived, the harness configures every node from the scenario: each
+parameter of the node's table (hil/node_params.py) by a signed PARAM_SET,
+confirmed by its PARAM_VALUE echo, in rounds closed by a TIMESYNC marker
+(lockstep: no simulated time passes); a lost PARAM_SET is sent again in the
+next round, at most CONFIG_ROUNDS rounds; a refused or never-confirmed
+parameter stops the run (HilSetupError naming robot, parameter, wanted and
+echoed value).  A console can ask for reconfiguration while the run goes
+on (``request_kill``, ``request_revive``, ``request_sensory``,
+``request_environment``): applied at the start of the next tick, logged.
+
 Every random draw is seeded from the run's seed: the same seed gives the
 same run.  The run directory (../shared/DESIGN.md) gets summary.json,
 timeseries.csv/.npz, shadow.csv, mavlink.tlog, can.asc and PNG figures.
@@ -35,6 +46,7 @@ import signal
 import socket
 import struct
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -46,19 +58,22 @@ import numpy as np
 import numpy.typing as npt
 from shapely.geometry import Polygon
 
+from hil import node_params
 from hil import scenario as scen
 from hil import swarmbot_frames as frames
-from hil.coverage_figures import metric_figures, trajectories
+from hil.coverage_figures import cost_figure, metric_figures, trajectories
 from hil.coverage_loop import SwarmRun, SwarmSetup
-from hil.coverage_metrics import CoverageMetrics, compute
+from hil.coverage_metrics import CoverageMetrics, Truth, compute
+from hil.coverage_params import MAX_ENV_VERTS
 from hil.link_can import EmulatedCanBus
 from hil.link_serial import PtyLink
 from hil.progress import Progress
-from hil.protocol import mavlink_dialect, ned
+from hil.protocol import mavlink_dialect, ned, signing
 from hil.reference import coverage as ref
 from hil.run_record import write_csv, write_summary
 from hil.sensor_camera import OverheadCamera
 from hil.sensor_ir import IrRing
+from hil.sensor_light import LightSensor, TrueField
 from hil.shadow import ShadowCheck, params_from_node
 from hil.supervisor import NODE_BINARY, NodeReport, Supervisor
 from hil.world_unicycle import UnicycleWorld
@@ -67,6 +82,8 @@ FArray = npt.NDArray[np.float64]
 UDP_DEFAULT = ("127.0.0.1", 14550)
 TLOG_EPOCH_US = 1_800_000_000 * 1_000_000  # tlog timestamps: a fixed epoch + simulated time
 ACK_TIMEOUT_S = 10.0
+CONFIG_ROUNDS = 10  # PARAM_SET rounds before a parameter counts as never confirmed
+SIGNING_TIMESTAMP0 = 10**11  # the harness's first signing timestamp (10 us units)
 ID_MOTOR_CMD = 0x100
 ID_MOTOR_ODOM = 0x101
 ID_IR_RB = 0x200
@@ -76,8 +93,12 @@ ID_LIGHT = 0x300
 
 
 class HilSetupError(RuntimeError):
-    """The run cannot be set up (e.g. the nodes' parameters are not the
-    scenario's: configuring nodes by PARAM_SET is not implemented yet)."""
+    """The run cannot be set up: a node refused a parameter or never
+    confirmed it (the message names robot, parameter, wanted and echoed
+    value)."""
+
+
+Endpoint = tuple[str, int]
 
 
 @dataclass
@@ -118,26 +139,45 @@ class Tlog:
 class HilRun:
     def __init__(self, sc: scen.CoverageScenario, out: Path, seed: int, steps: int, *,
                  binary: Path = NODE_BINARY, extra_args: dict[int, Sequence[str]] | None = None,
-                 faults: Sequence[scen.Fault] = (), udp: tuple[str, int] | None = UDP_DEFAULT,
+                 faults: Sequence[scen.Fault] = (),
+                 udp: Endpoint | Sequence[Endpoint] | None = UDP_DEFAULT,
                  progress: bool = True, metric_stride: int = 5,
-                 require_params: bool = True) -> None:
-        if sc.a_true is None:
-            raise ValueError(f"{sc.path}: the HIL needs a known true phi (sensory.a)")
+                 require_params: bool = True, pace: float | None = None,
+                 injected: Sequence[str] = ()) -> None:
+        if sc.a_true is None and not sc.lights:
+            raise ValueError(f"{sc.path}: the HIL needs a known true phi (sensory.a or "
+                             "sensory.lights)")
+        if pace is not None and not pace > 0:
+            raise ValueError(f"pace: expected a number > 0 (simulated s per wall s), got {pace}")
         self.sc = sc
         self.cfg = sc.hil
         self.out = out
         self.seed = seed
         self.steps = steps
-        self.a_true: FArray = sc.a_true
+        self.params = sc.params  # in force (the environment can change while the run goes on)
+        self.field = TrueField(sc.params, a=sc.a_true, lights=sc.lights)
+        self.truth: list[Truth] = [Truth(0, self.field)]
         self.metric_stride = max(1, metric_stride)
         self.require_params = require_params
+        self.pace = pace
+        self.injected = list(injected)
         self.faults = sorted([*sc.hil.faults, *faults], key=lambda f: (f.at_s, f.robot))
         self.progress_on = progress
         out.mkdir(parents=True, exist_ok=True)
         self.mod = mavlink_dialect.load()
         self.gcs = mavlink_dialect.mavlink(255, 190)
+        # commands (PARAM_SET) are signed; the key is the run's, derived from
+        # its seed so that the same seed gives the same bytes on the wire
+        self.key = signing.key_from_passphrase(f"covctl hil run {seed}")
+        self.key_file = out / "nodes" / "run.key"
+        self.gcs_cmd = mavlink_dialect.mavlink(255, 190)
+        signing.enable(self.gcs_cmd, self.key, timestamp=SIGNING_TIMESTAMP0)
         self.sup = Supervisor(out, binary=binary, extra_args=dict(extra_args or {}))
+        signing.write_key_file(self.key_file, self.key)
         n = sc.n_robots
+        for i in range(n):  # a run begins with blank node storage (signing timestamps)
+            (out / "nodes" / f"robot{i + 1}.nv").unlink(missing_ok=True)
+        self.want = node_params.wanted(sc.params.quantised(), self.cfg)
         start = sc.start_positions(seed)
         rng = np.random.default_rng([seed, 0x4EAD])
         headings = rng.uniform(-math.pi, math.pi, n)
@@ -148,19 +188,37 @@ class HilRun:
                                      self.cfg.camera_latency_ms, self.cfg.camera_dropout, seed)
         self.ir = IrRing(self.cfg.ir_range, self.cfg.ir_range_noise, self.cfg.ir_bearing_noise,
                          self.cfg.ir_loss, seed)
+        self.light = LightSensor(self.field, self.cfg.light_noise, seed)
         self.can_log_path = out / "can.asc"
         self.can_log = can.ASCWriter(str(self.can_log_path))
         self.tlog = Tlog(out / "mavlink.tlog")
-        self.udp_addr = udp
-        self.udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if udp else None
+        if udp is None:
+            self.udp_addrs: list[Endpoint] = []
+        elif isinstance(udp, tuple) and len(udp) == 2 and isinstance(udp[1], int):
+            self.udp_addrs = [(str(udp[0]), int(udp[1]))]
+        else:
+            self.udp_addrs = [(str(h), int(pt)) for h, pt in udp]
+        self.udp_addr = self.udp_addrs[0] if self.udp_addrs else None
+        self.udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if self.udp_addrs else None
         self.udp_sent = 0
         self.udp_errors = 0
+        self.udp_sent_to: dict[Endpoint, int] = {a: 0 for a in self.udp_addrs}
         self.robots = [Robot(i + 1, EmulatedCanBus(i + 1, self.cfg.can_bitrate,
                                                    loss=self.cfg.can_loss, seed=seed,
                                                    listener=self.can_log)) for i in range(n)]
         self.node_link_stats: dict[int, dict[str, Any]] = {}
+        self.node_link_lives: list[dict[str, Any]] = []  # last stats of nodes that went down
         self.shadow = ShadowCheck()
         self.events: list[dict[str, Any]] = []
+        self.reconfigurations: list[dict[str, Any]] = []
+        self.configurations: list[dict[str, Any]] = []
+        self.dropped_by_type: dict[str, int] = {}
+        self.corrupted_by_type: dict[str, int] = {}
+        self.tick_alive: list[list[bool]] = []
+        self.period_ms = self.cfg.node_period_ms
+        self.sync_marker = 0
+        self._requests: list[tuple[str, Any]] = []
+        self._req_lock = threading.Lock()
         self.crashes: list[NodeReport] = []
         self.tick_poses: list[FArray] = []
         self.tick_times: list[float] = []
@@ -175,16 +233,17 @@ class HilRun:
         r.radio = PtyLink(r.rid, loss=self.cfg.radio_loss, bit_error=self.cfg.radio_bit_error,
                           seed=self.seed + 1000 * r.starts)
         r.bus.connect()
-        self.sup.start(r.rid, r.radio.slave, r.bus.node_fd)
+        self.sup.start(r.rid, r.radio.slave, r.bus.node_fd, key_file=self.key_file)
         r.radio.close_slave()
         r.bus.release_node_end()
         r.alive = True
         r.starts += 1
-        # the node's parameters, for the shadow check (answered within the first tick)
-        self._send(r, self.mod.MAVLink_param_request_list_message(r.rid, 1), control=True)
+        r.params = {}
 
     def _down(self, r: Robot) -> None:
         r.alive = False
+        if r.rid in self.node_link_stats:
+            self.node_link_lives.append(self.node_link_stats.pop(r.rid))
         self._close_radio(r)
         r.bus.disconnect()
         self.world.stop(r.rid - 1)
@@ -207,6 +266,7 @@ class HilRun:
             self._down(r)
         elif f.action == "revive" and not r.alive:
             self._start(r)
+            self._configure([r], self.want, "revive")
         elif f.action == "signal" and r.alive:
             ev["signal"] = f.signal
             self.sup.signal(r.rid, int(getattr(signal, f.signal)))
@@ -214,17 +274,265 @@ class HilRun:
             ev["ignored"] = "robot already " + ("up" if r.alive else "down")
         self.events.append(ev)
 
+    # ------------------------------------------------------------ configuration
+    def _configure(self, robots: Sequence[Robot], want: dict[str, float], why: str) -> None:
+        """Sets ``want`` on every live robot of ``robots`` by PARAM_SET, each
+        parameter confirmed by its PARAM_VALUE echo; rounds closed by a
+        TIMESYNC marker, lost ones sent again (CONFIG_ROUNDS at most).  No
+        simulated time passes.  Raises HilSetupError for a refused or never
+        confirmed parameter."""
+        wall0 = time.monotonic()
+        todo = {r.rid: dict(want) for r in robots if r.alive}
+        n_conf = len(todo)
+        sets = rounds = 0
+        while any(todo.values()):
+            if rounds == CONFIG_ROUNDS:
+                rid, left = next((k, v) for k, v in todo.items() if v)
+                name, val = next(iter(left.items()))
+                raise HilSetupError(
+                    f"{self.sc.path}: robot {rid}: parameter {name} (wanted {val:g}) not "
+                    f"confirmed after {CONFIG_ROUNDS} PARAM_SET rounds ({len(left)} "
+                    f"parameters left; echoed value: "
+                    f"{self.robots[rid - 1].params.get(name, 'none')})")
+            rounds += 1
+            for rid, left in todo.items():
+                r = self.robots[rid - 1]
+                if not r.alive:
+                    continue
+                for name, val in left.items():
+                    self._send(r, self.mod.MAVLink_param_set_message(
+                        rid, 1, name.encode(), val, self.mod.MAV_PARAM_TYPE_REAL32),
+                        signed=True)
+                    sets += 1
+            got = self._exchange([self.robots[k - 1] for k, v in todo.items() if v])
+            for rid, msgs in got.items():
+                left = todo[rid]
+                for m in msgs:
+                    if m.get_type() != "PARAM_VALUE" or m.param_id not in left:
+                        continue
+                    echoed = float(m.param_value)
+                    if not node_params.confirms(m.param_id, left[m.param_id], echoed):
+                        raise HilSetupError(
+                            f"{self.sc.path}: robot {rid} refused parameter {m.param_id}: "
+                            f"wanted {left[m.param_id]:g}, echoed {echoed:g}")
+                    del left[m.param_id]
+            todo = {k: v for k, v in todo.items() if self.robots[k - 1].alive}
+        # each PARAM_SET is applied on its own; the last one must leave a
+        # configuration the core accepts (else the node keeps the previous one
+        # and says so): set the last parameter once more and listen
+        last, val = next(reversed(want.items()))
+        live = [r for r in robots if r.alive]
+        for r in live:
+            self._send(r, self.mod.MAVLink_param_set_message(
+                r.rid, 1, last.encode(), val, self.mod.MAV_PARAM_TYPE_REAL32), control=True,
+                signed=True)
+            sets += 1
+        for rid, msgs in self._exchange(live).items():
+            bad = [m.text for m in msgs if m.get_type() == "STATUSTEXT"
+                   and "settings invalid" in m.text]
+            if bad:
+                raise HilSetupError(f"{self.sc.path}: robot {rid} accepted every parameter but "
+                                    f"not the configuration they make ({bad[0]!r}): check the "
+                                    "scenario's environment, basis and controller together")
+        self.configurations.append({
+            "t_s": self.t_ms / 1000.0, "why": why, "robots": [r.rid for r in robots],
+            "parameters": len(want), "param_sets": sets,
+            "resent": max(0, sets - (len(want) + 1) * n_conf),
+            "rounds": rounds,
+            "wall_s": time.monotonic() - wall0})
+
+    def _exchange(self, robots: Sequence[Robot]) -> dict[int, list[Any]]:
+        """Flushes what is queued for ``robots`` followed by a TIMESYNC marker
+        and waits until each has answered it (no SYSTEM_TIME: no simulated
+        time passes).  Returns what each sent."""
+        self.sync_marker += 1
+        marker = self.sync_marker
+        pending: dict[int, Robot] = {}
+        for r in robots:
+            if r.alive and r.radio is not None:
+                self._send(r, self.mod.MAVLink_timesync_message(0, marker), control=True)
+                r.radio.flush()
+                pending[r.radio.master] = r
+        return self._collect(pending, lambda m: m.get_type() == "TIMESYNC" and m.ts1 == marker,
+                             f"configuration marker {marker}")
+
+    def _collect(self, pending: dict[int, Robot], done: Any, what: str) -> dict[int, list[Any]]:
+        """Reads every node of ``pending`` (master fd -> robot) until one of
+        its messages satisfies ``done``; crashed nodes are reported, a node
+        silent for ACK_TIMEOUT_S is killed as hung.  Records what arrived."""
+        msgs: dict[int, list[Any]] = {r.rid: [] for r in pending.values()}
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        t_s = self.t_ms / 1000.0
+        while pending:
+            ready, _, _ = select.select(list(pending), [], [], 0.2)
+            for fd in ready:
+                r = pending[fd]
+                assert r.radio is not None
+                got = r.radio.read()
+                msgs[r.rid] += got
+                if any(done(m) for m in got):
+                    del pending[fd]
+            for rep in self.sup.poll(t_s):
+                self._crashed(rep)
+                pending = {fd: r for fd, r in pending.items() if r.rid != rep.robot}
+            if pending and time.monotonic() > deadline:
+                for r in list(pending.values()):
+                    hung = self.sup.kill(r.rid, t_s, scheduled=False)
+                    if hung is not None:
+                        hung.output += f"\n(harness: {what} at {self.t_ms} ms not answered " \
+                                       f"within {ACK_TIMEOUT_S} s; killed)"
+                        self._crashed(hung)
+                pending = {}
+        for rid, got in msgs.items():
+            self._record(self.robots[rid - 1], got)
+        return msgs
+
+    def _record(self, r: Robot, got: list[Any]) -> None:
+        """A node's messages into the tlog, the counters and the UDP endpoints."""
+        for m in got:
+            buf = bytes(m.get_msgbuf())
+            self.tlog.add(self.t_ms * 1000, buf)
+            name = m.get_type()
+            self.recv_by_type[name] = self.recv_by_type.get(name, 0) + 1
+            if self.udp is not None:
+                for addr in self.udp_addrs:
+                    try:
+                        self.udp.sendto(buf, addr)
+                        self.udp_sent += 1
+                        self.udp_sent_to[addr] += 1
+                    except OSError:
+                        self.udp_errors += 1
+            if name == "COVCTL_LINK_STATS":
+                self.node_link_stats[r.rid] = {
+                    k2: v for k2, v in m.to_dict().items() if k2 != "mavpackettype"}
+            if name == "PARAM_VALUE":
+                r.params[m.param_id] = float(m.param_value)
+
+    def _configured(self) -> None:
+        """The parameters in force on the nodes, from their echoes, for the
+        shadow check; and whether they are the scenario's."""
+        r = next((x for x in self.robots if x.alive and x.params), None)
+        if r is not None:
+            self._params_known(r)
+
+    # ------------------------------------------------------------ requests
+    def request_kill(self, robot: int) -> None:
+        """Kills a robot's node at the start of the next tick."""
+        self._check_robot(robot)
+        self._queue("kill", robot)
+
+    def request_revive(self, robot: int) -> None:
+        """Starts a robot's node again (configured before it rejoins) at the
+        start of the next tick."""
+        self._check_robot(robot)
+        self._queue("revive", robot)
+
+    def request_sensory(self, a: Sequence[float]) -> None:
+        """Changes the true phi (basis weights a) from the next tick on."""
+        if self.field.a is None:
+            raise ValueError(f"{self.sc.name}: the true phi is a light field "
+                             "(sensory.lights), not basis weights: nothing to change")
+        v = np.asarray(a, dtype=np.float64)
+        m = self.params.m
+        if v.shape != (m,) or not np.isfinite(v).all() or (v < self.params.a_min).any():
+            raise ValueError(f"sensory a: expected {m} finite numbers, each >= a_min = "
+                             f"{self.params.a_min} (Assumption 4.1), got {list(a)}")
+        self._queue("sensory", v)
+
+    def request_environment(self, polygon: Sequence[Sequence[float]]) -> None:
+        """Changes the environment (every node's ENV_* by PARAM_SET, and the
+        world's boundary) at the start of the next tick; the polygon must be
+        convex and contain every live robot."""
+        try:
+            env = np.asarray(polygon, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError("environment: expected a list of [x, y] vertices") from None
+        if env.ndim != 2 or env.shape[1] != 2 or not 3 <= env.shape[0] <= MAX_ENV_VERTS \
+                or not np.isfinite(env).all():
+            raise ValueError(f"environment: expected 3..{MAX_ENV_VERTS} finite [x, y] "
+                             f"vertices, got {np.asarray(polygon).tolist()}")
+        poly = Polygon(env)
+        if not poly.is_valid or poly.area <= 0 or not scen.is_convex(env):
+            raise ValueError(f"environment: expected a convex polygon with positive area, "
+                             f"got {env.tolist()}")
+        if abs(env).max() >= 16384.0:
+            raise ValueError("environment: vertices beyond the nodes' +-16384 m range")
+        if self.params.pitch > float(np.ptp(env, axis=0).min()):
+            raise ValueError(f"environment: narrower than the grid pitch {self.params.pitch} m")
+        from shapely.geometry import Point
+
+        for r in self.robots:
+            q = self.world.poses[r.rid - 1, :2]
+            if (r.alive or r.starts == 0) and not poly.covers(Point(q)):
+                raise ValueError(f"environment: robot {r.rid} at ({q[0]:.3f}, {q[1]:.3f}) "
+                                 "is outside the new polygon (it must contain every live robot)")
+        self._queue("environment", env)
+
+    def _check_robot(self, robot: int) -> None:
+        if not isinstance(robot, int) or not 1 <= robot <= len(self.robots):
+            raise ValueError(f"robot: expected 1..{len(self.robots)}, got {robot!r}")
+
+    def _queue(self, kind: str, arg: Any) -> None:
+        with self._req_lock:
+            self._requests.append((kind, arg))
+
+    def _apply_requests(self) -> None:
+        with self._req_lock:
+            reqs, self._requests = self._requests, []
+        t_s = self.t_ms / 1000.0
+        for kind, arg in reqs:
+            rec: dict[str, Any] = {"t_s": t_s, "request": kind}
+            if kind in ("kill", "revive"):
+                rec["robot"] = arg
+                self._fault(scen.Fault(arg, kind, t_s))
+                ev = self.events[-1]
+                ev["event"] = f"request_{kind}"
+                rec["ignored"] = ev.get("ignored")
+            elif kind == "sensory":
+                self.field = TrueField(self.params, a=arg)
+                self.light.truth = self.field
+                self._truth_from_now()
+                rec["a"] = arg.tolist()
+                self.events.append({"t_s": t_s, "event": "request_sensory", "a": arg.tolist()})
+            else:
+                n0 = len(self.configurations)
+                self.params = replace(self.params, env=arg)
+                want = node_params.environment_params(self.params.quantised().env)
+                self.want = node_params.wanted(self.params.quantised(), self.cfg)
+                self._configure([r for r in self.robots if r.alive], want, "environment")
+                self.world.env = arg.copy()
+                self.world.poly = Polygon(arg)
+                self.field = replace(self.field, params=self.params)
+                self.light.truth = self.field
+                self._truth_from_now()
+                self._configured()
+                rec["polygon"] = arg.tolist()
+                rec["configuration"] = self.configurations[n0:]
+                self.events.append({"t_s": t_s, "event": "request_environment",
+                                    "polygon": arg.tolist()})
+            self.reconfigurations.append(rec)
+
+    def _truth_from_now(self) -> None:
+        """The true field in force from the next control step on."""
+        start = max(0, -(-self.t_ms // self.period_ms) - 1)
+        self.truth = [t for t in self.truth if t.start < start] + [Truth(start, self.field)]
+
     # ------------------------------------------------------------ io
-    def _send(self, r: Robot, msg: Any, control: bool = False) -> None:
+    def _send(self, r: Robot, msg: Any, control: bool = False, signed: bool = False) -> None:
         """One message to a node; injected radio faults spare the lockstep
         harness's control messages (SYSTEM_TIME is the simulator's clock, the
-        parameter request is the shadow check's, neither the radio's)."""
+        TIMESYNC marker closes a configuration round, neither the radio's).
+        ``signed``: a command (PARAM_SET), signed with the run's key."""
         assert r.radio is not None
-        buf = bytes(msg.pack(self.gcs))
+        buf = bytes(msg.pack(self.gcs_cmd if signed else self.gcs))
         sent = r.radio.queue(buf, faults=not control)
         name = msg.get_type()
         self.sent_by_type[name] = self.sent_by_type.get(name, 0) + 1
-        if sent is not None:
+        if sent is None:
+            self.dropped_by_type[name] = self.dropped_by_type.get(name, 0) + 1
+        else:
+            if sent != buf:
+                self.corrupted_by_type[name] = self.corrupted_by_type.get(name, 0) + 1
             self.tlog.add(self.t_ms * 1000, sent)
 
     def _can(self, r: Robot, frame_id: int, data: bytes) -> None:
@@ -244,7 +552,7 @@ class HilRun:
             if not r.alive:
                 continue
             r.ir_seq += 1
-            phi = float(ref.phi_hat(self.sc.params, self.a_true, poses[i, :2])[0])
+            phi = self.light.read(poses[i, :2])
             self._can(r, ID_LIGHT, frames.light_phi(phi, r.phi_seq))
             r.phi_seq += 1
 
@@ -285,99 +593,74 @@ class HilRun:
                 self._send(r, self.mod.MAVLink_system_time_message(0, t_ms), control=True)
                 r.radio.flush()
                 pending[r.radio.master] = r
-        msgs: dict[int, list[Any]] = {r.rid: [] for r in pending.values()}
-        deadline = time.monotonic() + ACK_TIMEOUT_S
         t_s = t_ms / 1000.0
-        while pending:
-            ready, _, _ = select.select(list(pending), [], [], 0.2)
-            for fd in ready:
-                r = pending[fd]
-                assert r.radio is not None
-                got = r.radio.read()
-                msgs[r.rid] += got
-                if any(m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == t_ms for m in got):
-                    del pending[fd]
-            for rep in self.sup.poll(t_s):
-                self._crashed(rep)
-                pending = {fd: r for fd, r in pending.items() if r.rid != rep.robot}
-            if pending and time.monotonic() > deadline:
-                for r in list(pending.values()):
-                    hung = self.sup.kill(r.rid, t_s, scheduled=False)
-                    if hung is not None:
-                        hung.output += f"\n(harness: tick {t_ms} ms not answered within " \
-                                       f"{ACK_TIMEOUT_S} s; killed)"
-                        self._crashed(hung)
-                pending = {}
+        msgs = self._collect(pending, lambda m: m.get_type() == "SYSTEM_TIME"
+                             and m.time_boot_ms == t_ms, "tick")
         for rid, got in msgs.items():
-            r = self.robots[rid - 1]
-            for m in got:
-                buf = bytes(m.get_msgbuf())
-                self.tlog.add(t_ms * 1000, buf)
-                name = m.get_type()
-                self.recv_by_type[name] = self.recv_by_type.get(name, 0) + 1
-                if self.udp is not None and self.udp_addr is not None:
-                    try:
-                        self.udp.sendto(buf, self.udp_addr)
-                        self.udp_sent += 1
-                    except OSError:
-                        self.udp_errors += 1
-                if name == "COVCTL_LINK_STATS":
-                    self.node_link_stats[rid] = {
-                        k2: v for k2, v in m.to_dict().items() if k2 != "mavpackettype"}
-                if name == "PARAM_VALUE":
-                    r.params[m.param_id] = float(m.param_value)
-            if self.shadow.params is None and len(r.params) >= 20 and "BAS_S0" in r.params:
-                self._params_known(r)
             self.shadow.feed(rid, got, t_s)
 
     def _params_known(self, r: Robot) -> None:
         p = params_from_node(r.params)
         self.shadow.params = p
-        q = self.sc.params.quantised()
-        self.node_params_match = bool(
-            p.m == q.m and p.env.shape == q.env.shape and np.allclose(p.env, q.env, atol=1e-4)
-            and np.allclose(p.mu, q.mu, atol=1e-4) and np.allclose(p.sigma, q.sigma, atol=1e-4)
-            and abs(p.gamma - q.gamma) < 1e-4 and abs(p.zeta - q.zeta) < 1e-4
-            and abs(p.a_min - q.a_min) < 1e-4 and abs(p.pitch - q.pitch) < 1e-4
-            and p.weighting == q.weighting)
-        self.period_ms = int(r.params.get("NODE_PERIOD_MS", 500))
+        q = self.params.quantised()
+        tol = 0.5 / 65536.0
+        match = bool(
+            p.m == q.m and p.env.shape == q.env.shape and np.allclose(p.env, q.env, atol=tol)
+            and np.allclose(p.mu, q.mu, atol=tol) and np.allclose(p.sigma, q.sigma, atol=tol)
+            and abs(p.gamma - q.gamma) < tol and abs(p.zeta - q.zeta) < tol
+            and abs(p.a_min - q.a_min) < tol and abs(p.pitch - q.pitch) < tol
+            and p.weighting == q.weighting and p.forget_shift == q.forget_shift
+            and p.integration == q.integration)
+        for other in self.robots:  # every configured node holds the same
+            if other.alive and other.params:
+                match = match and all(other.params.get(k) == v for k, v in self.want.items())
+        self.node_params_match = match if self.node_params_match is not False else False
+        self.period_ms = int(r.params.get("NODE_PERIOD_MS", self.cfg.node_period_ms))
 
     # ------------------------------------------------------------ run
     def run(self) -> HilResult:
         tick = self.cfg.tick_ms
-        self.period_ms = 500
+        self.period_ms = self.cfg.node_period_ms
         wall0 = time.monotonic()
-        for r in self.robots:
-            self._start(r)
         end_ms = self.steps * self.period_ms
         prog = Progress("hil", end_ms // tick + 1, force=False) if self.progress_on else None
         faults = list(self.faults)
         k = 0
         try:
+            for r in self.robots:
+                self._start(r)
+            # t = 0, before the first SYSTEM_TIME: every node gets the scenario's settings
+            self._configure(self.robots, self.want, "start")
+            self._configured()
+            if self.node_params_match is False and self.require_params:
+                raise HilSetupError(f"{self.sc.path}: the nodes' parameters after configuration "
+                                    "are not the scenario's")
+            pace0 = time.monotonic()
             while self.t_ms <= end_ms:
                 t_ms = self.t_ms
                 t_s = t_ms / 1000.0
                 while faults and faults[0].at_s * 1000.0 <= t_ms + 1e-9:
                     self._fault(faults.pop(0))
+                self._apply_requests()
                 self._sensors(t_ms)
                 for r in self.robots:
                     if r.alive:
                         r.bus.tick(t_s, tick / 1000.0)
                 self._node_frames(t_s)
                 self._tick_nodes(t_ms)
-                if k == 0 and self.node_params_match is False and self.require_params:
-                    raise HilSetupError(
-                        f"{self.sc.path}: the nodes run the firmware's default coverage "
-                        "parameters (Sec. 5.3.1), which are not this scenario's; setting "
-                        "them by PARAM_SET is not implemented")
                 self.tick_times.append(t_s)
                 self.tick_poses.append(self.world.poses.copy())
+                self.tick_alive.append([r.alive for r in self.robots])
                 self.world.step(tick / 1000.0, t_s, [r.alive for r in self.robots])
                 end_ms = self.steps * self.period_ms
                 self.t_ms += tick
                 k += 1
                 if prog is not None:
                     prog(min(k, prog.total), prog.total)
+                if self.pace is not None:  # at most pace x real time
+                    ahead = self.t_ms / 1000.0 / self.pace - (time.monotonic() - pace0)
+                    if ahead > 0:
+                        time.sleep(ahead)
         finally:
             for r in self.robots:
                 self._close_radio(r)
@@ -392,18 +675,26 @@ class HilRun:
         return self._finish(wall)
 
     # ------------------------------------------------------------ record
-    def _swarm_run(self) -> tuple[SwarmSetup, SwarmRun, SwarmRun]:
+    def _swarm_run(self) -> tuple[SwarmSetup, SwarmRun, SwarmRun, npt.NDArray[np.bool_]]:
         """The run as coverage_loop's SwarmRun (one sample per control step,
-        for the metrics; and one per tick, for the trajectory figure)."""
-        p = self.shadow.params or self.sc.params.quantised()
+        for the metrics; and one per tick, for the trajectory figure), and
+        who was alive at each control step."""
+        p = self.shadow.params or self.params.quantised()
         N, T, m = self.sc.n_robots, self.steps, p.m
-        setup = SwarmSetup(params=p, a_true=self.a_true, start=self.tick_poses[0][:, :2],
-                           steps=T, sensing_range=self.cfg.ir_range)
+        a0 = self.truth[0].field.a
+        setup = SwarmSetup(params=p, a_true=np.full(m, np.nan) if a0 is None else a0,
+                           start=self.tick_poses[0][:, :2], steps=T,
+                           sensing_range=self.cfg.ir_range)
         poses = np.array(self.tick_poses)
         times = np.array(self.tick_times)
 
+        alive_ticks = np.array(self.tick_alive, dtype=bool)
+
+        def tick_at(t_s: float) -> int:
+            return int(np.argmin(np.abs(times - t_s)))
+
         def pose_at(t_s: float) -> FArray:
-            return np.asarray(poses[int(np.argmin(np.abs(times - t_s)))][:, :2])
+            return np.asarray(poses[tick_at(t_s)][:, :2])
 
         positions = np.zeros((T + 1, N, 2))
         waypoints = np.zeros((T, N, 2))
@@ -411,8 +702,10 @@ class HilRun:
         neighbours: list[list[list[int]]] = [[[] for _ in range(N)] for _ in range(T)]
         have = np.zeros((T, N), dtype=bool)
         period = self.period_ms / 1000.0
+        alive_steps = np.ones((T, N), dtype=bool)
         for j in range(T):
             positions[j] = pose_at((j + 1) * period)
+            alive_steps[j] = alive_ticks[tick_at((j + 1) * period)]
         positions[T] = poses[-1][:, :2]
         for rec in self.shadow.records:
             j = round(rec.t_s / period) - 1
@@ -442,7 +735,7 @@ class HilRun:
                        mass=np.zeros((T, N)), cells=[cells], neighbours=neighbours,
                        saturations=sat, flags=[set() for _ in range(T)])
         traj = replace(run, positions=poses[:, :, :2])
-        return setup, run, traj
+        return setup, run, traj, alive_steps
 
     def _links(self, elapsed: float) -> dict[str, Any]:
         per_can = []
@@ -453,23 +746,42 @@ class HilRun:
             for k2, v in c.items():
                 tot[k2] = max(tot.get(k2, 0.0), v) if k2 == "max_tick_load" else \
                     tot.get(k2, 0) + v
+        reported = [{"robot": k2, **v} for k2, v in sorted(self.node_link_stats.items())]
+        node_tot: dict[str, int] = {}
+        for st in [*self.node_link_lives, *self.node_link_stats.values()]:
+            for k2, v in st.items():
+                if k2 != "time_usec":
+                    node_tot[k2] = node_tot.get(k2, 0) + int(v)
+        kinds = [e["event"] for e in self.events if not e.get("ignored")]
         return {
             "radio": {"messages_sent_by_type": dict(sorted(self.sent_by_type.items())),
                       "messages_received_by_type": dict(sorted(self.recv_by_type.items())),
+                      "dropped_by_type": dict(sorted(self.dropped_by_type.items())),
+                      "corrupted_by_type": dict(sorted(self.corrupted_by_type.items())),
                       **self._radio_totals()},
             "camera": {"poses_sent": self.camera.sent, "poses_dropped": self.camera.dropped,
                        "latency_ms": self.cfg.camera_latency_ms},
-            "ir": {"sightings": self.ir.sightings, "lost": self.ir.lost},
+            "ir": {"sightings": self.ir.sightings, "lost": self.ir.lost,
+                   "ahat_relayed": self.ir.relayed, "ahat_relays_lost": self.ir.relays_lost},
+            "light": {"readings": self.light.readings, "noise": self.cfg.light_noise},
             "can": {"bitrate": self.cfg.can_bitrate, "log": self.can_log_path.name,
                     **tot, "per_robot": per_can},
-            "node_reported": [{"robot": k2, **v} for k2, v in
-                              sorted(self.node_link_stats.items())],
-            "injected": {"radio_loss": self.cfg.radio_loss,
-                         "radio_bit_error": self.cfg.radio_bit_error,
-                         "can_loss": self.cfg.can_loss, "ir_loss": self.cfg.ir_loss,
-                         "camera_dropout": self.cfg.camera_dropout},
-            "udp": {"endpoint": f"{self.udp_addr[0]}:{self.udp_addr[1]}" if self.udp_addr
-                    else None, "datagrams_sent": self.udp_sent, "errors": self.udp_errors},
+            # the nodes' own counters (COVCTL_LINK_STATS): the last report of
+            # each node now running, and totals over every node life
+            "node_reported": reported,
+            "node_reported_total": node_tot,
+            "injected": {
+                **{k2: getattr(self.cfg, k2) for k2 in (
+                    "radio_loss", "radio_bit_error", "can_loss", "ir_loss", "camera_dropout",
+                    "camera_noise", "camera_heading_noise", "camera_latency_ms",
+                    "ir_range_noise", "ir_bearing_noise", "actuator_noise", "light_noise")},
+                "command_line": self.injected,
+                "node_faults": {k2: kinds.count(k2) for k2 in sorted(set(kinds))},
+            },
+            "udp": {"endpoint": ", ".join(f"{h}:{pt}" for h, pt in self.udp_addrs) or None,
+                    "endpoints": [{"endpoint": f"{h}:{pt}", "datagrams_sent": n}
+                                  for (h, pt), n in self.udp_sent_to.items()],
+                    "datagrams_sent": self.udp_sent, "errors": self.udp_errors},
         }
 
     def _radio_totals(self) -> dict[str, int]:
@@ -484,9 +796,14 @@ class HilRun:
 
     def _finish(self, wall: float) -> HilResult:
         sim_time = self.tick_times[-1] if self.tick_times else 0.0
-        setup, run, traj = self._swarm_run()
-        metrics = compute(setup, run, self.metric_stride)
+        setup, run, traj, alive = self._swarm_run()
+        metrics = compute(setup, run, self.metric_stride, truth=self.truth, alive=alive)
         m_block = _metric_block(metrics)
+        if self.field.a is None:
+            m_block["param_error_note"] = (
+                "not defined: the true phi is a light field (sensory.lights, inverse-square "
+                "fall-off), which no basis weight vector a represents; the true centroids are "
+                "grid sums of the light field over the true Voronoi cells")
         m_block.update({
             "wall_time_s": wall,
             "real_time_factor": sim_time / wall if wall > 0 else None,
@@ -509,11 +826,15 @@ class HilRun:
             "steps": self.steps,
             "sim_time_s": sim_time,
             "tick_ms": self.cfg.tick_ms,
-            "environment": {"polygons": [self.sc.params.env.tolist()]},
-            "sensory": {"centers": self.sc.params.mu.tolist(),
-                        "sigma": self.sc.params.sigma.tolist(), "a": self.a_true.tolist()},
+            "environment": {"polygons": [self.sc.params.env.tolist()],
+                            **({"final_polygons": [self.params.env.tolist()]}
+                               if not np.array_equal(self.params.env, self.sc.params.env)
+                               else {})},
+            "sensory": self._sensory_block(),
             "basis": {"centers": p.mu.tolist(), "sigma": p.sigma.tolist()},
             "node_params_match_scenario": self.node_params_match,
+            "configuration": self._configuration_block(),
+            "reconfigurations": self.reconfigurations,
             "robots": [
                 {"id": r.rid, "alive": r.alive,
                  "final_pose": self.world.poses[r.rid - 1, :2].tolist(),
@@ -539,16 +860,52 @@ class HilRun:
         self._series(setup, run, metrics)
         title = f"{self.sc.name}: HIL, {len(self.robots)} nodes, {self.steps} steps, " \
                 f"seed {self.seed}"
-        trajectories(setup, traj, self.out / "trajectories.png", title)
+        trajectories(setup, traj, self.out / "trajectories.png", title, field=self.field)
         metric_figures({"firmware (HIL)": metrics}, self.out)
+        if metrics.cost is not None:
+            cost_figure((metrics.t + 1) * self.period_ms / 1000.0, metrics.cost, self.events,
+                        self.out / "cost.png", f"{title}: coverage cost")
         code = 0 if summary["reference_check"]["passed"] and not unscheduled else 1
         return HilResult(summary, self.out, code)
 
+    def _sensory_block(self) -> dict[str, Any]:
+        f0 = self.truth[0].field
+        if f0.a is None:
+            block: dict[str, Any] = {
+                "model": "point lights: phi(q) = sum_k intensity_k / (|q - (x_k, y_k)|^2 "
+                         "+ height_k^2)",
+                "lights": [lt.__dict__ for lt in f0.lights]}
+        else:
+            block = {"centers": self.sc.params.mu.tolist(),
+                     "sigma": self.sc.params.sigma.tolist(), "a": f0.a.tolist()}
+        block["noise"] = self.cfg.light_noise
+        changes = [{"from_step": t.start, "a": t.field.a.tolist()} for t in self.truth[1:]
+                   if t.field.a is not None and t.field.a is not f0.a]
+        if changes:
+            block["changes"] = changes
+        return block
+
+    def _configuration_block(self) -> dict[str, Any]:
+        c = self.configurations
+        return {
+            "rounds_max": max((x["rounds"] for x in c), default=0),
+            "param_sets": sum(x["param_sets"] for x in c),
+            "resent": sum(x["resent"] for x in c),
+            "wall_s": sum(x["wall_s"] for x in c),
+            "simulated_s": 0.0,  # configuration happens between ticks: no simulated time
+            "ticks": 0,
+            "log": c,
+        }
+
     def _series(self, setup: SwarmSetup, run: SwarmRun, m: CoverageMetrics) -> None:
-        write_csv(self.out / "timeseries.csv", {
-            "step": m.t, "true_centroid_dist_m": m.true_centroid_dist,
+        cols: dict[str, Any] = {
+            "step": m.t, "t_s": (m.t + 1) * self.period_ms / 1000.0,
+            "true_centroid_dist_m": m.true_centroid_dist,
             "est_centroid_dist_m": m.est_centroid_dist, "param_error": m.param_error,
-            "disagreement": m.disagreement})
+            "disagreement": m.disagreement}
+        if m.cost is not None:
+            cols["cost_H"] = m.cost
+        write_csv(self.out / "timeseries.csv", cols)
         devs = self.shadow.deviations
         if devs:
             write_csv(self.out / "shadow.csv", {
@@ -564,12 +921,17 @@ class HilRun:
         np.savez_compressed(self.out / "timeseries.npz", tick_t_s=np.array(self.tick_times),
                             tick_poses=np.array(self.tick_poses), step_positions=run.positions,
                             step_waypoints=run.waypoints, step_a_hat=run.a_hat,
-                            a_true=setup.a_true)
+                            a_true=setup.a_true, cost_step=m.t,
+                            cost_H=m.cost if m.cost is not None else np.zeros(0))
 
 
 def _metric_block(m: CoverageMetrics) -> dict[str, Any]:
     k = int(np.argmax(m.disagreement))
+    cost = {} if m.cost is None else {
+        "cost_initial": float(m.cost[0]), "cost_final": float(m.cost[-1]),
+        "cost_max": float(np.nanmax(m.cost))}
     return {
+        **cost,
         "true_centroid_dist_initial_m": float(m.true_centroid_dist[0]),
         "true_centroid_dist_final_m": float(m.true_centroid_dist[-1]),
         "est_centroid_dist_initial_m": float(m.est_centroid_dist[0]),
@@ -596,8 +958,17 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
           f"{mt['true_centroid_dist_final_m']:.4f} m")
     print(f"  dist. to est. centr.  {mt['est_centroid_dist_initial_m']:.4f} -> "
           f"{mt['est_centroid_dist_final_m']:.4f} m")
-    print(f"  parameter error       {mt['param_error_initial']:.2f} -> "
-          f"{mt['param_error_final']:.2f}")
+    pe0 = mt["param_error_initial"]
+    if pe0 is None or pe0 != pe0:
+        print("  parameter error       not defined (the true phi is a light field)")
+    else:
+        print(f"  parameter error       {mt['param_error_initial']:.2f} -> "
+              f"{mt['param_error_final']:.2f}")
+    if "cost_initial" in mt:
+        print(f"  coverage cost H       {mt['cost_initial']:.4g} -> {mt['cost_final']:.4g}")
+    cf = s["configuration"]
+    print(f"  configuration         {cf['param_sets']} PARAM_SETs ({cf['resent']} resent), "
+          f"at most {cf['rounds_max']} rounds, {cf['wall_s']:.2f} s wall, 0 simulated")
 
     def v(key: str) -> float:
         x = rc[key]["value"]
@@ -642,15 +1013,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--binary", type=Path, default=NODE_BINARY)
     ap.add_argument("--fault", type=_fault_arg, action="append", default=[],
                     help="ROBOT:kill|revive|signal:AT_S[:SIGNAME] (repeatable)")
-    ap.add_argument("--udp", default="127.0.0.1:14550",
-                    help="udpout endpoint for the telemetry ('' for none)")
+    ap.add_argument("--udp", action="append", default=None,
+                    help="udpout endpoint HOST:PORT for the telemetry, repeatable (default "
+                    "127.0.0.1:14550; '' for none)")
+    ap.add_argument("--inject", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a [hil] field of the scenario, e.g. radio_loss=0.05, "
+                    "camera_dropout=0.1 (repeatable)")
+    ap.add_argument("--pace", type=float, default=None, metavar="X",
+                    help="hold simulated time to at most X x wall time (1 = real time); "
+                    "default: as fast as the nodes go")
     ap.add_argument("--metric-stride", type=int, default=5)
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     try:
-        sc = scen.load(args.scenario)
+        sc = scen.with_hil_overrides(scen.load_coverage(args.scenario), args.inject)
     except scen.ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    if args.pace is not None and not (math.isfinite(args.pace) and args.pace > 0):
+        print(f"error: --pace: expected a number > 0, got {args.pace}", file=sys.stderr)
         return 2
     for f in args.fault:
         if not 1 <= f.robot <= sc.n_robots:
@@ -661,13 +1042,19 @@ def main(argv: list[str] | None = None) -> int:
     if steps < 1:
         print("error: --steps must be >= 1", file=sys.stderr)
         return 2
-    udp = None
-    if args.udp:
-        host, _, port = args.udp.rpartition(":")
-        udp = (host, int(port))
+    udp: list[Endpoint] = []
+    for text in ["127.0.0.1:14550"] if args.udp is None else args.udp:
+        if not text:
+            continue
+        host, _, port = text.rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            print(f"error: --udp {text!r}: expected HOST:PORT", file=sys.stderr)
+            return 2
+        udp.append((host, int(port)))
     out = args.out or Path("runs") / f"hil-{sc.name}"
     run = HilRun(sc, out, seed, steps, binary=args.binary, faults=args.fault, udp=udp,
-                 progress=not args.no_progress, metric_stride=args.metric_stride)
+                 progress=not args.no_progress, metric_stride=args.metric_stride,
+                 pace=args.pace, injected=args.inject)
     try:
         res = run.run()
     except HilSetupError as e:

@@ -31,7 +31,9 @@ class IrRing:
     loss: float = 0.0
     seed: int = 0
     sightings: int = 0
-    lost: int = 0
+    lost: int = 0  # range/bearing sightings lost
+    relayed: int = 0  # a-hat frames relayed
+    relays_lost: int = 0  # a-hat frames lost in the relay
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng([self.seed, 0x1E])
@@ -61,5 +63,10 @@ class IrRing:
         return out
 
     def relay_lost(self) -> bool:
-        """Whether one relayed a-hat frame is lost."""
-        return bool(self.loss > 0.0 and self.rng.random() < self.loss)
+        """Whether one relayed a-hat frame is lost (counted either way)."""
+        lost = bool(self.loss > 0.0 and self.rng.random() < self.loss)
+        if lost:
+            self.relays_lost += 1
+        else:
+            self.relayed += 1
+        return lost

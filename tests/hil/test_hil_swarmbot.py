@@ -21,9 +21,10 @@ import pymavlink
 import pytest
 from shapely.geometry import Point, Polygon
 
+from hil import node_params
 from hil import scenario as scen
 from hil import swarmbot_frames as frames
-from hil.hil_run import HilResult, HilRun
+from hil.hil_run import HilResult, HilRun, HilSetupError
 from hil.link_can import EmulatedCanBus, frame_bits
 from hil.protocol import can_db, can_stream
 from hil.run_record import validate
@@ -40,15 +41,18 @@ STEPS = 24
 
 
 def _scenario(n: int | None = None, **hil: Any) -> scen.CoverageScenario:
-    sc = scen.load("swarmbot-sim16")
+    sc = scen.load_coverage("swarmbot-sim16")
     if hil:
         sc = replace(sc, hil=replace(sc.hil, **hil))
     return sc if n is None else replace(sc, n_robots=n)
 
 
-def _run(sc: scen.CoverageScenario, out: Path, steps: int, **kw: Any) -> HilResult:
+def _run(sc: scen.CoverageScenario, out: Path, steps: int, seed: int = 1,
+         extra_hil: dict[str, Any] | None = None, **kw: Any) -> HilResult:
     binary = build_node("node-host")
-    return HilRun(sc, out, seed=1, steps=steps, binary=binary, progress=False,
+    if extra_hil:
+        sc = replace(sc, hil=replace(sc.hil, **extra_hil))
+    return HilRun(sc, out, seed=seed, steps=steps, binary=binary, progress=False,
                   metric_stride=4, **kw).run()
 
 
@@ -108,6 +112,8 @@ def test_sim16_every_node_step_shadow_checked(sim16: tuple[HilResult, _UdpSink])
     assert rc["max_a_hat_rel"]["value"] < 1e-3
     assert rc["max_area_rel"]["value"] < 1e-3
     assert not s["nodes"]["crashes"]
+    cf = s["configuration"]
+    assert cf["rounds_max"] == 1 and cf["resent"] == 0 and cf["ticks"] == 0
 
 
 def test_sim16_summary_follows_the_run_record(sim16: tuple[HilResult, _UdpSink]) -> None:
@@ -126,7 +132,7 @@ def test_sim16_summary_follows_the_run_record(sim16: tuple[HilResult, _UdpSink])
     assert links["radio"]["sent"] > 0 and links["radio"]["bad"] == 0
     for name in ("summary.json", "timeseries.csv", "timeseries.npz", "shadow.csv",
                  "mavlink.tlog", "can.asc", "trajectories.png", "centroid_distance.png",
-                 "parameter_error.png", "disagreement.png"):
+                 "parameter_error.png", "disagreement.png", "cost.png"):
         assert (res.out / name).stat().st_size > 0, name
 
 
@@ -233,6 +239,9 @@ def test_same_seed_same_run(tmp_path: Path) -> None:
         s = json.loads(json.dumps(s))
         for k in ("wall_time_s", "real_time_factor"):
             s["metrics"].pop(k)
+        s["configuration"].pop("wall_s")
+        for c in s["configuration"]["log"]:
+            c.pop("wall_s")
         s["nodes"].pop("binary")
         return s
 
@@ -247,12 +256,375 @@ def test_same_seed_same_run(tmp_path: Path) -> None:
     assert ca == cb
 
 
-def test_scenario_the_nodes_do_not_run_stops_at_the_first_tick(tmp_path: Path) -> None:
-    from hil.hil_run import HilSetupError
+def _sim20(n: int | None = None) -> scen.CoverageScenario:
+    sc = scen.load_coverage("sim20-basic")
+    return sc if n is None else replace(sc, n_robots=n)
 
-    sc = replace(scen.load("sim20-basic"), n_robots=2)
-    with pytest.raises(HilSetupError, match="sim20-basic"):
-        _run(sc, tmp_path / "s20", 2, udp=None)
+
+def test_nodes_configured_from_the_scenario_before_the_first_step(tmp_path: Path) -> None:
+    """sim20-basic differs from the firmware's defaults (Sec. 5.3.1) in every
+    coverage parameter and the node period: the nodes run it from step 1,
+    or the shadow check (with the scenario's parameters) would fail."""
+    res = _run(_sim20(3), tmp_path / "cfg", 6, udp=None)
+    s = res.summary
+    assert res.exit_code == 0 and s["node_params_match_scenario"] is True
+    assert s["reference_check"]["passed"] and s["reference_check"]["steps_compared"] >= 3 * 6
+    cf = s["configuration"]
+    assert cf["resent"] == 0 and cf["rounds_max"] == 1 and cf["simulated_s"] == 0.0
+    # one PARAM_SET per parameter and robot, plus the closing one
+    assert cf["param_sets"] == 3 * (len(node_params.wanted(_sim20().params, _sim20().hil)) + 1)
+    assert s["links"]["radio"]["messages_received_by_type"]["PARAM_VALUE"] == cf["param_sets"]
+    assert s["sim_time_s"] == pytest.approx(6 * 0.1)  # NODE_PERIOD_MS = 100 in force
+    # every robot's first step already ran the scenario's basis (sigma 0.18)
+    assert s["basis"]["sigma"][0] == pytest.approx(0.18, abs=1e-4)
+
+
+def test_lost_parameter_sets_are_sent_again(tmp_path: Path) -> None:
+    res = _run(_sim20(3), tmp_path / "lossy", 3, udp=None, extra_hil={"radio_loss": 0.3})
+    cf = res.summary["configuration"]
+    assert res.exit_code == 0 and res.summary["node_params_match_scenario"] is True
+    assert cf["resent"] > 0 and cf["rounds_max"] > 1
+    assert res.summary["links"]["radio"]["dropped_by_type"]["PARAM_SET"] == cf["resent"]
+    assert res.summary["reference_check"]["passed"]
+
+
+def test_never_confirmed_parameter_stops_the_run(tmp_path: Path) -> None:
+    with pytest.raises(HilSetupError, match=r"robot 1: parameter COV_GAMMA \(wanted 0\.1499"
+                       r"\d*\) not confirmed after 10 PARAM_SET rounds .* echoed value: none"):
+        _run(_sim20(2), tmp_path / "deaf", 2, udp=None, extra_hil={"radio_loss": 1.0})
+
+
+def test_refused_parameter_stops_the_run(tmp_path: Path,
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    real = node_params.wanted
+
+    def bad(p: Any, cfg: Any) -> dict[str, float]:
+        return {**real(p, cfg), "COV_FORGET": 25.0}  # the node takes 1..20
+
+    monkeypatch.setattr(node_params, "wanted", bad)
+    with pytest.raises(HilSetupError,
+                       match="robot 1 refused parameter COV_FORGET: wanted 25, echoed 12"):
+        _run(_sim20(2), tmp_path / "refused", 2, udp=None)
+
+
+def test_revived_node_configured_again_before_it_rejoins(tmp_path: Path) -> None:
+    faults = (scen.Fault(2, "kill", 0.5), scen.Fault(2, "revive", 1.0))
+    res = _run(_sim20(4), tmp_path / "revive20", 16, udp=None, faults=faults)
+    s = res.summary
+    assert res.exit_code == 0, json.dumps(s["reference_check"], indent=1)
+    log = s["configuration"]["log"]
+    assert [(c["why"], c["robots"]) for c in log] == [("start", [1, 2, 3, 4]),
+                                                      ("revive", [2])]
+    assert log[1]["t_s"] == pytest.approx(1.0)
+    r2 = s["robots"][1]
+    assert r2["starts"] == 2 and 0 < r2["steps"] < 17
+    # the revived node's steps are checked against the sim20 parameters
+    rc = s["reference_check"]
+    assert rc["passed"] and rc["restarts_seen"] == 1
+    shadow = np.genfromtxt(res.out / "shadow.csv", delimiter=",", names=True)
+    assert ((shadow["robot"] == 2) & (shadow["t_s"] > 1.0)).sum() >= 5
+
+
+# ---------------------------------------------------------------- Sec. 4.8
+
+SIM20_STEPS = 30
+
+
+@pytest.fixture(scope="module")
+def sim20_pair(tmp_path_factory: pytest.TempPathFactory) -> dict[str, HilResult]:
+    base = tmp_path_factory.mktemp("sim20")
+    return {name: _run(scen.load_coverage(name), base / name, SIM20_STEPS, udp=None, seed=4)
+            for name in ("sim20-consensus", "sim20-basic")}
+
+
+def test_sim20_consensus_beats_basic_in_the_hil(sim20_pair: dict[str, HilResult]) -> None:
+    """Sec. 4.8: on the same seed, the consensus learning law ends nearer the
+    true centroids and with a lower parameter error than the basic one."""
+    c = sim20_pair["sim20-consensus"].summary["metrics"]
+    b = sim20_pair["sim20-basic"].summary["metrics"]
+    assert c["true_centroid_dist_initial_m"] == b["true_centroid_dist_initial_m"]  # same start
+    assert c["true_centroid_dist_final_m"] < b["true_centroid_dist_final_m"]
+    assert c["param_error_final"] < b["param_error_final"]
+    for m in (c, b):
+        assert m["param_error_final"] < m["param_error_initial"]
+        assert m["true_centroid_dist_final_m"] < 0.7 * m["true_centroid_dist_initial_m"]
+        assert m["cost_final"] < m["cost_initial"]
+
+
+def test_sim20_every_step_shadow_checked(sim20_pair: dict[str, HilResult]) -> None:
+    for name, res in sim20_pair.items():
+        s = res.summary
+        rc = s["reference_check"]
+        assert res.exit_code == 0 and rc["passed"], (name, rc)
+        assert s["node_params_match_scenario"] is True
+        assert rc["nodes_compared"] == 20 and rc["incomplete_telemetry_steps"] == 0
+        assert rc["steps_compared"] + rc["ambiguous_voronoi_steps"] >= 20 * SIM20_STEPS
+        assert rc["max_centroid_dev_m"]["value"] < 1e-3
+
+
+# ---------------------------------------------------------------- Sec. 5.3.2
+
+LIGHT_STEPS = 30
+
+
+@pytest.fixture(scope="module")
+def light16(tmp_path_factory: pytest.TempPathFactory) -> HilResult:
+    return _run(scen.load_coverage("swarmbot-light16"), tmp_path_factory.mktemp("light") / "l16",
+                LIGHT_STEPS, udp=None)
+
+
+def _light_phi(s: dict[str, Any], q: Any) -> Any:
+    q = np.atleast_2d(q)
+    return sum(lt["intensity"] / ((q[:, 0] - lt["x"]) ** 2 + (q[:, 1] - lt["y"]) ** 2
+                                  + lt["height"] ** 2) for lt in s["sensory"]["lights"])
+
+
+def test_light16_robots_gather_where_the_light_is(light16: HilResult) -> None:
+    """Sec. 5.3.2: the robots collect where the light is bright, the distance
+    to the estimated centroid falls, and they learn a large weight on the
+    Gaussians near the lamps (Fig. 5-5b)."""
+    s = light16.summary
+    z = np.load(light16.out / "timeseries.npz")
+    poses = z["tick_poses"]
+    phi0 = _light_phi(s, poses[0, :, :2]).mean()
+    phi1 = _light_phi(s, poses[-1, :, :2]).mean()
+    assert phi1 > 1.1 * phi0, (phi0, phi1)
+    m = s["metrics"]
+    assert m["est_centroid_dist_final_m"] < 0.5 * m["est_centroid_dist_initial_m"]
+    assert m["true_centroid_dist_final_m"] < m["true_centroid_dist_initial_m"]
+    a = np.array([r["final_a_hat"] for r in s["robots"]])
+    near = a[:, [0, 1, 3]].mean()  # the Gaussians at and beside the lower-left square
+    far = a[:, [5, 7, 8]].mean()
+    assert near > 3.0 * far, a.round(1)
+
+
+def test_light16_record_has_no_parameter_error(light16: HilResult) -> None:
+    data = json.loads((light16.out / "summary.json").read_text())
+    validate(data)
+    m = data["metrics"]
+    assert m["param_error_initial"] is None and m["param_error_final"] is None
+    assert "light field" in m["param_error_note"]
+    assert data["sensory"]["lights"] == [
+        {"x": 0.3, "y": 0.6, "height": 0.25, "intensity": 12.0},
+        {"x": 0.6, "y": 0.3, "height": 0.25, "intensity": 12.0}]
+    assert "a" not in data["sensory"] and data["sensory"]["noise"] == 1.0
+    assert data["reference_check"]["passed"] and data["node_params_match_scenario"] is True
+    assert data["links"]["light"]["readings"] > 16 * LIGHT_STEPS
+
+
+def test_light16_nodes_read_the_light_field(light16: HilResult) -> None:
+    """The LIGHT_PHI frames on the buses are the lamps' field at the robots'
+    poses of that tick (noise 1.0: within 5 sigma)."""
+    z = np.load(light16.out / "timeseries.npz")
+    times, poses = z["tick_t_s"], z["tick_poses"]
+    s = light16.summary
+    dev = []
+    for msg in can.LogReader(str(light16.out / "can.asc")):
+        if msg.arbitration_id != 0x300 or msg.timestamp > 5.0:
+            continue
+        k = int(np.argmin(np.abs(times - round(msg.timestamp / 0.1) * 0.1)))
+        raw = struct.unpack_from("<i", bytes(msg.data))[0] / 65536.0
+        dev.append(raw - float(_light_phi(s, poses[k, int(str(msg.channel)) - 1, :2])[0]))
+    assert len(dev) > 16 * 40
+    assert np.abs(dev).max() < 5.0 and abs(np.mean(dev)) < 0.2 and 0.7 < np.std(dev) < 1.3
+
+
+# ---------------------------------------------------------------- reconfiguration
+
+def _hooked(sc: scen.CoverageScenario, out: Path, steps: int,
+            at: dict[int, Any], **kw: Any) -> HilResult:
+    """A run whose console calls at[t_ms](run) just before the tick at t_ms."""
+    run = HilRun(sc, out, seed=1, steps=steps, binary=build_node("node-host"), progress=False,
+                 udp=None, **kw)
+    apply = run._apply_requests
+
+    def hook() -> None:
+        if run.t_ms in at:
+            at[run.t_ms](run)
+        apply()
+
+    run._apply_requests = hook  # type: ignore[method-assign]
+    return run.run()
+
+
+def test_kill_raises_the_cost_and_the_rest_bring_it_down(tmp_path: Path) -> None:
+    """Cf. Figs. 6-6, 6-7: killing robots leaves part of the environment
+    uncovered (H jumps), the others reconfigure (H falls again)."""
+    kill_ms = 6000
+
+    def kill(run: HilRun) -> None:
+        for rid in (1, 6, 11):
+            run.request_kill(rid)
+
+    res = _hooked(_scenario(), tmp_path / "cost", 30, {kill_ms: kill}, metric_stride=1)
+    s = res.summary
+    assert res.exit_code == 0 and s["reference_check"]["passed"]
+    assert [(e["robot"], e["event"]) for e in s["nodes"]["events"]] == [
+        (1, "request_kill"), (6, "request_kill"), (11, "request_kill")]
+    assert [r["request"] for r in s["reconfigurations"]] == ["kill"] * 3
+    ts = np.genfromtxt(res.out / "timeseries.csv", delimiter=",", names=True)
+    t, h = ts["t_s"], ts["cost_H"]
+    kill_s = kill_ms / 1000.0
+    before = h[t < kill_s][-1]
+    after = h[t >= kill_s][0]  # the sample at the kill: the three no longer count
+    assert after > 1.05 * before, (before, after)
+    assert h[-1] < 0.9 * after, (after, h[-1])
+    assert np.all(h[t < kill_s][1:] <= h[t < kill_s][:-1] * 1.05)
+    assert (res.out / "cost.png").stat().st_size > 0
+    # H is the float reference's: recomputed here from the recorded positions
+    from hil.coverage_metrics import FieldGrid
+    from hil.sensor_light import TrueField
+
+    sc = _scenario()
+    assert sc.a_true is not None
+    z = np.load(res.out / "timeseries.npz")
+    g = FieldGrid.of(TrueField(sc.params, a=sc.a_true))
+    k = len(t) - 1
+    live = np.array([r["alive"] for r in s["robots"]])
+    assert h[-1] == pytest.approx(g.cost(z["step_positions"][k][live]), rel=1e-7)
+    # closed form on the same grid: one robot at the centre of a uniform phi
+    q = g.q
+    flat = FieldGrid(q, np.ones(len(q)), g.dq)
+    side = 2.44
+    assert flat.cost(np.array([[side / 2, side / 2]])) == pytest.approx(side**4 / 12, rel=1e-3)
+
+
+def test_console_requests_applied_at_the_next_tick(tmp_path: Path) -> None:
+    sc = _scenario(6)
+    start = sc.start_positions(1)
+    a_new = [200.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 200.0]
+    # the square with its lower-left corner (where no robot is) cut off
+    assert not (start.sum(axis=1) < 0.4).any()
+    env = [[0.3, 0.0], [2.44, 0.0], [2.44, 2.44], [0.0, 2.44], [0.0, 0.3]]
+
+    calls: dict[int, Any] = {
+        1000: lambda run: run.request_kill(2),
+        2000: lambda run: run.request_environment(env),
+        3000: lambda run: run.request_sensory(a_new),
+        4000: lambda run: run.request_revive(2),
+    }
+    res = _hooked(sc, tmp_path / "req", 12, calls)
+    s = res.summary
+    assert res.exit_code == 0, json.dumps(s["reference_check"], indent=1)
+    assert [(r["t_s"], r["request"]) for r in s["reconfigurations"]] == [
+        (1.0, "kill"), (2.0, "environment"), (3.0, "sensory"), (4.0, "revive")]
+    assert [e["event"] for e in s["nodes"]["events"]] == [
+        "request_kill", "request_environment", "request_sensory", "request_revive"]
+    # every live node took the new environment by PARAM_SET; the revived one too
+    log = s["configuration"]["log"]
+    assert [(c["why"], c["robots"]) for c in log] == [
+        ("start", [1, 2, 3, 4, 5, 6]), ("environment", [1, 3, 4, 5, 6]), ("revive", [2])]
+    assert log[1]["parameters"] == 11 and log[1]["t_s"] == 2.0
+    assert s["environment"]["final_polygons"] == [env]
+    # the shadow check ran the new environment after t = 2 s and still passed
+    rc = s["reference_check"]
+    assert rc["passed"] and rc["restarts_seen"] == 1
+    # every robot stayed inside the new environment
+    z = np.load(res.out / "timeseries.npz")
+    after = z["tick_poses"][z["tick_t_s"] >= 2.0]
+    assert all(Polygon(env).buffer(1e-9).covers(Point(q)) for q in after[:, :, :2].reshape(-1, 2))
+    # the true phi changed at t = 3 s: the LIGHT_PHI frames carry the new one
+    assert s["sensory"]["changes"] == [{"from_step": 5, "a": a_new}]
+    from hil.reference import coverage as ref
+
+    p = sc.params
+    times, poses = z["tick_t_s"], z["tick_poses"]
+    for msg in can.LogReader(str(res.out / "can.asc")):
+        if msg.arbitration_id == 0x300 and msg.channel == 1 and 3.0 <= msg.timestamp < 3.1:
+            k = int(np.argmin(np.abs(times - 3.0)))
+            want = float(ref.phi_hat(p, np.array(a_new), poses[k, 0, :2])[0])
+            got = struct.unpack_from("<i", bytes(msg.data))[0] / 65536.0
+            assert got == pytest.approx(want, abs=2e-5)
+            break
+    else:
+        raise AssertionError("no LIGHT_PHI frame to robot 1 at t = 3 s")
+
+
+def test_console_requests_validated(tmp_path: Path) -> None:
+    run = HilRun(_scenario(4), tmp_path / "v", seed=1, steps=2, binary=build_node("node-host"),
+                 progress=False, udp=None)
+    with pytest.raises(ValueError, match=r"robot: expected 1\.\.4, got 5"):
+        run.request_kill(5)
+    with pytest.raises(ValueError, match="convex"):
+        run.request_environment([[0, 0], [2, 0], [1, 0.2], [2, 2], [0, 2]])
+    with pytest.raises(ValueError, match=r"robot [1-4] at .* outside the new polygon"):
+        run.request_environment([[0, 0], [0.1, 0], [0.1, 0.1], [0, 0.1]])
+    with pytest.raises(ValueError, match=r"3\.\.16 finite"):
+        run.request_environment([[0, 0], [1, 1]])
+    with pytest.raises(ValueError, match=r"9 finite numbers, each >= a_min = 1\.0"):
+        run.request_sensory([1.0] * 8)
+    with pytest.raises(ValueError, match="a_min"):
+        run.request_sensory([0.5] * 9)
+    assert run._requests == []
+    light = HilRun(scen.load_coverage("swarmbot-light16"), tmp_path / "l", seed=1, steps=2,
+                   binary=build_node("node-host"), progress=False, udp=None)
+    with pytest.raises(ValueError, match="light field"):
+        light.request_sensory([1.0] * 9)
+
+
+# ---------------------------------------------------------------- command line
+
+def test_fault_injection_pace_and_udp_from_the_command_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from hil.hil_run import main
+
+    build_node("node-host")
+    sinks = [_UdpSink(), _UdpSink()]
+    out = tmp_path / "cli"
+    try:
+        code = main(["--scenario", "swarmbot-sim16", "--steps", "8", "--out", str(out),
+                     "--no-progress", "--pace", "2",
+                     "--udp", f"127.0.0.1:{sinks[0].port}", "--udp", f"127.0.0.1:{sinks[1].port}",
+                     "--inject", "radio_loss=0.05", "--inject", "can_loss=0.01",
+                     "--inject", "camera_dropout=0.1", "--inject", "ir_range_noise=0.01",
+                     "--inject", "radio_bit_error=0.01", "--inject", "ir_loss=0.02",
+                     "--fault", "5:kill:1.5", "--fault", "5:revive:2.5"])
+    finally:
+        for k in sinks:
+            k.close()
+    s = json.loads((out / "summary.json").read_text())
+    assert code == 0, capsys.readouterr().err
+    ln = s["links"]
+    inj = ln["injected"]
+    assert (inj["radio_loss"], inj["can_loss"], inj["camera_dropout"], inj["ir_range_noise"],
+            inj["radio_bit_error"]) == (0.05, 0.01, 0.1, 0.01, 0.01)
+    assert len(inj["command_line"]) == 6 and inj["node_faults"] == {"kill": 1, "revive": 1}
+    r = ln["radio"]
+    assert r["dropped"] > 0 and r["corrupted"] > 0
+    assert sum(r["dropped_by_type"].values()) == r["dropped"]
+    assert sum(r["corrupted_by_type"].values()) == r["corrupted"]
+    assert ln["can"]["dropped"] > 0 and ln["ir"]["lost"] > 0 and ln["ir"]["ahat_relays_lost"] > 0
+    assert ln["camera"]["poses_dropped"] > 0.05 * ln["camera"]["poses_sent"]
+    # the nodes saw corrupted radio frames and counted them (every node life)
+    tot = ln["node_reported_total"]
+    # (a flipped length byte can make the parser reject the next frame too)
+    assert 0.5 * r["corrupted"] <= tot["radio_bad_crc"] <= 2 * r["corrupted"]
+    assert s["reference_check"]["passed"] and s["node_params_match_scenario"] is True
+    # paced at 2 x real time: 4 s simulated take at least 2 s
+    assert s["metrics"]["wall_time_s"] >= s["sim_time_s"] / 2.0 - 0.05
+    assert s["metrics"]["real_time_factor"] <= 2.05
+    # both UDP endpoints heard every robot
+    assert all(k.sysids >= set(range(1, 17)) for k in sinks)
+    assert [e["datagrams_sent"] for e in ln["udp"]["endpoints"]] == [ln["udp"]["datagrams_sent"]
+                                                                    // 2] * 2
+
+
+@pytest.mark.parametrize(("args", "expected"), [
+    (["--inject", "radio_los=0.1"], "'radio_los': expected one of"),
+    (["--inject", "radio_loss=2"], "'hil.radio_loss': expected a number <= 1.0, got 2"),
+    (["--inject", "camera_dropout=lots"], "'hil.camera_dropout': expected a number, got 'lots'"),
+    (["--inject", "radio_loss"], "expected NAME=VALUE"),
+    (["--inject", "node_period_ms=30"], "a multiple of hil.tick_ms = 20 ms"),
+    (["--pace", "0"], "--pace: expected a number > 0"),
+    (["--udp", "nowhere"], "--udp 'nowhere': expected HOST:PORT"),
+])
+def test_bad_command_line_exits_2(args: list[str], expected: str,
+                                  capsys: pytest.CaptureFixture[str]) -> None:
+    from hil.hil_run import main
+
+    assert main(["--scenario", "swarmbot-sim16", "--steps", "1", *args]) == 2
+    err = capsys.readouterr().err
+    assert expected in err, err
 
 
 # ---------------------------------------------------------------- units
@@ -355,15 +727,17 @@ def test_hil_table_validated(tmp_path: Path) -> None:
         path = tmp_path / "bad.toml"
         path.write_text(base.replace(old, new))
         with pytest.raises(scen.ScenarioError) as e:
-            scen.load(path)
+            scen.load_coverage(path)
         msg = str(e.value)
         assert str(path) in msg and f"'{field}'" in msg and expected in msg, msg
     ok = tmp_path / "ok.toml"
     ok.write_text(base.replace("faults = []", 'faults = [{robot = 2, action = "revive", '
                                'at_s = 3.0}, {robot = 2, action = "kill", at_s = 1.0}]'))
-    sc = scen.load(ok)
+    sc = scen.load_coverage(ok)
     assert [(f.action, f.at_s) for f in sc.hil.faults] == [("kill", 1.0), ("revive", 3.0)]
-    assert scen.load("sim20-basic").hil == scen.HilConfig()  # no [hil]: the defaults
+    bare = tmp_path / "bare.toml"
+    bare.write_text(base[:base.index("[hil]")])
+    assert scen.load_coverage(bare).hil == scen.HilConfig()  # no [hil]: the defaults
 
 
 def test_tlog_records_are_timestamped_in_simulated_time(
