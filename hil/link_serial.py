@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from hil.protocol import mavlink_dialect
-from hil.protocol.mav_parse import parse_all
+from hil.protocol.mav_fast import FastParser
 
 
 @dataclass
@@ -46,6 +46,7 @@ class PtyLink:
         tty.setraw(self.slave)
         os.set_blocking(self.master, False)
         self.rx = mavlink_dialect.mavlink(255, 190)
+        self.parser = FastParser(self.rx, mavlink_dialect.load())
         self.rng = np.random.default_rng([self.seed, self.sysid, 0x5E])
         self.out = bytearray()
 
@@ -105,7 +106,7 @@ class PtyLink:
                 break
             if not data:
                 break
-            for m in parse_all(self.rx, data):
+            for m in self.parser.parse(data):
                 if m.get_type() == "BAD_DATA":
                     self.counters.bad += 1
                     continue
