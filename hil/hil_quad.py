@@ -278,7 +278,32 @@ class QuadHilRun:
         self._configure(r)
         if self.shadow.problem is None:
             self.shadow.problem = self.node_problem
-        self.world.restore(r.rid - 1)
+        i = r.rid - 1
+        self.world.restore(i)
+        if self.t_ms > 0:
+            # a revived node: its clock to the previous tick, so that this
+            # tick's inputs are stamped with the current time; the flight
+            # controller holds a hover until its first command
+            self._sync_clock(r, self.t_ms - self.cfg.tick_ms)
+            self.world.command(i, AttitudeCommand(thrust=self.sc.hover, armed=True,
+                                                  t_s=self.t_ms / 1000.0))
+
+    def _sync_clock(self, r: QuadRobot, t_ms: int) -> None:
+        assert r.radio is not None
+        self._send(r, self.mod.MAVLink_system_time_message(0, t_ms), control=True)
+        r.radio.flush()
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([r.radio.master], [], [], 0.2)
+            if not ready:
+                if not self.sup.alive(r.rid):
+                    return  # the next tick's poll reports it
+                continue
+            got = r.radio.read()
+            for m in got:
+                self._recv(r, m)
+            if any(m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == t_ms for m in got):
+                return
 
     def _down(self, r: QuadRobot) -> None:
         r.alive = False

@@ -61,6 +61,16 @@ def validate(summary: dict[str, Any]) -> None:
         raise RecordError("summary.json: coverage runs need 'basis'")
     if summary["algorithm"] == "camera" and "camera" not in summary:
         raise RecordError("summary.json: camera runs need 'camera'")
+    if summary["algorithm"] == "camera":
+        for key in ("a", "b", "theta", "w"):
+            v = summary["camera"].get(key)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise RecordError(f"summary.json: 'camera.{key}' must be a number (SI units)")
+        for r in summary["robots"]:
+            pose = r.get("final_pose")
+            if not isinstance(pose, list) or len(pose) != 4:
+                raise RecordError(f"summary.json: robot {r.get('id')}: camera runs need "
+                                  "'final_pose' as [x, y, z, yaw]")
     for r in summary["robots"]:
         for key in ("id", "alive", "final_pose"):
             if key not in r:

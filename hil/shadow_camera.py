@@ -9,7 +9,9 @@ Tolerances are those of Algorithm 2's equivalence tests
 (tests/firmware/test_camera_equivalence.py, tests/node/test_quad_node.py):
 gradient direction cosine deficit <= 1e-3, magnitude within 1 %, waypoint
 (the reference's StepRule.step with the gain the node used) within 1 mm.
-A reference gradient below GRAD_ZERO (the field of view misses Q, Proof
+Steps the reference cannot evaluate (a camera at or below its lens height
+b, e.g. a robot on the ground) are counted apart, as are steps the node
+reports failed (rc != 0).  A reference gradient below GRAD_ZERO (the field of view misses Q, Proof
 6.2) must be matched by a firmware gradient below GRAD_ZERO_FW.
 """
 
@@ -65,6 +67,7 @@ class CameraShadow:
     deviations: list[CamDeviation] = field(default_factory=list)
     failures: int = 0
     skipped_rc: int = 0
+    out_of_domain: int = 0  # steps the reference cannot evaluate (a camera at z <= b)
 
     def feed(self, robot: int, st: Any, t_s: float) -> CamDeviation | None:
         """One COVCTL_CAM_STEP from ``robot``."""
@@ -83,7 +86,11 @@ class CameraShadow:
         own = np.array(pose[:3])
         others = np.array([[st.nb_x[k], st.nb_y[k], st.nb_z[k]] for k in range(n)],
                           dtype=np.float64).reshape(-1, 3) / FX_ONE
-        g_ref = gradient(own, others, p.env, p.camera, p.phi, p.disc)
+        try:
+            g_ref = gradient(own, others, p.env, p.camera, p.phi, p.disc)
+        except ValueError:  # a camera at or below its lens height b: no reference
+            self.out_of_domain += 1
+            return None
         g = np.array(st.grad[:3], dtype=np.float64) / Q32
         n_ref = float(np.linalg.norm(g_ref))
         n_fw = float(np.linalg.norm(g))
@@ -125,6 +132,7 @@ class CameraShadow:
             "max_waypoint_dev_m": worst("waypoint_m"),
             "failures": self.failures,
             "failed_steps_rc": self.skipped_rc,
+            "out_of_domain_steps": self.out_of_domain,
             "tolerances": {"cosine_deficit": COSINE_DEFICIT_TOL,
                            "magnitude_rel": MAGNITUDE_REL_TOL, "waypoint_m": WAYPOINT_TOL_M},
             "passed": self.passed,

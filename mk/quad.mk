@@ -5,9 +5,10 @@
 # against the budget (64 KB code, 16 KB RAM).
 #
 # The node compiles the Algorithm 2 core and the PID (firmware/src) itself
-# with QUAD_DEFS, limits sized for the compiled-in Sec. 6.4 problem (one
-# 4-vertex polygon, a handful of robots):
-#   CAM_MAX_POLYS 1          Q is one polygon (the skewed rectangle)
+# with QUAD_DEFS, limits sized for the Sec. 6.4 and 6.5 problems (one
+# polygon, set by the ENV_* parameters; a handful of robots):
+#   CAM_MAX_POLYS 1          Q is one polygon (default: the Sec. 6.4 skewed
+#                            rectangle; Sec. 6.5's U by PARAM_SET)
 #   CAM_MAX_POLY_VERTS 16    room for up to 16 vertices
 #   CAM_MAX_NEIGHBOURS 8     the neighbours COVCTL_CAM_STEP can report
 #   CAM_MAX_BASIS 2          phi is constant (Sec. 6.4)
@@ -76,3 +77,13 @@ $(BUILD)/fuzz/fuzz_quad: tests/node/fuzz_quad.c $(QUAD_CORE_SRC) $(QUAD_SRC) $(Q
 	@mkdir -p $(dir $@)
 	clang -std=c99 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
 	    $(NODE_INC) $(QUAD_DEFS) $< $(QUAD_CORE_SRC) $(QUAD_SRC) $(QUAD_GEN) -o $@
+
+# The quad-rotor HIL run (hil/hil_quad.py): the scenario's quad swarm as node
+# processes in lockstep with the quad-rotor world, every COVCTL_CAM_STEP
+# shadow-checked; run directory runs/hil-QUAD_SCENARIO.
+#   make quad-hil [QUAD_SCENARIO=quad3-failures|quad10-nonconvex] [QUAD_STEPS=n] [QUAD_SEED=n]
+QUAD_SCENARIO ?= quad3-failures
+.PHONY: quad-hil
+quad-hil: $(STAMP_DEPS) $(STAMP_VENV) $(BUILD)/node/host/quad $(MAV_PY)
+	$(PY) -m hil.hil_quad --scenario $(QUAD_SCENARIO) --out runs/hil-$(QUAD_SCENARIO) \
+	    $(if $(QUAD_STEPS),--steps $(QUAD_STEPS)) $(if $(QUAD_SEED),--seed $(QUAD_SEED))

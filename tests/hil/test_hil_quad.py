@@ -31,6 +31,7 @@ from hil.run_record import validate
 from hil.sensor_vicon import NeighbourRelay, Vicon
 from hil.world_quad import HOVER, AttitudeCommand, G, QuadWorld
 from tests.firmware.build_helpers import describe, make
+from tests.hil.test_hil_swarmbot import _UdpSink
 
 REPO = Path(__file__).resolve().parents[2]
 STAGE_S = 40  # the short Sec. 6.4 run: three stages of 40 updates (the thesis's are longer)
@@ -56,8 +57,9 @@ def short_quad3(tmp: Path, stage_s: int = STAGE_S, **hil: Any) -> scam.CameraSce
 
 def run(sc: scam.CameraScenario, out: Path, steps: int | None = None,
         **kw: Any) -> HilResult:
+    kw.setdefault("udp", None)
     return QuadHilRun(sc, out, sc.seed, sc.steps if steps is None else steps,
-                      binary=quad_binary(), progress=False, udp=None, **kw).run()
+                      binary=quad_binary(), progress=False, **kw).run()
 
 
 @pytest.fixture(scope="module")
@@ -67,9 +69,15 @@ def quad3(tmp_path_factory: pytest.TempPathFactory) -> HilResult:
 
 
 @pytest.fixture(scope="module")
-def quad10(tmp_path_factory: pytest.TempPathFactory) -> HilResult:
+def quad10(tmp_path_factory: pytest.TempPathFactory) -> tuple[HilResult, _UdpSink]:
     out = tmp_path_factory.mktemp("quad10")
-    return run(scam.load("quad10-nonconvex"), out / "run", QUAD10_STEPS)
+    sink = _UdpSink()
+    try:
+        res = run(scam.load("quad10-nonconvex"), out / "run", QUAD10_STEPS,
+                  udp=("127.0.0.1", sink.port))
+    finally:
+        sink.close()
+    return res, sink
 
 
 # ---------------------------------------------------------------- Sec. 6.4
@@ -173,10 +181,11 @@ def test_quad3_can_log_readable_by_python_can(quad3: HilResult) -> None:
 # ---------------------------------------------------------------- Sec. 6.5
 
 
-def test_quad10_fields_of_view_spread_and_rise(quad10: HilResult) -> None:
-    s = quad10.summary
+def test_quad10_fields_of_view_spread_and_rise(quad10: tuple[HilResult, _UdpSink]) -> None:
+    res, _ = quad10
+    s = res.summary
     m = s["metrics"]
-    assert quad10.exit_code == 0 and s["reference_check"]["passed"]
+    assert res.exit_code == 0 and s["reference_check"]["passed"]
     assert s["reference_check"]["steps_compared"] == 10 * (QUAD10_STEPS + 1)
     assert m["covered_fraction_initial"] < 0.2 and m["covered_fraction_final"] > 0.8
     assert m["mean_z_initial_m"] < 0.5 and m["mean_z_final_m"] > 0.8
@@ -186,6 +195,13 @@ def test_quad10_fields_of_view_spread_and_rise(quad10: HilResult) -> None:
     assert nr["lost"] > 0 and nr["delivered"] > 0  # the Sec. 6.5 link failures happened
     # the nodes took the U-shaped environment (8 vertices) by PARAM_SET
     assert s["nodes"]["params_set"] == 10 * (11 + 16 + 2)
+
+
+def test_quad10_udp_endpoint_carries_every_robot(quad10: tuple[HilResult, _UdpSink]) -> None:
+    res, sink = quad10
+    udp = res.summary["links"]["udp"]
+    assert sink.sysids == set(range(1, 11)), sorted(sink.sysids)
+    assert udp["errors"] == 0 and udp["datagrams_sent"] >= sink.count > 0.9 * udp["datagrams_sent"]
 
 
 # ---------------------------------------------------------------- links and faults
@@ -202,6 +218,42 @@ def test_link_faults_counted_and_the_shadow_check_holds(tmp_path: Path) -> None:
     assert s["links"]["vicon"]["poses_dropped"] > 0
     rep = s["links"]["node_reported"]
     assert sum(r["radio_bad_crc"] + r["radio_bad_field"] for r in rep) > 0
+
+
+def test_kill_revive_and_crash_reported_and_the_rest_continue(tmp_path: Path) -> None:
+    sc = replace(scam.load("quad3-failures"), steps=6)
+    faults = (scen.Fault(1, "kill", 2.0), scen.Fault(2, "signal", 3.0, "SIGSEGV"),
+              scen.Fault(1, "revive", 4.0))
+    sc = replace(sc, hil=replace(sc.hil, faults=faults))
+    res = run(sc, tmp_path / "krc")
+    s = res.summary
+    assert res.exit_code == 1  # an unscheduled crash fails the run
+    assert [(e["robot"], e["event"]) for e in s["nodes"]["events"]] == [
+        (1, "kill"), (2, "signal"), (2, "crash"), (1, "revive")]
+    crashes = s["nodes"]["crashes"]
+    assert [(c["robot"], c["signal"]) for c in crashes] == [(2, "SIGSEGV")]
+    assert crashes[0]["t_s"] == pytest.approx(3.0, abs=0.02)
+    assert [(x["robot"], x["signal"]) for x in s["nodes"]["stopped"]] == [(1, "SIGKILL")]
+    r = {x["id"]: x for x in s["robots"]}
+    assert r[1]["starts"] == 2 and r[1]["alive"] and r[1]["steps"] == 2 + 3  # 0, 1; 4, 5, 6
+    assert not r[2]["alive"] and r[2]["steps"] == 3  # 0, 1, 2
+    assert r[3]["steps"] == 7
+    assert s["reference_check"]["passed"]
+    assert s["nodes"]["params_set"] == 4 * 21  # the revived node configured again
+
+
+def test_run_record_contract_for_camera_runs(quad3: HilResult) -> None:
+    from hil.run_record import RecordError
+
+    s = json.loads((quad3.out / "summary.json").read_text())
+    bad = json.loads(json.dumps(s))
+    del bad["camera"]["theta"]
+    with pytest.raises(RecordError, match=r"camera\.theta"):
+        validate(bad)
+    bad = json.loads(json.dumps(s))
+    bad["robots"][0]["final_pose"] = bad["robots"][0]["final_pose"][:2]
+    with pytest.raises(RecordError, match=r"\[x, y, z, yaw\]"):
+        validate(bad)
 
 
 def test_same_seed_same_run(tmp_path: Path) -> None:
@@ -235,6 +287,16 @@ def test_node_that_refuses_its_environment_stops_the_run(tmp_path: Path,
     monkeypatch.setattr(hil.hil_quad, "PARAM_TIMEOUT_S", 1.0)
     with pytest.raises(HilSetupError, match=r"robot 1: no PARAM_VALUE echo of ENV_NV1"):
         run(two, tmp_path / "two-node", 2)
+
+
+@pytest.mark.slow
+def test_quad10_full_length(tmp_path: Path) -> None:
+    """The Sec. 6.5 run at its scenario length (120 updates)."""
+    res = run(scam.load("quad10-nonconvex"), tmp_path / "full10")
+    m = res.summary["metrics"]
+    assert res.exit_code == 0 and res.summary["reference_check"]["passed"]
+    assert m["covered_fraction_final"] > 0.9 and m["mean_z_final_m"] > 0.8
+    assert m["spread_x_final_m"] > 1.5 and m["h_final"] < 0.5 * m["h_initial"]
 
 
 @pytest.mark.slow
