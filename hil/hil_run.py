@@ -459,14 +459,22 @@ class HilRun:
             raise ValueError("environment: vertices beyond the nodes' +-16384 m range")
         if self.params.pitch > float(np.ptp(env, axis=0).min()):
             raise ValueError(f"environment: narrower than the grid pitch {self.params.pitch} m")
+        outside = self._outside(env)
+        if outside:
+            raise ValueError(outside)
+        self._queue("environment", env)
+
+    def _outside(self, env: FArray) -> str:
+        """Why ``env`` does not contain every live robot ('' if it does)."""
         from shapely.geometry import Point
 
+        poly = Polygon(env)
         for r in self.robots:
             q = self.world.poses[r.rid - 1, :2]
             if (r.alive or r.starts == 0) and not poly.covers(Point(q)):
-                raise ValueError(f"environment: robot {r.rid} at ({q[0]:.3f}, {q[1]:.3f}) "
-                                 "is outside the new polygon (it must contain every live robot)")
-        self._queue("environment", env)
+                return (f"environment: robot {r.rid} at ({q[0]:.3f}, {q[1]:.3f}) is outside the "
+                        "new polygon (it must contain every live robot)")
+        return ""
 
     def _check_robot(self, robot: int) -> None:
         if not isinstance(robot, int) or not 1 <= robot <= len(self.robots):
@@ -494,6 +502,11 @@ class HilRun:
                 self._truth_from_now()
                 rec["a"] = arg.tolist()
                 self.events.append({"t_s": t_s, "event": "request_sensory", "a": arg.tolist()})
+            elif self._outside(arg):  # a robot moved out since the request
+                rec["polygon"] = arg.tolist()
+                rec["ignored"] = self._outside(arg)
+                self.events.append({"t_s": t_s, "event": "request_environment",
+                                    "polygon": arg.tolist(), "ignored": rec["ignored"]})
             else:
                 n0 = len(self.configurations)
                 self.params = replace(self.params, env=arg)

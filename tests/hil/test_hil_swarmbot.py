@@ -757,3 +757,32 @@ def test_sim16_long_run(tmp_path: Path) -> None:
     assert m["true_centroid_dist_final_m"] < 0.4 * m["true_centroid_dist_initial_m"]
     assert m["est_centroid_dist_final_m"] < 0.05
     assert m["param_error_final"] < 0.5 * m["param_error_initial"]
+
+
+@pytest.mark.slow
+def test_sim20_long_consensus_beats_basic(tmp_path: Path) -> None:
+    """Sec. 4.8 over 300 control steps (30 s simulated) of each law."""
+    m = {name: _run(scen.load_coverage(name), tmp_path / name, 300, udp=None, seed=4,
+                    metric_stride=25).summary for name in ("sim20-consensus", "sim20-basic")}
+    for s in m.values():
+        assert s["reference_check"]["passed"] and s["node_params_match_scenario"] is True
+    c, b = m["sim20-consensus"]["metrics"], m["sim20-basic"]["metrics"]
+    assert c["true_centroid_dist_final_m"] < b["true_centroid_dist_final_m"]
+    assert c["param_error_final"] < b["param_error_final"]
+    assert c["true_centroid_dist_final_m"] < 0.5 * c["true_centroid_dist_initial_m"]
+
+
+@pytest.mark.slow
+def test_light16_long_run(tmp_path: Path) -> None:
+    """Sec. 5.3.2 over 200 control steps (100 s simulated)."""
+    res = _run(scen.load_coverage("swarmbot-light16"), tmp_path / "light", 200, udp=None,
+               metric_stride=20)
+    s = res.summary
+    assert res.exit_code == 0 and s["reference_check"]["passed"]
+    poses = np.load(res.out / "timeseries.npz")["tick_poses"]
+    assert _light_phi(s, poses[-1, :, :2]).mean() > 1.2 * _light_phi(s, poses[0, :, :2]).mean()
+    m = s["metrics"]
+    assert m["est_centroid_dist_final_m"] < 0.06 and m["true_centroid_dist_final_m"] < 0.06
+    assert m["cost_final"] < 0.6 * m["cost_initial"]
+    # disagreement grows, then falls as the parameters tend to consensus (Fig. 5-4b)
+    assert m["disagreement_final"] < 0.6 * m["disagreement_max"]
