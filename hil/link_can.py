@@ -12,7 +12,16 @@ one, so bus load is real.  Every frame on the wire goes to the run's CAN log
 (any python-can Listener, e.g. ``can.ASCWriter``); injected frame loss and
 frames the stream decoder rejects are counted.
 
-SocketCAN vcan is not used here (the machines these tests run on have none).
+SocketCAN where present: when a vcan interface is up (``COVCTL_VCAN`` names
+it, or the first ``vcan*`` of /sys/class/net that is up) and python-can's
+socketcan interface opens it, every frame delivered on a robot's bus is also
+sent there (one interface for all robots, or one per robot when the name
+holds ``{robot}``, e.g. ``vcan{robot}``), so candump and python-can's tools
+see the traffic live.  The emulator stays the bus of record (arbitration,
+timing and loss are simulated, the mirror only copies); without SocketCAN
+(``COVCTL_VCAN=off``, no vcan, or it does not open) the emulator runs alone,
+as on the machines these tests run on.  A name set in ``COVCTL_VCAN`` that
+does not open is an error.
 """
 
 from __future__ import annotations
@@ -28,6 +37,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import groupby
+from pathlib import Path
 from typing import Any
 
 import can
@@ -222,15 +232,28 @@ class EmulatedCanBus(can.BusABC):
     ``tick`` runs the bus for one tick."""
 
     def __init__(self, channel: int, bitrate: int = 500_000, loss: float = 0.0, seed: int = 0,
-                 listener: can.Listener | None = None, **kwargs: Any) -> None:
+                 listener: can.Listener | None = None,
+                 mirror: can.BusABC | str | None = "auto", **kwargs: Any) -> None:
+        """``mirror``: a python-can bus that gets a copy of every frame
+        delivered, None for none, "auto" for SocketCAN where present
+        (:func:`socketcan_mirror`)."""
         self.robot = int(channel)
+        if isinstance(mirror, str):
+            if mirror != "auto":
+                raise ValueError(f"mirror: expected a python-can bus, None or 'auto', got "
+                                 f"{mirror!r}")
+            mirror = socketcan_mirror(self.robot)
+        self.mirror: can.BusABC | None = mirror
+        self.mirrored = 0  # frames copied to the mirror (not in the run's counters)
+        self.mirror_errors = 0  # copies the mirror refused
         self.bitrate = int(bitrate)
         self.loss = loss
         self.listener = listener
         self._log_frame = _frame_logger(listener)
         self.rng = np.random.default_rng([seed, self.robot, 0xCA4])
         self.counters = CanCounters()
-        self.channel_info = f"covctl emulated CAN, robot {self.robot}, {self.bitrate} bit/s"
+        self.channel_info = f"covctl emulated CAN, robot {self.robot}, {self.bitrate} bit/s" + (
+            f", mirrored to {self.mirror.channel_info}" if self.mirror is not None else "")
         self._pending: list[_Pending] = []
         self._order = 0
         self._rx: deque[can.Message] = deque()
@@ -302,6 +325,7 @@ class EmulatedCanBus(can.BusABC):
         channel = self.robot
         listener = self.listener
         log_frame = self._log_frame
+        mirror = self.mirror
         loss = self.loss
         c = self.counters
         for ident, _order, data, extended, origin in pending:
@@ -332,6 +356,8 @@ class EmulatedCanBus(can.BusABC):
                         data=data, channel=channel, is_rx=True))
                 c.to_node += 1
                 out += _stream_frame(ident, data, extended)
+            if mirror is not None:
+                self._mirror(mirror, ident, data, extended)
         del pending[:n_sent]
         c.delayed += len(pending)
         c.bits += used
@@ -344,6 +370,13 @@ class EmulatedCanBus(can.BusABC):
                 pass  # the node went away; the supervisor reports it
             finally:
                 self._sock.setblocking(False)
+
+    def _mirror(self, mirror: can.BusABC, ident: int, data: bytes, extended: bool) -> None:
+        try:
+            mirror.send(can.Message(arbitration_id=ident, data=data, is_extended_id=extended))
+            self.mirrored += 1
+        except can.CanError:
+            self.mirror_errors += 1  # e.g. a full transmit queue: the copy is lost
 
     def load(self, elapsed_s: float) -> float:
         """Mean bus load over elapsed_s."""
@@ -360,8 +393,71 @@ class EmulatedCanBus(can.BusABC):
 
     def shutdown(self) -> None:
         self.disconnect()
+        if self.mirror is not None:
+            with contextlib.suppress(Exception):
+                self.mirror.shutdown()
+            self.mirror = None
         with contextlib.suppress(Exception):
             super().shutdown()
+
+
+VCAN_ENV = "COVCTL_VCAN"
+SYSFS_NET = Path("/sys/class/net")
+ARPHRD_CAN = 280  # /sys/class/net/*/type of a CAN interface
+IFF_UP = 0x1
+
+
+class SocketCanError(RuntimeError):
+    """The SocketCAN interface named in COVCTL_VCAN does not open."""
+
+
+def vcan_present(sysfs: Path | None = None) -> str | None:
+    """The first vcan interface that is up (by name order), from sysfs."""
+    sysfs = SYSFS_NET if sysfs is None else sysfs
+    try:
+        names = sorted(p.name for p in sysfs.iterdir() if p.name.startswith("vcan"))
+    except OSError:
+        return None
+    for name in names:
+        try:
+            kind = int((sysfs / name / "type").read_text().strip())
+            flags = int((sysfs / name / "flags").read_text().strip(), 16)
+        except (OSError, ValueError):
+            continue
+        if kind == ARPHRD_CAN and flags & IFF_UP:
+            return name
+    return None
+
+
+def vcan_channel(robot: int, env: dict[str, str] | None = None,
+                 sysfs: Path | None = None) -> tuple[str | None, bool]:
+    """(interface for a robot's mirror or None, whether it was configured
+    explicitly).  ``COVCTL_VCAN``: unset = the first vcan that is up; "off"
+    (or empty) = none; a name, ``{robot}`` replaced by the robot id."""
+    e = os.environ if env is None else env
+    want = e.get(VCAN_ENV)
+    if want is None:
+        return vcan_present(sysfs), False
+    if want.strip().lower() in ("", "off", "none", "0"):
+        return None, True
+    return want.strip().replace("{robot}", str(robot)), True
+
+
+def socketcan_mirror(robot: int, env: dict[str, str] | None = None,
+                     sysfs: Path | None = None) -> can.BusABC | None:
+    """python-can's socketcan bus on the robot's vcan, or None (no vcan, or a
+    detected one that does not open: the emulator runs alone)."""
+    name, explicit = vcan_channel(robot, env, sysfs)
+    if name is None:
+        return None
+    try:
+        return can.Bus(interface="socketcan", channel=name, receive_own_messages=False)
+    except (OSError, can.CanError, ImportError, NotImplementedError, ValueError) as e:
+        if explicit:
+            raise SocketCanError(f"{VCAN_ENV}={name}: the SocketCAN interface does not open "
+                                 f"({e}); expected a vcan that is up (ip link add dev {name} "
+                                 f"type vcan && ip link set up {name}), or {VCAN_ENV}=off") from e
+        return None
 
 
 class AscLog(can.ASCWriter):
