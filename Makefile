@@ -3,7 +3,7 @@
 #   make demo      closed-loop Algorithm 1 run on swarmbot-sim16 (OUT=dir)
 #   make test      everything CI runs (firmware build, analysis, pytest)
 #   make firmware  host libraries + Cortex-M3 and ARM7TDMI cross builds
-#   make bench     instruction counts, code/RAM sizes, stack depth
+#   make bench     instruction counts, code/RAM sizes, stack depth, HIL speed
 #   make test-slow the long runs behind the `slow` marker
 
 SHELL := /bin/bash
@@ -119,8 +119,12 @@ lint: $(STAMP_VENV)
 demo: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m hil.demo --out $(OUT) --seed $(SEED) --steps $(STEPS)
 
+# BENCH_HIL_ROBOTS: swarm sizes of the HIL real-time-factor table
+BENCH_HIL_ROBOTS ?= 16 32 64 128
+
 bench: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m tools.bench
+	$(PY) -m tools.bench_hil --robots $(BENCH_HIL_ROBOTS)
 
 clean:
 	rm -rf $(BUILD)
