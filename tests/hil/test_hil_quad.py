@@ -25,8 +25,11 @@ from hil import scenario_camera as scam
 from hil.hil_quad import QUAD_BINARY, QuadHilRun
 from hil.hil_run import HilResult, HilSetupError
 from hil.pid_core import thrust_acceleration
+from hil.reference.camera import Discretisation, StepRule
 from hil.reference.camera_model import Environment
 from hil.reference.camera_optimise import minimise_single_camera
+from hil.reference.camera_scenarios import quad3_failures
+from hil.reference.camera_sim import simulate
 from hil.run_record import validate
 from hil.sensor_vicon import NeighbourRelay, Vicon
 from hil.world_quad import HOVER, AttitudeCommand, G, QuadWorld
@@ -94,6 +97,23 @@ def test_quad3_h_jumps_at_each_removal_then_falls(quad3: HilResult) -> None:
         fall = st[k + 1]["h_start"] - st[k + 1]["h_end"]
         assert fall > 0.1 * jump, (k, st[k + 1])  # the survivors reconfigure
         assert st[k + 1]["h_start"] == pytest.approx(st[k]["h_after_removal"])
+
+
+def test_quad3_stage_costs_match_the_float_reference(quad3: HilResult) -> None:
+    """H at each stage end and just after each removal against the float
+    reference's own run of the same set-up (hil/reference/camera_sim.py:
+    integrator robots, no PID, no flight dynamics, no Vicon noise): the
+    firmware-in-the-loop swarm reaches the same configurations.  Measured:
+    within 0.5 % (2.0090 / 2.3885 / 2.9428 against 2.0104 / 2.3867 / 2.9432)."""
+    ref = quad3_failures(STAGE_S)
+    sim = simulate(ref.initial, ref.env, ref.camera, ref.phi, Discretisation(), StepRule(),
+                   3 * STAGE_S, removals=ref.removals)
+    h = sim.cost / ref.camera.w
+    st = quad3.summary["metrics"]["stages"]
+    assert [x["h_end"] for x in st] == pytest.approx(
+        [h[STAGE_S - 1], h[2 * STAGE_S - 1], h[-1]], rel=0.01)
+    assert [st[0]["h_after_removal"], st[1]["h_after_removal"]] == pytest.approx(
+        [h[STAGE_S], h[2 * STAGE_S]], rel=0.02)
 
 
 def test_quad3_last_robot_recentres(quad3: HilResult) -> None:
