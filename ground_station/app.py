@@ -5,6 +5,7 @@ the model changed; MAVLink is read by ``Link``'s worker thread."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -22,7 +23,7 @@ from textual.widgets import Footer, Input, Sparkline, Static
 from ground_station import figures, mapview
 from ground_station.commands import CommandCenter, CommandError, plan
 from ground_station.link import Link, ReadOnlyLinkError
-from ground_station.model import SwarmModel
+from ground_station.model import HARNESS_SYSID, SwarmModel
 from ground_station.widgets import Rows, RowsView
 
 HB_STALE_S = 3.0
@@ -68,6 +69,7 @@ class Console(App[None]):
     #cmd { dock: bottom; }
     #status { height: 1; background: $boost; }
     """
+    AUTO_FOCUS: ClassVar[str | None] = None  # keys are commands until ':' opens the line
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("a", "cmd('arm all')", "arm all"),
         Binding("x", "cmd('disarm all')", "disarm all"),
@@ -75,6 +77,7 @@ class Console(App[None]):
         Binding("p", "cmd('params all')", "params"),
         Binding("f", "cmd('save')", "save figures"),
         Binding("colon", "focus_cmd", "command"),
+        Binding("escape", "blur_cmd", "leave command line", show=False),
         Binding("q", "quit", "quit"),
     ]
 
@@ -93,6 +96,7 @@ class Console(App[None]):
         self._shown_version = -1
         self._shown_log = -1
         self.map_layout: mapview.Layout | None = None
+        self._asked: dict[int, float] = {}  # PARAM_REQUEST_LIST sent (system id -> time)
         self.mod: Any = None
 
     # ---------------------------------------------------------------- layout
@@ -135,12 +139,16 @@ class Console(App[None]):
     def action_focus_cmd(self) -> None:
         self.query_one("#cmd", Input).focus()
 
+    def action_blur_cmd(self) -> None:
+        self.set_focus(None)
+
     def action_cmd(self, text: str) -> None:
         self.run_command(text)
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         text = event.value
         event.input.value = ""
+        self.set_focus(None)
         self.run_command(text)
 
     def run_command(self, text: str) -> None:
@@ -174,7 +182,29 @@ class Console(App[None]):
         self.redraw(force=True)
 
     # ---------------------------------------------------------------- drawing
+    def _ask_params(self) -> None:
+        """The environment and basis come from a robot's ENV_* / BAS_*
+        parameters, the truth from the harness's HIL_A*: ask for them (every
+        3 s until known; not a command, so no signature is needed)."""
+        if self.link is None or self.link.replay is not None:
+            return
+        m = self.model
+        with m.lock:
+            want = []
+            if m.env is None and m.robots:
+                want.append(min(m.robots))
+            if m.harness is not None and not m.harness.params:
+                want.append(HARNESS_SYSID)
+        now = time.monotonic()
+        for sysid in want:
+            if now - self._asked.get(sysid, -1e9) < 3.0:
+                continue
+            self._asked[sysid] = now
+            with contextlib.suppress(OSError):
+                self.link.send(self.mod.MAVLink_param_request_list_message(sysid, 1))
+
     def redraw(self, force: bool = False) -> None:
+        self._ask_params()
         t0 = time.perf_counter()
         log_n = len(self.commands.log)
         if not force and self.model.version == self._shown_version \
@@ -208,8 +238,12 @@ class Console(App[None]):
         ids = sorted(m.robots)
         rate = self.link.rate() if self.link is not None else 0.0
         harness = "harness: "
-        if m.harness is not None and m.harness.last_heartbeat is not None:
-            harness += f"heartbeat {m.clock - m.harness.last_heartbeat:.1f} s ago"
+        h = m.harness
+        if h is not None and h.last_heartbeat is not None:
+            harness += f"heartbeat {m.clock - h.last_heartbeat:.1f} s ago"
+            if h.link:
+                harness += (f", refused unsigned {h.link['radio_unsigned']} bad-sig "
+                            f"{h.link['radio_bad_sig']} replay {h.link['radio_replay']}")
         else:
             harness += "not seen"
         status = Text(f" {self.conn_title} | {len(ids)} robots | {m.messages} msgs "
@@ -242,8 +276,8 @@ class Console(App[None]):
         map_text = None
         if m.env is not None:
             mw = self.query_one("#map", RowsView)
-            w = max(20, mw.size.width or 60)
-            h = max(8, mw.size.height or 20)
+            mw_w = max(20, mw.size.width or 60)
+            mw_h = max(8, mw.size.height or 20)
             pos = np.array([m.robots[i].pos for i in ids if m.robots[i].pos is not None],
                            dtype=np.float64).reshape(-1, 2)
             drawn = [i for i in ids if m.robots[i].pos is not None]
@@ -256,7 +290,7 @@ class Console(App[None]):
                 a_hat=[m.robots[i].a_hat for i in drawn],
                 quad_z=[m.robots[i].z if m.robots[i].is_quad else None for i in drawn],
                 mu=m.basis_mu, sigma=m.basis_sigma, half_angle=m.cam_half_angle)
-            map_text, self.map_layout = mapview.render_rows(mi, w, h)
+            map_text, self.map_layout = mapview.render_rows(mi, mw_w, mw_h)
         cost = [c for _, c in m.cost if math.isfinite(c)]
         ev = Text(no_wrap=True, overflow="ellipsis")
         lines: list[tuple[str, str | None]] = []

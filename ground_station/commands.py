@@ -22,6 +22,7 @@ MAV_CMD_USER_1 = 31010  # harness: kill (param2 = 0) / revive (param2 = 1) robot
 MAV_CMD_USER_2 = 31011  # harness: apply the staged HIL_A* sensory parameters
 MAV_CMD_USER_3 = 31012  # harness: apply the staged HIL_ENV_* environment
 MAV_PARAM_TYPE_REAL32 = 9
+Q16_HALF_LSB = 0.5 / 65536.0
 RESULTS = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
            4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
 COMMAND_NAMES = {MAV_CMD_NAV_LAND: "NAV_LAND", MAV_CMD_COMPONENT_ARM_DISARM: "ARM_DISARM",
@@ -221,7 +222,8 @@ class CommandCenter:
             else:
                 want = float(p.msg.param_value)
                 got = float(msg.param_value)
-                ok = abs(got - want) <= 1e-6 * max(1.0, abs(want))
+                # the nodes hold Q16.16: an echo within half an LSB is the value set
+                ok = abs(got - want) <= Q16_HALF_LSB + 1e-6 * abs(want)
                 tail = "" if ok else f" (refused: the value in force is {got:g}, not {want:g})"
                 self._out(now, f"{p.label}: PARAM_VALUE {_pid(msg)} = {got:g}{tail}", ok)
 

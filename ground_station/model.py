@@ -110,6 +110,7 @@ class SwarmModel:
         self.version = 0  # bumps on every change; the UI redraws when it moved
         self.dirty_since: float | None = None  # monotonic time of the oldest unshown change
         self.ack_listeners: list[Any] = []
+        self._chunks: dict[tuple[int, int], dict[int, str]] = {}
 
     # ---------------------------------------------------------------- input
     def load_run_dir(self, run_dir: Path) -> None:
@@ -202,7 +203,11 @@ class SwarmModel:
             for fn in list(self.ack_listeners):
                 fn(HARNESS_SYSID, msg)
         elif name == "STATUSTEXT":
-            self.events.append(Event(t, f"harness: {_text(msg.text)}"))
+            text = self._chunk(HARNESS_SYSID, msg)
+            if text is not None:
+                self.events.append(Event(t, f"harness: {text}"))
+        elif name == "COVCTL_LINK_STATS":
+            _link_stats(self, h, msg, t)
         elif name == "COMMAND_ACK":
             for fn in list(self.ack_listeners):
                 fn(HARNESS_SYSID, msg)
@@ -246,6 +251,21 @@ class SwarmModel:
             w = inside * da
         self._cost_step = step
         self.cost.append((step, geometry.coverage_cost(q, w, np.array(pts))))
+
+    def _chunk(self, sysid: int, msg: Any) -> str | None:
+        """The text of a STATUSTEXT, or None while a chunked one (MAVLink 2
+        ``id`` != 0) is incomplete: chunks of 50 bytes, the last shorter."""
+        text = _text(msg.text)
+        sid = int(getattr(msg, "id", 0) or 0)
+        if sid == 0:
+            return text
+        key = (sysid, sid)
+        parts = self._chunks.setdefault(key, {})
+        parts[int(getattr(msg, "chunk_seq", 0))] = text
+        if len(text) >= 50:
+            return None
+        del self._chunks[key]
+        return "".join(parts[k] for k in sorted(parts))
 
     def mean_a_hat(self) -> FArray | None:
         vs = [r.a_hat for r in self.robots.values() if r.a_hat is not None]
@@ -352,7 +372,9 @@ def _param_value(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
 
 
 def _statustext(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
-    m.events.append(Event(t, f"robot {r.rid}: {_text(msg.text)}"))
+    text = m._chunk(r.rid, msg)
+    if text is not None:
+        m.events.append(Event(t, f"robot {r.rid}: {text}"))
 
 
 def _command_ack(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:

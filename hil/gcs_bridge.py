@@ -86,6 +86,7 @@ class GcsBridge:
         self.staged: dict[str, float] = {}
         self.gcs_addr: tuple[str, int] | None = None
         self.next_heartbeat = 0.0
+        self.status_id = 0
         if self.sock is not None:
             self.sock.setblocking(False)
 
@@ -255,7 +256,17 @@ class GcsBridge:
             names.index(name)))
 
     def _status(self, run: Any, severity: int, text: str) -> None:
-        self._own(run, self.mod.MAVLink_statustext_message(severity, text[:50].encode()))
+        """STATUSTEXT; a text longer than 50 bytes goes in chunks (MAVLink 2:
+        the same ``id``, ``chunk_seq`` 0, 1, ..., the last chunk shorter than
+        50 bytes or empty)."""
+        raw = text.encode()[:50 * 20]
+        if len(raw) < 50:
+            self._own(run, self.mod.MAVLink_statustext_message(severity, raw))
+            return
+        self.status_id = self.status_id % 65535 + 1
+        for k in range(len(raw) // 50 + 1):
+            self._own(run, self.mod.MAVLink_statustext_message(
+                severity, raw[50 * k:50 * k + 50], self.status_id, k))
 
     def _ack(self, run: Any, command: int, result: int, why: str = "") -> None:
         self._own(run, self.mod.MAVLink_command_ack_message(command, result))
@@ -276,7 +287,7 @@ class GcsBridge:
                 self.staged[pid] = float(msg.param_value)
                 self._param_value(run, pid)
             else:
-                self._status(run, 4, f"harness: no parameter {pid}")
+                self._status(run, 4, f"no parameter {pid}")
         elif name == "COMMAND_LONG":
             self._command(run, int(msg.command), [float(getattr(msg, f"param{k}"))
                                                   for k in range(1, 8)])
@@ -284,15 +295,15 @@ class GcsBridge:
     def _call(self, run: Any, command: int, method: str, *args: Any) -> bool:
         fn = getattr(run, method, None)
         if fn is None:
-            self._ack(run, command, MAV_RESULT_UNSUPPORTED, f"harness: no {method} here")
+            self._ack(run, command, MAV_RESULT_UNSUPPORTED, f"no {method} here")
             return False
         try:
             ok = fn(*args)
         except (ValueError, RuntimeError) as e:
-            self._ack(run, command, MAV_RESULT_DENIED, f"harness: {e}")
+            self._ack(run, command, MAV_RESULT_DENIED, f"{e}")
             return False
         if ok is False:
-            self._ack(run, command, MAV_RESULT_DENIED, f"harness: {method} refused")
+            self._ack(run, command, MAV_RESULT_DENIED, f"{method} refused")
             return False
         self._ack(run, command, MAV_RESULT_ACCEPTED)
         return True
@@ -303,13 +314,13 @@ class GcsBridge:
             rid = int(p[0])
             if rid != p[0] or not 1 <= rid <= n or p[1] not in (0.0, 1.0):
                 self._ack(run, command, MAV_RESULT_DENIED,
-                          f"harness: kill/revive: robot 1..{n}, param2 0 or 1")
+                          f"kill/revive: robot 1..{n}, param2 0 or 1")
                 return
             self._call(run, command, "request_revive" if p[1] == 1.0 else "request_kill", rid)
         elif command == MAV_CMD_USER_2:
             m = int(self.staged["HIL_A_N"])
             if not 1 <= m <= MAX_VALUES:
-                self._ack(run, command, MAV_RESULT_DENIED, "harness: HIL_A_N not 1..16")
+                self._ack(run, command, MAV_RESULT_DENIED, "HIL_A_N not 1..16")
                 return
             a = [self.staged[f"HIL_A{k}"] for k in range(m)]
             if self._call(run, command, "request_sensory", a):
@@ -317,7 +328,7 @@ class GcsBridge:
         elif command == MAV_CMD_USER_3:
             k_n = int(self.staged["HIL_ENV_N"])
             if not 3 <= k_n <= MAX_VALUES:
-                self._ack(run, command, MAV_RESULT_DENIED, "harness: HIL_ENV_N not 3..16")
+                self._ack(run, command, MAV_RESULT_DENIED, "HIL_ENV_N not 3..16")
                 return
             poly = [(self.staged[f"HIL_ENV_X{k}"], self.staged[f"HIL_ENV_Y{k}"])
                     for k in range(k_n)]

@@ -1,0 +1,203 @@
+"""The console against a live HIL run (node processes, harness bridge) with
+MAVProxy listening on a second endpoint: an operator types commands and
+reads the answers on screen.  Checks: each robot's row and glyph, ACKs and
+PARAM_VALUE echoes, a refused command's reason, kill/revive through the
+harness (in the run record), a sensory change the run refuses (reason on
+screen), an unsigned command dropped by the harness and counted, and
+MAVProxy seeing every robot and the harness as its own system."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ground_station import connection, mapview
+from ground_station.__main__ import read_key
+from ground_station.app import HB_STALE_S, RED, Console
+from ground_station.link import Link
+from ground_station.model import SwarmModel
+from ground_station.widgets import RowsView
+from hil.protocol import signing
+from tests.ground_station.conftest import REPO
+
+REPORT = REPO / "build" / "reports" / "gcs_hil.json"
+N = 16
+STEPS = 70  # 35 s of simulated time at --pace 1: room for the whole session
+HIL_CMD = os.environ.get("GCS_TEST_HIL", "")  # a stand-in harness command, for development
+
+
+def _free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = int(s.getsockname()[1])
+    s.close()
+    return port
+
+
+def _mavproxy() -> str | None:
+    exe = Path(sys.executable).parent / "mavproxy.py"
+    return str(exe) if exe.is_file() else shutil.which("mavproxy.py")
+
+
+@pytest.mark.slow
+def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
+    mavproxy = _mavproxy()
+    if mavproxy is None:
+        pytest.fail("mavproxy.py is not installed (pyproject.toml dev dependency MAVProxy)")
+    key_file = tmp_path / "gcs.key"
+    signing.write_key_file(key_file)
+    p_console, p_mavproxy = _free_port(), _free_port()
+    env = {**os.environ, "MAVLINK20": "1"}
+    mp_out = (tmp_path / "mavproxy.txt").open("w")
+    mp = subprocess.Popen([mavproxy, "--master", f"udpin:127.0.0.1:{p_mavproxy}",
+                           "--non-interactive", "--state-basedir", str(tmp_path),
+                           "--logfile", str(tmp_path / "mavproxy.tlog")],
+                          cwd=tmp_path, stdout=mp_out, stderr=subprocess.STDOUT, env=env,
+                          stdin=subprocess.DEVNULL)
+    run_dir = tmp_path / "run"
+    hil = [*(HIL_CMD.split() if HIL_CMD else [sys.executable, "-m", "hil.hil_run"]),
+           "--steps", str(STEPS), "--seed", "2", "--out", str(run_dir),
+           "--udp", f"127.0.0.1:{p_console}", "--udp", f"127.0.0.1:{p_mavproxy}",
+           "--pace", "1", "--gcs-key", str(key_file), "--no-progress"]
+    conn = connection.open_endpoint(connection.parse(f"udpin:127.0.0.1:{p_console}"))
+    model = SwarmModel()
+    app = Console(model, Link(conn, model, key=read_key(key_file)), ack_timeout_s=1.0,
+                  retries=2)
+    seen: dict[str, object] = {}
+    hil_proc = subprocess.Popen(hil, cwd=REPO, env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+
+    async def until(pilot: object, cond: object, timeout: float, what: str) -> None:
+        t0 = time.monotonic()
+        while not cond():  # type: ignore[operator]
+            if time.monotonic() - t0 > timeout:
+                raise AssertionError(f"not achieved within {timeout} s: {what}")
+            await pilot.pause(0.05)  # type: ignore[attr-defined]
+
+    async def command(pilot: object, text: str, typed: bool = True) -> str:
+        n0 = len(app.commands.log)
+        if typed:
+            await pilot.press("colon", *text, "enter")  # type: ignore[attr-defined]
+        else:
+            app.run_command(text)
+        await until(pilot, lambda: not app.commands.pending, 8.0, f"answer to {text!r}")
+        app.redraw(force=True)
+        await pilot.pause(0.1)  # type: ignore[attr-defined]
+        log = str(app.query_one("#log").render())
+        seen.setdefault("answers", []).append(  # type: ignore[union-attr]
+            [o.text for o in app.commands.log[n0:] if o.ok is not None])
+        return log
+
+    async def drive() -> None:
+        async with app.run_test(size=(180, 50)) as pilot:
+            await until(pilot, lambda: len(model.robots) >= N and model.env is not None
+                        and model.a_true is not None, 40.0,
+                        "16 robots, the environment (ENV_*) and the truth (HIL_A*) known")
+            assert model.env_source.startswith("robot ")
+            assert model.truth_source == "harness HIL_A*"
+            log = await command(pilot, "disarm 2")
+            assert "disarm robot 2: COMMAND_ACK ACCEPTED" in log
+            await until(pilot, lambda: not model.robots[2].armed, 3.0, "robot 2 disarmed")
+            log = await command(pilot, "arm 2")
+            assert "arm robot 2: COMMAND_ACK ACCEPTED" in log
+            # a gain of the motion controller (the shadow check of cov_step is
+            # not affected), then one outside its range: the node keeps its value
+            log = await command(pilot, "set 3 CTL_KV 1.5")
+            assert "set robot 3 CTL_KV = 1.5: PARAM_VALUE CTL_KV = 1.5" in log
+            log = await command(pilot, "set 3 CTL_VMAX 5")
+            assert re.search(r"set robot 3 CTL_VMAX = 5: PARAM_VALUE CTL_VMAX = [0-9.]+ "
+                             r"\(refused: the value in force is [0-9.]+, not 5\)", log), log
+            log = await command(pilot, "land 4")
+            assert "land robot 4: COMMAND_ACK UNSUPPORTED (refused: not supported by the " \
+                   "receiver)" in log
+            log = await command(pilot, "kill 5")
+            assert "kill robot 5: COMMAND_ACK ACCEPTED" in log
+            await until(pilot, lambda: model.clock - (model.robots[5].last_heartbeat or 0) > 3.5,
+                        6.0, "robot 5 silent after the kill")
+            app.redraw(force=True)
+            await pilot.pause(0.1)
+            table = app.query_one("#table", RowsView)
+            seen["row5_dead"] = table.plain.splitlines()[5]
+            seen["row5_style"] = table.rows[5][0][1]
+            log = await command(pilot, "revive 5")
+            assert "revive robot 5: COMMAND_ACK ACCEPTED" in log
+            # the harness configures the revived node (PARAM_SETs in lockstep) first
+            await until(pilot, lambda: model.clock - (model.robots[5].last_heartbeat or 0) < 1.5,
+                        10.0, "robot 5 back (heartbeat)")
+            log = await command(pilot, "sensory 0.5 1 1 1 1 1 1 1 1", typed=False)
+            assert "apply sensory a: COMMAND_ACK DENIED (refused: denied by the receiver)" in log
+            await until(pilot, lambda: any("a_min" in e.text for e in model.events), 2.0,
+                        "the harness's reason (STATUSTEXT)")
+            # an unsigned command: the harness drops it without an ACK and counts it
+            unsigned0 = (model.harness.link.get("radio_unsigned", 0)
+                         if model.harness is not None else 0)
+            conn.mav.signing.sign_outgoing = False
+            log = await command(pilot, "arm 1")
+            conn.mav.signing.sign_outgoing = True
+            assert "arm robot 1: no answer after 3 tries of 1 s" in log
+            await until(pilot, lambda: model.harness is not None
+                        and model.harness.link.get("radio_unsigned", 0) >= unsigned0 + 3, 3.0,
+                        "the harness counting the three unsigned tries")
+            app.redraw(force=True)
+            await pilot.pause(0.1)
+            seen["status"] = str(app.query_one("#status").render())
+            await until(pilot, lambda: hil_proc.poll() is not None, 60.0, "the HIL run ending")
+            app.redraw(force=True)
+            await pilot.pause(0.2)
+            seen["map"] = app.query_one("#map", RowsView).plain
+            seen["table"] = app.query_one("#table", RowsView).plain
+            seen["layout"] = app.map_layout
+
+    try:
+        asyncio.run(drive())
+    finally:
+        if hil_proc.poll() is None:
+            hil_proc.kill()
+        hil_out = hil_proc.communicate(timeout=30)[0]
+        mp.terminate()
+        try:
+            mp.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            mp.kill()
+        mp_out.close()
+    assert hil_proc.returncode == 0, hil_out
+    summary = json.loads((run_dir / "summary.json").read_text())
+    events = [(e.get("event"), e.get("robot")) for e in summary["nodes"]["events"]]
+    assert ("request_kill", 5) in events and ("request_revive", 5) in events
+    # the screen: one row per robot, a dead robot drawn red-flagged by its age
+    rows = str(seen["table"]).splitlines()
+    assert len(rows) == 1 + N
+    assert float(str(seen["row5_dead"]).split()[-2]) > HB_STALE_S, seen["row5_dead"]
+    assert seen["row5_style"] == RED
+    lay = seen["layout"]
+    assert isinstance(lay, mapview.Layout)
+    grid = str(seen["map"]).splitlines()
+    for rec in summary["robots"]:
+        r, c = lay.cell_of(*rec["final_pose"])
+        window = [grid[rr][cc] for rr in range(max(0, r - 1), min(lay.rows, r + 2))
+                  for cc in range(max(0, c - 1), min(lay.cols, c + 2))]
+        assert mapview.glyph(rec["id"]) in window, (rec["id"], r, c)
+    assert "refused unsigned" in str(seen["status"])
+    # MAVProxy saw every robot and the harness as systems of their own
+    mp_text = (tmp_path / "mavproxy.txt").read_text()
+    detected = {int(x) for x in re.findall(r"Detected vehicle (\d+):\d+", mp_text)}
+    assert detected == set(range(1, N + 1)) | {250}, mp_text[-2000:]
+    rtt = sorted(app.commands.round_trips)
+    rec = {"ack_round_trip_ms_median": 1e3 * rtt[len(rtt) // 2],
+           "ack_round_trip_ms_max": 1e3 * rtt[-1], "answers": len(rtt),
+           "mavproxy_systems": sorted(detected),
+           "console_messages": model.messages,
+           "frame_ms_median": 1e3 * sorted(app.stats.frame_s)[len(app.stats.frame_s) // 2]}
+    REPORT.parent.mkdir(parents=True, exist_ok=True)
+    REPORT.write_text(json.dumps(rec, indent=2) + "\n")
+    print(json.dumps(rec))
