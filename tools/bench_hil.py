@@ -104,6 +104,7 @@ class RtfRow:
     steps: int
     sim_s: float
     loop_wall_s: float
+    drain_s: float
     total_wall_s: float
     wait_s: float
     child_cpu_s: float
@@ -113,7 +114,8 @@ class RtfRow:
 
     @property
     def rtf(self) -> float:
-        return self.sim_s / self.loop_wall_s if self.loop_wall_s > 0 else float("nan")
+        wall = self.loop_wall_s + self.drain_s
+        return self.sim_s / wall if wall > 0 else float("nan")
 
 
 @contextlib.contextmanager
@@ -126,15 +128,42 @@ def _patched(obj: Any, name: str, make: Callable[[Any], Any]) -> Iterator[None]:
         setattr(obj, name, old)
 
 
+def time_finish(loop_end: list[float]) -> Callable[[Any], Any]:
+    def make(f: Any) -> Any:
+        def w(self: Any, *a: Any, **k: Any) -> Any:
+            if not loop_end:
+                loop_end.append(time.perf_counter())
+            return f(self, *a, **k)
+        return w
+    return make
+
+
 def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
     """One lockstep HilRun of the scaled scenario, timed from its first tick
-    to its last (node start-up, configuration and the run record excluded)
-    with the select() waits inside that window summed."""
+    to the end of its shadow check (the loop, then the worker finishing the
+    steps handed to it; node start-up, configuration and the run record
+    excluded), with the select() waits in the loop summed."""
     from hil import hil_run
+    from hil import shadow as shadow_mod
 
     sc = scaled_sim16(n)
     ticks: list[float] = []
     waits = [0.0]
+    drain = [0.0]
+    loop_end: list[float] = []
+
+    def time_drain(f: Any) -> Any:
+        # the shadow check's worker finishing what the loop handed it: part of the run
+        def w(self: Any, *a: Any, **k: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return f(self, *a, **k)
+            finally:
+                if ticks and not loop_end:
+                    loop_end.append(t0)
+                if loop_end:
+                    drain[0] += time.perf_counter() - t0
+        return w
 
     def time_ticks(f: Any) -> Any:
         def w(self: Any, *a: Any, **k: Any) -> Any:
@@ -156,23 +185,25 @@ def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
     t0 = time.perf_counter()
     note = ""
     with _patched(hil_run.HilRun, "_sensors", time_ticks), \
-            _patched(select, "select", time_select):
+            _patched(select, "select", time_select), \
+            _patched(hil_run.HilRun, "_finish", time_finish(loop_end)), \
+            _patched(shadow_mod.ShadowCheck, "_sync", time_drain):
         try:
             res = hil_run.HilRun(sc, out, seed, steps, udp=None, progress=False,
                                  metric_stride=max(1, steps)).run()
         except hil_run.HilSetupError as e:
-            return RtfRow(n, steps, 0.0, 0.0, time.perf_counter() - t0, 0.0, 0.0, False, 0.0,
-                          f"not run: {e}")
+            return RtfRow(n, steps, 0.0, 0.0, 0.0, time.perf_counter() - t0, 0.0, 0.0, False,
+                          0.0, f"not run: {e}")
     total = time.perf_counter() - t0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     s = res.summary
-    t_end = time.perf_counter() if len(ticks) < 2 else ticks[-1]
-    sim_s = (len(ticks) - 1) * sc.hil.tick_ms / 1000.0
+    t_end = loop_end[0] if loop_end else time.perf_counter()
+    sim_s = len(ticks) * sc.hil.tick_ms / 1000.0
     ir = s["links"]["ir"]["sightings"]
     ir_frames = n * sc.hil.ir_rate_hz * max(sim_s, 1e-9)
     if s["nodes"]["crashes"]:
         note = f"{len(s['nodes']['crashes'])} node crash(es)"
-    return RtfRow(n, steps, sim_s, t_end - ticks[0] if ticks else 0.0, total, waits[0],
+    return RtfRow(n, steps, sim_s, t_end - ticks[0] if ticks else 0.0, drain[0], total, waits[0],
                   (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime),
                   bool(s["reference_check"]["passed"]), ir / ir_frames, note)
 
@@ -180,29 +211,32 @@ def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
 def rtf_table(robots: Sequence[int], steps16: int, seed: int, work: Path) -> str:
     rows = []
     for n in robots:
-        steps = max(2, round(steps16 * 16 / max(n, 16)))
+        steps = max(min(steps16, 4), round(steps16 * 16 / max(n, 16)))
         r = hil_rtf(n, steps, seed, work / f"rtf{n}")
         if r.note.startswith("not run"):
-            rows.append([str(n), str(steps), "-", "-", "-", "-", "-", "-", "-", r.note])
+            rows.append([str(n), str(steps), "-", "-", "-", "-", "-", "-", "-", "-", r.note])
             continue
         per_tick = r.loop_wall_s / max(1, round(r.sim_s * 50)) * 1e3
         py = r.loop_wall_s - r.wait_s
         rows.append([str(n), str(steps), f"{r.sim_s:.1f}", f"{r.loop_wall_s:.2f}",
-                     f"{r.rtf:.2f}", f"{per_tick:.2f}",
+                     f"{r.drain_s:.2f}", f"{r.rtf:.2f}", f"{per_tick:.2f}",
                      f"{py / r.loop_wall_s * 100:.0f} % / {r.wait_s / r.loop_wall_s * 100:.0f} %",
                      f"{r.child_cpu_s:.2f}", f"{r.neighbours:.1f}",
                      ("shadow passed" if r.shadow_ok else "shadow FAILED")
                      + (f"; {r.note}" if r.note else "")])
     cap = ("Lockstep real-time factor of the SwarmBot HIL (hil/hil_run.py, 20 ms ticks; "
-           "simulated time / wall time from the first tick to the last; node start-up, "
-           "PARAM_SET configuration and the run record excluded). N = 16 is swarmbot-sim16; "
+           "RTF = simulated time / (loop + drain): 'loop' is the wall time from the first tick "
+           "to the last, 'drain' the wait for the shadow check's worker to finish the steps "
+           "handed to it; node start-up, PARAM_SET configuration and the run record are "
+           "excluded; 'ms/tick' is loop time per tick). N = 16 is swarmbot-sim16; "
            "larger N is sim16 built in code at the same density (arena, basis centres and "
            "widths scaled by sqrt(N/16); IR range 1.5 m and all rates as sim16), "
            f"seed {seed}. 'harness / wait': the tick loop's wall time in the harness's own "
            "Python work vs. in select() waiting for the nodes' answers. 'child CPU': the "
            "node processes and the shadow-check worker (user + system). 'nb': IR sightings "
            "per robot per IR frame.")
-    hdr = ["N", "steps", "sim s", "wall s", "RTF", "ms/tick", "harness / wait", "child CPU s",
+    hdr = ["N", "steps", "sim s", "loop s", "drain s", "RTF", "ms/tick", "harness / wait",
+           "child CPU s",
            "nb", "check"]
     return cap + "\n\n" + table(hdr, rows)
 

@@ -40,7 +40,8 @@ def test_bench_prints_its_tables(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert rc == 0
     assert re.search(r"machine: .*\d+ cores", out)
     # one RTF row for N = 2 with a number in the RTF column and the shadow check passed
-    row = re.search(r"^\| 2 \| 2 \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|.*shadow passed", out, re.M)
+    row = re.search(r"^\| 2 \| 2 \| [\d.]+ \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|.*shadow passed",
+                    out, re.M)
     assert row is not None and float(row.group(1)) > 0
     assert "| quad3-failures | - | not available" in out
     for case in ("lockstep, 1 node", "lockstep, 16 nodes served at once", "free-running, 1 node"):
