@@ -172,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="compute true-centroid metrics every N steps (default 5)")
     args = ap.parse_args(argv)
     try:
-        sc = scen.load(args.scenario)
+        sc = scen.load_coverage(args.scenario)
     except scen.ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
