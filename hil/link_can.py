@@ -195,6 +195,7 @@ def stuff_bits(bits: str) -> int:
     return total
 
 
+@lru_cache(maxsize=8192)
 def _stream_frame(arbitration_id: int, data: bytes, extended: bool) -> bytes:
     """can_stream.encode without its range checks (same bytes; the harness's
     frames are valid by construction)."""
@@ -256,7 +257,8 @@ class EmulatedCanBus(can.BusABC):
             f", mirrored to {self.mirror.channel_info}" if self.mirror is not None else "")
         self._pending: list[_Pending] = []
         self._order = 0
-        self._rx: deque[can.Message] = deque()
+        # frames from the node, delivered: (time, identifier, data, extended)
+        self._rx: deque[tuple[float, int, bytes, bool]] = deque()
         self._sock: socket.socket | None = None
         self._node_end: socket.socket | None = None
         self._decoder = can_stream.Decoder()
@@ -339,14 +341,12 @@ class EmulatedCanBus(can.BusABC):
                 c.dropped += 1
                 continue
             if origin == FROM_NODE:
-                msg = can.Message(timestamp=stamp, arbitration_id=ident, is_extended_id=extended,
-                                  data=data, channel=channel, is_rx=False)
                 if log_frame is not None:
                     log_frame(stamp, channel, ident, data, extended, False)
                 elif listener is not None:
-                    listener.on_message_received(msg)
+                    listener.on_message_received(self._message(stamp, ident, data, extended))
                 c.from_node += 1
-                self._rx.append(msg)
+                self._rx.append((stamp, ident, data, extended))
             else:
                 if log_frame is not None:
                     log_frame(stamp, channel, ident, data, extended, True)
@@ -386,10 +386,30 @@ class EmulatedCanBus(can.BusABC):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self._queue(msg.arbitration_id, bytes(msg.data), msg.is_extended_id, FROM_HARNESS)
 
+    def _message(self, stamp: float, ident: int, data: bytes, extended: bool) -> can.Message:
+        """A frame from the node as python-can's message (received by the harness)."""
+        return can.Message(timestamp=stamp, arbitration_id=ident, is_extended_id=extended,
+                           data=data, channel=self.robot, is_rx=False)
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if self._rx:
-            return self._rx.popleft(), False
+            return self._message(*self._rx.popleft()), False
         return None, False
+
+    # ------------------------------------------------------------ raw frames
+    # The same as send() and recv(), without a can.Message per frame: for a
+    # harness loop that handles ~10^5 frames per simulated minute.
+    def send_frame(self, ident: int, data: bytes, extended: bool = False) -> None:
+        """A frame from the harness's boards (at most 8 data bytes)."""
+        self._pending.append((ident, self._order, bytes(data), extended, FROM_HARNESS))
+        self._order += 1
+
+    def recv_frames(self) -> list[tuple[int, bytes, bool]]:
+        """Every frame from the node delivered so far, oldest first, as
+        (identifier, data, extended); they are not given to recv() again."""
+        out = [(ident, data, ext) for _t, ident, data, ext in self._rx]
+        self._rx.clear()
+        return out
 
     def shutdown(self) -> None:
         self.disconnect()
@@ -474,9 +494,17 @@ class AscLog(can.ASCWriter):
             return
         if stamp >= self.started:
             stamp -= self.started
-        arb = f"{ident:X}x" if extended else f"{ident:X}"
-        self.file.write(f"{stamp: 9.6f} {channel + 1}  {arb:<15} {'Rx' if is_rx else 'Tx':<4} "
-                        f"d {len(data):x} {data.hex(' ').upper()}\n")
+        line = _asc_frame(ident, data, extended, is_rx)
+        self.file.write(f"{stamp: 9.6f} {channel + 1}  {line}\n")
+
+
+@lru_cache(maxsize=8192)
+def _asc_frame(ident: int, data: bytes, extended: bool, is_rx: bool) -> str:
+    """An ASC line after its time stamp and channel, as
+    ASCWriter.on_message_received writes it for a classic data frame (a
+    relayed frame recurs on many channels: cached without the channel)."""
+    arb = f"{ident:X}x" if extended else f"{ident:X}"
+    return f"{arb:<15} {'Rx' if is_rx else 'Tx':<4} d {len(data):x} {data.hex(' ').upper()}"
 
 
 LogFrame = Callable[[float, int, int, bytes, bool, bool], None]

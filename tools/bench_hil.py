@@ -107,6 +107,7 @@ class RtfRow:
     drain_s: float
     total_wall_s: float
     wait_s: float
+    harness_cpu_s: float
     child_cpu_s: float
     shadow_ok: bool
     neighbours: float
@@ -120,6 +121,10 @@ class RtfRow:
 
 @contextlib.contextmanager
 def _patched(obj: Any, name: str, make: Callable[[Any], Any]) -> Iterator[None]:
+    """``obj.name`` wrapped by ``make`` for the block (left alone if absent)."""
+    if not hasattr(obj, name):
+        yield
+        return
     old = getattr(obj, name)
     setattr(obj, name, make(old))
     try:
@@ -128,11 +133,12 @@ def _patched(obj: Any, name: str, make: Callable[[Any], Any]) -> Iterator[None]:
         setattr(obj, name, old)
 
 
-def time_finish(loop_end: list[float]) -> Callable[[Any], Any]:
+def time_finish(loop_end: list[float], cpu: list[float]) -> Callable[[Any], Any]:
     def make(f: Any) -> Any:
         def w(self: Any, *a: Any, **k: Any) -> Any:
             if not loop_end:
                 loop_end.append(time.perf_counter())
+                cpu.append(time.process_time())
             return f(self, *a, **k)
         return w
     return make
@@ -161,13 +167,18 @@ def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
             finally:
                 if ticks and not loop_end:
                     loop_end.append(t0)
+                    cpu.append(time.process_time())
                 if loop_end:
                     drain[0] += time.perf_counter() - t0
         return w
 
+    cpu: list[float] = []
+
     def time_ticks(f: Any) -> Any:
         def w(self: Any, *a: Any, **k: Any) -> Any:
             ticks.append(time.perf_counter())
+            if len(cpu) == 0:
+                cpu.append(time.process_time())
             return f(self, *a, **k)
         return w
 
@@ -186,14 +197,14 @@ def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
     note = ""
     with _patched(hil_run.HilRun, "_sensors", time_ticks), \
             _patched(select, "select", time_select), \
-            _patched(hil_run.HilRun, "_finish", time_finish(loop_end)), \
+            _patched(hil_run.HilRun, "_finish", time_finish(loop_end, cpu)), \
             _patched(shadow_mod.ShadowCheck, "_sync", time_drain):
         try:
             res = hil_run.HilRun(sc, out, seed, steps, udp=None, progress=False,
                                  metric_stride=max(1, steps)).run()
         except hil_run.HilSetupError as e:
-            return RtfRow(n, steps, 0.0, 0.0, 0.0, time.perf_counter() - t0, 0.0, 0.0, False,
-                          0.0, f"not run: {e}")
+            return RtfRow(n, steps, 0.0, 0.0, 0.0, time.perf_counter() - t0, 0.0, 0.0, 0.0,
+                          False, 0.0, f"not run: {e}")
     total = time.perf_counter() - t0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     s = res.summary
@@ -204,6 +215,7 @@ def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
     if s["nodes"]["crashes"]:
         note = f"{len(s['nodes']['crashes'])} node crash(es)"
     return RtfRow(n, steps, sim_s, t_end - ticks[0] if ticks else 0.0, drain[0], total, waits[0],
+                  cpu[1] - cpu[0] if len(cpu) > 1 else 0.0,
                   (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime),
                   bool(s["reference_check"]["passed"]), ir / ir_frames, note)
 
@@ -221,7 +233,7 @@ def rtf_table(robots: Sequence[int], steps16: int, seed: int, work: Path) -> str
         rows.append([str(n), str(steps), f"{r.sim_s:.1f}", f"{r.loop_wall_s:.2f}",
                      f"{r.drain_s:.2f}", f"{r.rtf:.2f}", f"{per_tick:.2f}",
                      f"{py / r.loop_wall_s * 100:.0f} % / {r.wait_s / r.loop_wall_s * 100:.0f} %",
-                     f"{r.child_cpu_s:.2f}", f"{r.neighbours:.1f}",
+                     f"{r.harness_cpu_s:.2f}", f"{r.child_cpu_s:.2f}", f"{r.neighbours:.1f}",
                      ("shadow passed" if r.shadow_ok else "shadow FAILED")
                      + (f"; {r.note}" if r.note else "")])
     cap = ("Lockstep real-time factor of the SwarmBot HIL (hil/hil_run.py, 20 ms ticks; "
@@ -232,11 +244,13 @@ def rtf_table(robots: Sequence[int], steps16: int, seed: int, work: Path) -> str
            "larger N is sim16 built in code at the same density (arena, basis centres and "
            "widths scaled by sqrt(N/16); IR range 1.5 m and all rates as sim16), "
            f"seed {seed}. 'harness / wait': the tick loop's wall time in the harness's own "
-           "Python work vs. in select() waiting for the nodes' answers. 'child CPU': the "
+           "Python work vs. in select() waiting for the nodes' answers. 'harness CPU': the "
+           "harness process's CPU time in the loop (below 'loop' when other processes take "
+           "its core). 'child CPU': the "
            "node processes and the shadow-check worker (user + system). 'nb': IR sightings "
            "per robot per IR frame.")
     hdr = ["N", "steps", "sim s", "loop s", "drain s", "RTF", "ms/tick", "harness / wait",
-           "child CPU s",
+           "harness CPU s", "child CPU s",
            "nb", "check"]
     return cap + "\n\n" + table(hdr, rows)
 

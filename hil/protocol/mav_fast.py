@@ -20,6 +20,7 @@ and the result reversed back, all in C.
 from __future__ import annotations
 
 import binascii
+import operator
 import struct
 import sys
 from typing import Any
@@ -166,18 +167,37 @@ class _PackPlan:
     """How one message type's fields go on the wire (ordered fields, arrays
     flattened; a char array is one bytes field), precomputed."""
 
-    __slots__ = ("crc_extra_rev", "fields", "pack")
+    __slots__ = ("arrays", "crc_extra_rev", "get", "header_cls", "msgid", "pack")
 
     def __init__(self, cls: Any) -> None:
         self.pack = cls.unpacker.pack
         self.crc_extra_rev = bytes([_REV8[cls.crc_extra]])
+        self.msgid = cls.id
+        self.header_cls = sys.modules[cls.__module__].MAVLink_header
         types = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))
         # a char field is packed from its raw bytes (``_NAME_raw``, as the
         # generated pack() does); the attribute of that name is its str
-        self.fields = [(f"_{name}_raw" if types[name] == "char" else name,
-                        n > 1 and types[name] != "char")
+        names = [f"_{name}_raw" if types[name] == "char" else name
+                 for name in cls.ordered_fieldnames]
+        self.arrays = [n > 1 and types[name] != "char"
                        for name, n in zip(cls.ordered_fieldnames, _wire_lengths(cls),
                                           strict=True)]
+        get = operator.attrgetter(*names)
+        self.get = get if len(names) > 1 else (lambda m: (get(m),))
+        if not any(self.arrays):
+            self.arrays = []
+
+    def args(self, msg: Any) -> tuple[Any, ...] | list[Any]:
+        vals = self.get(msg)
+        if not self.arrays:
+            return vals
+        out: list[Any] = []
+        for v, is_array in zip(vals, self.arrays, strict=True):
+            if is_array:
+                out.extend(v)
+            else:
+                out.append(v)
+        return out
 
 
 def _wire_lengths(cls: Any) -> list[int]:
@@ -198,33 +218,22 @@ def pack(msg: Any, mav: Any) -> bytes:
     plan = _PACK_PLANS.get(cls)
     if plan is None:
         plan = _PACK_PLANS[cls] = _PackPlan(cls)
-    args: list[Any] = []
-    for name, is_array in plan.fields:
-        if is_array:
-            args.extend(getattr(msg, name))
-        else:
-            args.append(getattr(msg, name))
-    payload = plan.pack(*args)
+    payload = plan.pack(*plan.args(msg))
     plen = len(payload)
     while plen > 1 and payload[plen - 1] == 0:  # MAVLink 2 trims trailing zeros
         plen -= 1
     payload = payload[:plen]
-    msgid = cls.id
-    header = _HEADER.pack(MARKER_V2, plen, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
-                          msgid & 0xFFFF, msgid >> 16)
-    frame = bytearray(header)
+    msgid = plan.msgid
+    seq, sysid, compid = mav.seq, mav.srcSystem, mav.srcComponent
+    frame = bytearray(_HEADER.pack(MARKER_V2, plen, 0, 0, seq, sysid, compid, msgid & 0xFFFF,
+                                   msgid >> 16))
     frame += payload
     c = binascii.crc_hqx(frame[1:].translate(_REV8) + plan.crc_extra_rev, 0xFFFF)
     crc = _REV8[c >> 8] | (_REV8[c & 0xFF] << 8)
-    frame += bytes((crc & 0xFF, crc >> 8))
+    frame.append(crc & 0xFF)
+    frame.append(crc >> 8)
     msg._payload = payload
-    msg._header = module_header(msg)(msgid, 0, 0, plen, mav.seq, mav.srcSystem,
-                                     mav.srcComponent)
+    msg._header = plan.header_cls(msgid, 0, 0, plen, seq, sysid, compid)
     msg._crc = crc
     msg._msgbuf = frame
     return bytes(frame)
-
-
-def module_header(msg: Any) -> Any:
-    """The MAVLink_header class of the dialect ``msg`` comes from."""
-    return sys.modules[type(msg).__module__].MAVLink_header

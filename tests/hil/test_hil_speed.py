@@ -169,3 +169,39 @@ def test_shadow_inline_by_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     assert ShadowCheck().background is False
     monkeypatch.setenv(INLINE_ENV, "0")
     assert ShadowCheck().background is True
+
+
+def test_raw_frames_are_python_cans_frames(tmp_path: Path) -> None:
+    """send_frame/recv_frames put on and take off the bus what send/recv do."""
+    rng = np.random.default_rng(6)
+    frames = [(int(rng.integers(0, 0x800)), rng.integers(0, 256, k % 9, dtype=np.uint8).tobytes())
+              for k in range(60)]
+    from_node = b"".join(can_stream.encode(0x100 + k, bytes([k, 1])) for k in range(5))
+    seen: list[tuple[Any, ...]] = []
+    for raw in (False, True):
+        log = AscLog(str(tmp_path / f"{raw}.asc"))
+        bus = EmulatedCanBus(4, listener=log)
+        node = socket.socket(fileno=bus.node_fd)
+        try:
+            node.sendall(from_node)
+            for ident, data in frames:
+                if raw:
+                    bus.send_frame(ident, data)
+                else:
+                    bus.send(can.Message(arbitration_id=ident, data=data, is_extended_id=False))
+            bus.tick(0.0, 0.5)
+            if raw:
+                got = bus.recv_frames()
+            else:
+                got = []
+                while (m := bus.recv(0.0)) is not None:
+                    got.append((m.arbitration_id, bytes(m.data), m.is_extended_id))
+            seen.append((got, node.recv(65536), bus.counters.as_dict()))
+        finally:
+            node.detach()
+            bus.shutdown()
+            log.stop()
+        seen[-1] += ((tmp_path / f"{raw}.asc").read_text().splitlines()[1:],)
+    assert seen[0] == seen[1]
+    assert [f[0] for f in seen[0][0]] == [0x100 + k for k in range(5)]
+    assert seen[0][2]["to_node"] == 60
