@@ -31,7 +31,7 @@ BOLD = Style(bold=True)
 RED = Style(color="red")
 COLUMNS = ("robot", "pose x, y (m)", "arm", "|C-p| mm", "|a-a*|", "disagr", "rx/s",
            "bad r/c/l", "hb s", "step")
-WIDTHS = (6, 24, 4, 9, 8, 9, 5, 11, 6, 6)
+WIDTHS = (6, 20, 4, 8, 8, 8, 5, 11, 6, 6)
 
 
 def _row(cells: tuple[str, ...]) -> str:

@@ -61,6 +61,7 @@ class Link:
             if self.replay is not None:
                 got = self.replay.next()
                 if got is None:
+                    self.model.flush_cost()
                     self.finished = True
                     self.model.note("replay finished")
                     return

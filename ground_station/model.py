@@ -30,7 +30,7 @@ GCS_SYSID = 255
 ARMED_FLAG = 128  # MAV_MODE_FLAG_SAFETY_ARMED
 MAV_TYPE_QUADROTOR = 2
 CAM_HALF_ANGLE_DEFAULT = math.radians(35.0)
-COST_GRID = 48
+COST_GRID = 96
 LINK_FIELDS = ("radio_rx", "radio_bad_crc", "radio_bad_field", "radio_unsigned",
                "radio_bad_sig", "radio_replay", "radio_ignored", "can_rx", "can_bad_frame",
                "can_bad_field", "can_unknown", "tx_dropped", "storage_errors")
@@ -103,6 +103,7 @@ class SwarmModel:
         self.clock = 0.0
         self.cost: deque[tuple[int, float]] = deque(maxlen=cost_history)
         self._cost_step = -1
+        self._open_step = -1
         self._grid: tuple[FArray, FArray, float] | None = None
         self.events: deque[Event] = deque(maxlen=200)
         self.messages = 0
@@ -234,6 +235,22 @@ class SwarmModel:
             self.basis_mu = np.array([[p[f"BAS_X{k}"], p[f"BAS_Y{k}"]] for k in range(m)])
             self.basis_sigma = np.array([p[f"BAS_S{k}"] for k in range(m)])
 
+    def step_seen(self, step: int) -> None:
+        """A robot reports control step ``step``: the first report of a new
+        step closes the previous one, whose cost is sampled with every
+        robot's position of that step."""
+        if step > self._open_step:
+            if self._open_step >= 0:
+                self.sample_cost(self._open_step)
+            self._open_step = step
+
+    def flush_cost(self) -> None:
+        """At the end of a replay: the last step's cost."""
+        with self.lock:
+            if self._open_step >= 0:
+                self.sample_cost(self._open_step)
+                self.version += 1
+
     def sample_cost(self, step: int) -> None:
         if step <= self._cost_step or self.env is None:
             return
@@ -327,6 +344,7 @@ def _local_position(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
 
 
 def _step(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
+    m.step_seen(int(msg.step))
     r.pos = (msg.pos_x / Q16, msg.pos_y / Q16)
     r.heading = msg.heading / Q16
     r.centroid = (msg.centroid_x / Q16, msg.centroid_y / Q16)
@@ -334,7 +352,6 @@ def _step(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
     r.step = int(msg.step)
     r.bad_radio, r.bad_can, r.rc = int(msg.bad_radio), int(msg.bad_can), int(msg.rc)
     r.node_flags = int(msg.node_flags)
-    m.sample_cost(r.step)
 
 
 def _ahat(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:

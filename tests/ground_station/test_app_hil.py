@@ -17,9 +17,11 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from textual.pilot import Pilot
 
 from ground_station import connection, mapview
 from ground_station.__main__ import read_key
@@ -77,25 +79,27 @@ def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
     hil_proc = subprocess.Popen(hil, cwd=REPO, env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True)
 
-    async def until(pilot: object, cond: object, timeout: float, what: str) -> None:
+    answers: list[list[str]] = []
+
+    async def until(pilot: Pilot[None], cond: Callable[[], bool], timeout: float,
+                    what: str) -> None:
         t0 = time.monotonic()
-        while not cond():  # type: ignore[operator]
+        while not cond():
             if time.monotonic() - t0 > timeout:
                 raise AssertionError(f"not achieved within {timeout} s: {what}")
-            await pilot.pause(0.05)  # type: ignore[attr-defined]
+            await pilot.pause(0.05)
 
-    async def command(pilot: object, text: str, typed: bool = True) -> str:
+    async def command(pilot: Pilot[None], text: str, typed: bool = True) -> str:
         n0 = len(app.commands.log)
         if typed:
-            await pilot.press("colon", *text, "enter")  # type: ignore[attr-defined]
+            await pilot.press("colon", *text, "enter")
         else:
             app.run_command(text)
         await until(pilot, lambda: not app.commands.pending, 8.0, f"answer to {text!r}")
         app.redraw(force=True)
-        await pilot.pause(0.1)  # type: ignore[attr-defined]
+        await pilot.pause(0.1)
         log = str(app.query_one("#log").render())
-        seen.setdefault("answers", []).append(  # type: ignore[union-attr]
-            [o.text for o in app.commands.log[n0:] if o.ok is not None])
+        answers.append([o.text for o in app.commands.log[n0:] if o.ok is not None])
         return log
 
     async def drive() -> None:
@@ -201,3 +205,68 @@ def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
     REPORT.parent.mkdir(parents=True, exist_ok=True)
     REPORT.write_text(json.dumps(rec, indent=2) + "\n")
     print(json.dumps(rec))
+
+
+def test_console_short_live_session(tmp_path: Path) -> None:
+    """The quick version for every CI run: a signed ARM_DISARM answered
+    ACCEPTED, a kill through the harness in the run record, and an unsigned
+    command dropped by the harness (no ACK, counted) with the reason on screen."""
+    key_file = tmp_path / "gcs.key"
+    signing.write_key_file(key_file)
+    port = _free_port()
+    run_dir = tmp_path / "run"
+    hil = [*(HIL_CMD.split() if HIL_CMD else [sys.executable, "-m", "hil.hil_run"]),
+           "--steps", "56", "--seed", "4", "--out", str(run_dir), "--udp", f"127.0.0.1:{port}",
+           "--pace", "2", "--gcs-key", str(key_file), "--no-progress"]
+    conn = connection.open_endpoint(connection.parse(f"udpin:127.0.0.1:{port}"))
+    model = SwarmModel()
+    app = Console(model, Link(conn, model, key=read_key(key_file)), ack_timeout_s=0.5,
+                  retries=1)
+    proc = subprocess.Popen(hil, cwd=REPO, env={**os.environ, "MAVLINK20": "1"},
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    logs: dict[str, str] = {}
+
+    async def wait(pilot: Pilot[None], cond: Callable[[], bool], timeout: float,
+                   what: str) -> None:
+        t0 = time.monotonic()
+        while not cond():
+            if time.monotonic() - t0 > timeout:
+                raise AssertionError(f"not achieved within {timeout} s: {what}")
+            await pilot.pause(0.05)
+
+    async def drive() -> None:
+        async with app.run_test(size=(160, 48)) as pilot:
+            await wait(pilot, lambda: len(model.robots) >= N and model.harness is not None,
+                       30.0, "16 robots and the harness seen")
+            for text in ("disarm 2", "kill 5"):
+                await pilot.press("colon", *text, "enter")
+                await wait(pilot, lambda: not app.commands.pending, 5.0, f"answer to {text}")
+            conn.mav.signing.sign_outgoing = False
+            await pilot.press("a")  # arm all, unsigned
+            await wait(pilot, lambda: not app.commands.pending, 5.0, "arm all given up")
+            conn.mav.signing.sign_outgoing = True
+            await wait(pilot, lambda: model.harness is not None
+                       and model.harness.link.get("radio_unsigned", 0) >= 2 * N, 3.0,
+                       "the harness counting 2 x 16 unsigned commands")
+            app.redraw(force=True)
+            await pilot.pause(0.1)
+            logs["log"] = "\n".join(o.text for o in app.commands.log)
+            await wait(pilot, lambda: proc.poll() is not None, 30.0, "the run ending")
+
+    try:
+        asyncio.run(drive())
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out = proc.communicate(timeout=30)[0]
+    assert proc.returncode == 0, out
+    log = logs["log"]
+    assert "disarm robot 2: COMMAND_ACK ACCEPTED" in log
+    assert "kill robot 5: COMMAND_ACK ACCEPTED" in log
+    for rid in range(1, N + 1):
+        assert f"arm robot {rid}: no answer after 2 tries of 0.5 s (refused or not received: " \
+               "an unsigned or wrongly signed command is dropped without an ACK)" in log
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert ("request_kill", 5) in [(e.get("event"), e.get("robot"))
+                                   for e in summary["nodes"]["events"]]
+    assert [r["alive"] for r in summary["robots"]].count(False) == 1

@@ -86,10 +86,10 @@ def test_replay_screen_matches_run_record(recorded_run: Path, tmp_path: Path) ->
     assert (tmp_path / "figs" / "cost.png").stat().st_size > 5_000
 
 
-def test_replay_cost_falls(recorded_run: Path) -> None:
-    """The console's coverage cost H (true phi from the run record) falls as
-    the swarm spreads toward its centroids, as the distance to the true
-    centroid does in the run record."""
+def test_replay_cost_matches_run_record(recorded_run: Path) -> None:
+    """The console's coverage cost H (true phi from the run record, a 48 x 48
+    grid, the positions the nodes reported) against the harness's H of the
+    same run (true positions): first and last control step."""
     app = _console(recorded_run)
 
     async def drive() -> None:
@@ -100,10 +100,16 @@ def test_replay_cost_falls(recorded_run: Path) -> None:
                     break
 
     asyncio.run(drive())
-    cost = [c for _, c in app.model.cost]
-    s = json.loads((recorded_run / "summary.json").read_text())["metrics"]
-    assert s["true_centroid_dist_final_m"] < s["true_centroid_dist_initial_m"]
-    assert len(cost) >= 15 and cost[-1] < 0.8 * cost[0]
+    cost = dict(app.model.cost)
+    assert sorted(cost) == list(range(1, 21))  # one sample per control step
+    # the run record's row k is the swarm at the k-th step's time (t = (k + 1)
+    # 0.5 s), the node's step k + 1
+    rows = np.genfromtxt(recorded_run / "timeseries.csv", delimiter=",", names=True)
+    dev = [abs(cost[int(k) + 1] / h - 1) for k, h in zip(rows["step"], rows["cost_H"],
+                                                          strict=True)]
+    print("console H vs run record, relative:", dev)
+    assert len(dev) >= 4 and max(dev) < 0.005
+    assert cost[20] < 0.6 * cost[1]
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
