@@ -115,7 +115,7 @@ def cost_figure(t_s: FArray, cost: FArray, events: Sequence[dict[str, Any]], pat
     marked (cf. Figs. 6-6, 6-7)."""
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     ax.plot(t_s, cost, "-", color="tab:blue", label="H (true positions, true phi)")
-    marks = {"kill": ("tab:red", "kill"), "crash": ("tab:red", "crash"),
+    marks = {"kill": ("tab:red", "kill"), "crash": ("tab:purple", "crash"),
              "revive": ("tab:green", "revive")}
     seen: set[str] = set()
     for ev in events:
