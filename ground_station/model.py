@@ -223,6 +223,9 @@ class SwarmModel:
 
     def _env_from_params(self, r: RobotState) -> None:
         p = r.params
+        if "ENV_NP" in p and not self.env_source.endswith("json"):
+            self._quad_env(r)
+            return
         n = int(p.get("ENV_N", 0))
         if n >= 3 and all(f"ENV_X{k}" in p and f"ENV_Y{k}" in p for k in range(n)):
             env = Polygon([(p[f"ENV_X{k}"], p[f"ENV_Y{k}"]) for k in range(n)])
@@ -250,6 +253,22 @@ class SwarmModel:
             if self._open_step >= 0:
                 self.sample_cost(self._open_step)
                 self.version += 1
+
+    def _quad_env(self, r: RobotState) -> None:
+        """The quad-rotor node's environment: ENV_NP polygons of ENV_NV<j>
+        vertices each, the vertices in ENV_X<k>, ENV_Y<k> one after another;
+        drawn as the first (outer) polygon."""
+        p = r.params
+        n_poly = int(p["ENV_NP"])
+        counts = [int(p.get(f"ENV_NV{j}", 0)) for j in range(n_poly)]
+        total = sum(counts)
+        if n_poly < 1 or counts[0] < 3 or not all(
+                f"ENV_X{k}" in p and f"ENV_Y{k}" in p for k in range(total)):
+            return
+        env = Polygon([(p[f"ENV_X{k}"], p[f"ENV_Y{k}"]) for k in range(counts[0])])
+        if env.is_valid and env.area > 0 and (self.env is None or not env.equals(self.env)):
+            self.env, self.env_source = env, f"robot {r.rid} ENV_* parameters"
+            self._grid = None
 
     def sample_cost(self, step: int) -> None:
         if step <= self._cost_step or self.env is None:

@@ -307,3 +307,37 @@ def _sim16() -> scenario.CoverageScenario:
     sc = scenario.load("swarmbot-sim16")
     assert isinstance(sc, scenario.CoverageScenario)
     return sc
+
+
+def test_model_quad_environment_and_pose() -> None:
+    """The quad node's ENV_NP / ENV_NV0 / ENV_X, ENV_Y scheme, and its pose
+    (x, y, z, psi Q16.16) from COVCTL_CAM_STEP."""
+    m = SwarmModel()
+    quad = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+    vals = {"ENV_NP": 1.0, "ENV_NV0": 4.0}
+    for k, (x, y) in enumerate(quad):
+        vals[f"ENV_X{k}"], vals[f"ENV_Y{k}"] = x, y
+    m.handle(_roundtrip(MOD.MAVLink_heartbeat_message(2, 8, 128, 0, 4, 3), 7), 0.0)
+    for name, v in vals.items():
+        m.handle(_roundtrip(MOD.MAVLink_param_value_message(name.encode(), v, 9, 60, 0), 7),
+                 0.0)
+    assert m.env is not None and m.env.equals(Polygon(quad))
+    cam = MOD.MAVLink_covctl_cam_step_message(
+        time_usec=0, grad=[0] * 4, step=3, pose=[Q16 // 2, -Q16 // 4, 3 * Q16 // 2, 0],
+        waypoint=[0] * 4, gain_used=0, step_len=0, cam_flags=0, sat_step=0, bad_radio=1,
+        bad_can=2, nb_x=[0] * 8, nb_y=[0] * 8, nb_z=[0] * 8, nb_psi=[0] * 8, nb_id=[0] * 8,
+        n_nb=0, rc=0, node_flags=0, fc_status=0)
+    m.handle(_roundtrip(cam, 7), 1.0)
+    r = m.robots[7]
+    assert r.is_quad and r.pos == (0.5, -0.25) and r.z == 1.5 and r.step == 3
+    assert m.cells() == {}  # no Voronoi cells for cameras: fields of view instead
+
+
+def test_model_joins_chunked_statustext() -> None:
+    m = SwarmModel()
+    long = "sensory a: expected 9 finite numbers, each >= a_min = 1 (Assumption 4.1)"
+    raw = long.encode()
+    for k in range(len(raw) // 50 + 1):
+        m.handle(_roundtrip(MOD.MAVLink_statustext_message(4, raw[50 * k:50 * k + 50], 9, k),
+                            250), 1.0)
+    assert [e.text for e in m.events] == [f"harness: {long}"]
