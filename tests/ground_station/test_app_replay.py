@@ -131,6 +131,7 @@ def test_cli_bad_input_exit_2_without_traceback(tmp_path: Path) -> None:
         (["--key", str(loose)], "mode 0644"),
         (["--replay", str(notlog)], "not a tlog"),
         (["--run-dir", str(tmp_path)], "summary.json: no such file"),
+        (["tcp:127.0.0.1:1"], "tcp:127.0.0.1:1: cannot open (Connection refused)"),
     ]
     for args, says in cases:
         p = _cli(*args)

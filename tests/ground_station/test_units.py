@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import struct
+import time
 from pathlib import Path
 
 import numpy as np
@@ -341,3 +342,23 @@ def test_model_joins_chunked_statustext() -> None:
         m.handle(_roundtrip(MOD.MAVLink_statustext_message(4, raw[50 * k:50 * k + 50], 9, k),
                             250), 1.0)
     assert [e.text for e in m.events] == [f"harness: {long}"]
+
+
+def test_replay_speed(tmp_path: Path) -> None:
+    """A tlog spanning 1 s of recorded time replays in 0.1 s at --speed 10."""
+    mav = mavlink_dialect.mavlink(1, 1)
+    log = tmp_path / "one-second.tlog"
+    t0 = 1_800_000_000 * 10**6
+    with log.open("wb") as fh:
+        for k in range(11):
+            frame = bytes(MOD.MAVLink_heartbeat_message(10, 8, 0, 0, 4, 3).pack(mav))
+            fh.write(struct.pack(">Q", t0 + k * 100_000) + frame)
+    for speed, want in ((10.0, 0.1), (4.0, 0.25)):
+        rep = connection.Replay(connection.open_endpoint(connection.check_tlog(log)), speed)
+        w0 = time.monotonic()
+        stamps = []
+        while (got := rep.next()) is not None:
+            stamps.append(got[1])
+        took = time.monotonic() - w0
+        assert len(stamps) == 11 and stamps[-1] - stamps[0] == pytest.approx(1.0)
+        assert want <= took < want + 0.08
