@@ -170,6 +170,9 @@ class Console(App[None]):
                                    "saved " + ", ".join(str(x) for x in paths), True)
             except OSError as e:
                 self.commands._out(time.monotonic(), f"save {out}: {e}", False)
+        if any(key[1].startswith("param:HIL_A") for _, key, _, _ in p.sends):
+            with self.model.lock:
+                self.model.truth_staging = True
         for target, key, label, msg in p.sends:
             try:
                 self.commands.submit(target, key, label, msg)

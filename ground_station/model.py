@@ -27,6 +27,7 @@ FArray = npt.NDArray[np.float64]
 Q16 = 65536.0
 HARNESS_SYSID = 250
 GCS_SYSID = 255
+MAV_CMD_USER_2 = 31011
 ARMED_FLAG = 128  # MAV_MODE_FLAG_SAFETY_ARMED
 MAV_TYPE_QUADROTOR = 2
 CAM_HALF_ANGLE_DEFAULT = math.radians(35.0)
@@ -99,6 +100,9 @@ class SwarmModel:
         self.basis_sigma: FArray | None = None
         self.a_true: FArray | None = None
         self.truth_source = ""
+        # HIL_A* echoes of a sensory change being staged are not the truth
+        # until the harness accepts the change (COMMAND_ACK of MAV_CMD_USER_2)
+        self.truth_staging = False
         self.cam_half_angle = CAM_HALF_ANGLE_DEFAULT
         self.clock = 0.0
         self.cost: deque[tuple[int, float]] = deque(maxlen=cost_history)
@@ -200,7 +204,8 @@ class SwarmModel:
             h.last_heartbeat = t
         elif name == "PARAM_VALUE":
             h.params[_pid(msg.param_id)] = float(msg.param_value)
-            self._truth_from_harness()
+            if not self.truth_staging:
+                self._truth_from_harness()
             for fn in list(self.ack_listeners):
                 fn(HARNESS_SYSID, msg)
         elif name == "STATUSTEXT":
@@ -210,6 +215,12 @@ class SwarmModel:
         elif name == "COVCTL_LINK_STATS":
             _link_stats(self, h, msg, t)
         elif name == "COMMAND_ACK":
+            if int(msg.command) == MAV_CMD_USER_2:  # apply the staged sensory a
+                self.truth_staging = False
+                if int(msg.result) == 0:
+                    self._truth_from_harness()
+                else:  # the values in force again (answered by a list)
+                    h.params = {}
             for fn in list(self.ack_listeners):
                 fn(HARNESS_SYSID, msg)
 

@@ -249,11 +249,13 @@ class GcsBridge:
     def _param_names(self) -> list[str]:
         return sorted(self.params)
 
-    def _param_value(self, run: Any, name: str) -> None:
+    def _param_value(self, run: Any, name: str, staged: bool = False) -> None:
+        """PARAM_VALUE of the value in force (a list or read) or, echoing a
+        PARAM_SET, of the staged value."""
         names = self._param_names()
+        value = self.staged[name] if staged else self.params[name]
         self._own(run, self.mod.MAVLink_param_value_message(
-            name.encode(), self.staged[name], MAV_PARAM_TYPE_REAL32, len(names),
-            names.index(name)))
+            name.encode(), value, MAV_PARAM_TYPE_REAL32, len(names), names.index(name)))
 
     def _status(self, run: Any, severity: int, text: str) -> None:
         """STATUSTEXT; a text longer than 50 bytes goes in chunks (MAVLink 2:
@@ -285,7 +287,7 @@ class GcsBridge:
             pid = _pid(msg.param_id)
             if pid in self.staged:
                 self.staged[pid] = float(msg.param_value)
-                self._param_value(run, pid)
+                self._param_value(run, pid, staged=True)
             else:
                 self._status(run, 4, f"no parameter {pid}")
         elif name == "COMMAND_LONG":

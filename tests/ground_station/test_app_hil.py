@@ -20,6 +20,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 from textual.pilot import Pilot
 
@@ -34,6 +35,8 @@ from tests.ground_station.conftest import REPO
 
 REPORT = REPO / "build" / "reports" / "gcs_hil.json"
 N = 16
+a1_want = [1.0, 1.0, 150.0, 1.0, 1.0, 1.0, 150.0, 1.0, 1.0]
+square_want = [(-0.1, -0.1), (2.54, -0.1), (2.54, 2.54), (-0.1, 2.54)]
 STEPS = 70  # 35 s of simulated time at --pace 1: room for the whole session
 HIL_CMD = os.environ.get("GCS_TEST_HIL", "")  # a stand-in harness command, for development
 
@@ -138,10 +141,28 @@ def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
             # the harness configures the revived node (PARAM_SETs in lockstep) first
             await until(pilot, lambda: model.clock - (model.robots[5].last_heartbeat or 0) < 1.5,
                         10.0, "robot 5 back (heartbeat)")
+            assert model.a_true is not None
+            a0 = model.a_true.copy()
             log = await command(pilot, "sensory 0.5 1 1 1 1 1 1 1 1", typed=False)
             assert "apply sensory a: COMMAND_ACK DENIED (refused: denied by the receiver)" in log
             await until(pilot, lambda: any("a_min" in e.text for e in model.events), 2.0,
                         "the harness's reason (STATUSTEXT)")
+            # the truth shown is still the one in force
+            await until(pilot, lambda: not model.truth_staging and model.a_true is not None
+                        and model.a_true.tolist() == a0.tolist(), 5.0, "truth back to a0")
+            a1 = a1_want
+            log = await command(pilot, "sensory " + " ".join(f"{v:g}" for v in a1),
+                                typed=False)
+            assert "apply sensory a: COMMAND_ACK ACCEPTED" in log
+            assert model.a_true is not None and model.a_true.tolist() == a1
+            square = square_want
+            log = await command(pilot, "env " + " ".join(f"{x:g},{y:g}" for x, y in square),
+                                typed=False)
+            assert "apply environment: COMMAND_ACK ACCEPTED" in log
+            # the nodes are reconfigured; their ENV_* echoes redraw the map
+            await until(pilot, lambda: model.env is not None and np.allclose(
+                model.env.bounds, (-0.1, -0.1, 2.54, 2.54), atol=1e-4), 5.0,
+                "the new environment from the nodes' ENV_* parameters")
             # an unsigned command: the harness drops it without an ACK and counts it
             unsigned0 = (model.harness.link.get("radio_unsigned", 0)
                          if model.harness is not None else 0)
@@ -178,6 +199,10 @@ def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
     summary = json.loads((run_dir / "summary.json").read_text())
     events = [(e.get("event"), e.get("robot")) for e in summary["nodes"]["events"]]
     assert ("request_kill", 5) in events and ("request_revive", 5) in events
+    evs = summary["nodes"]["events"]
+    assert [e["a"] for e in evs if e.get("event") == "request_sensory"] == [a1_want]
+    (poly,) = [e["polygon"] for e in evs if e.get("event") == "request_environment"]
+    assert np.allclose(poly, square_want, atol=1e-6)  # REAL32 on the wire
     # the screen: one row per robot, a dead robot drawn red-flagged by its age
     rows = str(seen["table"]).splitlines()
     assert len(rows) == 1 + N
