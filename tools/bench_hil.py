@@ -255,6 +255,93 @@ def rtf_table(robots: Sequence[int], steps16: int, seed: int, work: Path) -> str
     return cap + "\n\n" + table(hdr, rows)
 
 
+# ---------------------------------------------------------------- split
+
+SPLIT_PARTS: tuple[tuple[str, str, str, bool], ...] = (
+    # (module, Class.method, label, top level of the loop)
+    ("hil.hil_run", "HilRun._sensors", "IR ring and light sensor -> CAN frames", True),
+    ("hil.link_can", "EmulatedCanBus.tick", "CAN buses: arbitration, streams, ASC log", True),
+    ("hil.hil_run", "HilRun._node_frames", "node frames: motor board, IR relay", True),
+    ("hil.hil_run", "HilRun._tick_nodes", "radio tick (the five rows below and the rest)", True),
+    ("hil.hil_run", "HilRun._send", "  MAVLink pack + queue (pose, SYSTEM_TIME)", False),
+    ("hil.link_serial", "PtyLink.flush", "  pty writes", False),
+    ("select", "select", "  waiting for the nodes' answers (select)", False),
+    ("hil.link_serial", "PtyLink.read", "  pty reads + MAVLink parsing", False),
+    ("hil.shadow", "ShadowCheck.feed", "  shadow check hand-off to its worker", False),
+    ("hil.world_unicycle", "UnicycleWorld.step", "unicycle world", True),
+)
+
+
+def split_table(steps: int, seed: int, work: Path) -> str:
+    """Where a sim16 run's tick loop spends its wall and CPU time."""
+    import importlib
+
+    from hil import hil_run
+
+    sc = scaled_sim16(16)
+    wall: dict[str, float] = {}
+    cpu: dict[str, float] = {}
+    calls: dict[str, int] = {}
+    state = {"in": False, "t0": 0.0, "c0": 0.0, "t1": 0.0, "c1": 0.0}
+
+    def timed(label: str) -> Callable[[Any], Any]:
+        def make(f: Any) -> Any:
+            def w(*a: Any, **k: Any) -> Any:
+                if label.startswith("IR ring") and not state["in"]:
+                    state.update({"in": True, "t0": time.perf_counter(),
+                                  "c0": time.process_time()})
+                if not state["in"]:
+                    return f(*a, **k)
+                t0, c0 = time.perf_counter(), time.process_time()
+                try:
+                    return f(*a, **k)
+                finally:
+                    wall[label] = wall.get(label, 0.0) + time.perf_counter() - t0
+                    cpu[label] = cpu.get(label, 0.0) + time.process_time() - c0
+                    calls[label] = calls.get(label, 0) + 1
+            return w
+        return make
+
+    def finish(f: Any) -> Any:
+        def w(self: Any, *a: Any, **k: Any) -> Any:
+            if state["in"]:
+                state.update({"in": False, "t1": time.perf_counter(), "c1": time.process_time()})
+            return f(self, *a, **k)
+        return w
+
+    with contextlib.ExitStack() as stack:
+        for mod, attr, label, _top in SPLIT_PARTS:
+            owner: Any = importlib.import_module(mod)
+            *path, name = attr.split(".")
+            for part in path:
+                owner = getattr(owner, part)
+            stack.enter_context(_patched(owner, name, timed(label)))
+        stack.enter_context(_patched(hil_run.HilRun, "_finish", finish))
+        hil_run.HilRun(sc, work / "split", seed, steps, udp=None, progress=False,
+                       metric_stride=max(1, steps)).run()
+    loop_w, loop_c = state["t1"] - state["t0"], state["c1"] - state["c0"]
+    ticks = max(1, calls.get(SPLIT_PARTS[0][2], 1))
+    rows = []
+    for _mod, _attr, label, _top in SPLIT_PARTS:
+        if label in wall:
+            rows.append([label, f"{wall[label]:.3f}", f"{wall[label] / loop_w * 100:.0f} %",
+                         f"{cpu[label]:.3f}", f"{wall[label] / ticks * 1e6:.0f}"])
+    top_w = sum(wall.get(lb, 0.0) for _m, _a, lb, top in SPLIT_PARTS if top)
+    top_c = sum(cpu.get(lb, 0.0) for _m, _a, lb, top in SPLIT_PARTS if top)
+    rows.append(["rest of the loop (fault schedule, pose records, ...)",
+                 f"{loop_w - top_w:.3f}", f"{(loop_w - top_w) / loop_w * 100:.0f} %",
+                 f"{loop_c - top_c:.3f}", f"{(loop_w - top_w) / ticks * 1e6:.0f}"])
+    rows.append(["tick loop in all", f"{loop_w:.3f}", "100 %", f"{loop_c:.3f}",
+                 f"{loop_w / ticks * 1e6:.0f}"])
+    cap = (f"Where the tick loop of a swarmbot-sim16 run ({steps} steps, {ticks} ticks, seed "
+           f"{seed}, lockstep, no UDP) spends its time: wall and harness CPU seconds per part "
+           "(each part's methods wrapped with timers, which adds ~1 us per call; indented rows "
+           "are inside 'radio tick'). The shadow check's reference steps run in its worker "
+           "process, on the other core; wall above CPU is time the harness was not running "
+           "(waiting, or its core taken by the nodes, the worker or other load).")
+    return cap + "\n\n" + table(["part", "wall s", "share", "CPU s", "us/tick"], rows)
+
+
 # ---------------------------------------------------------------- quad
 
 
@@ -434,8 +521,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "\n\n")[0])
     ap.add_argument("--robots", type=int, nargs="+", default=[16, 32, 64, 128],
                     help="swarm sizes of the RTF table (default 16 32 64 128)")
-    ap.add_argument("--steps", type=int, default=20,
-                    help="control steps at N = 16 (scaled down as 16/N above; min 2)")
+    ap.add_argument("--steps", type=int, default=40,
+                    help="control steps at N = 16 (scaled down as 16/N above, at least 4)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--latency-samples", type=int, default=300)
     ap.add_argument("--free-samples", type=int, default=100)
@@ -459,6 +546,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         t0 = time.perf_counter()
         print("## Lockstep real-time factor\n")
         print(rtf_table(args.robots, args.steps, args.seed, work) + "\n", flush=True)
+        print("## Where the tick loop's time goes (N = 16)\n")
+        print(split_table(args.steps, args.seed, work) + "\n", flush=True)
         print("## Quad-rotor HIL\n")
         if args.no_quad:
             print("(skipped: --no-quad)\n")

@@ -43,6 +43,8 @@ def test_bench_prints_its_tables(tmp_path: Path, capsys: pytest.CaptureFixture[s
     row = re.search(r"^\| 2 \| 2 \| [\d.]+ \| [\d.]+ \| [\d.]+ \| ([\d.]+) \|.*shadow passed",
                     out, re.M)
     assert row is not None and float(row.group(1)) > 0
+    assert re.search(r"^\| tick loop in all \| [\d.]+ \| 100 % \| [\d.]+ \| \d+ \|$", out, re.M)
+    assert re.search(r"^\| CAN buses: .* \| [\d.]+ \| \d+ % \|", out, re.M)
     assert "| quad3-failures | - | not available" in out
     for case in ("lockstep, 1 node", "lockstep, 16 nodes served at once", "free-running, 1 node"):
         assert re.search(rf"^\| {case} \| \d+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \|$", out,
