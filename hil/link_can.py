@@ -12,6 +12,12 @@ one, so bus load is real.  Every frame on the wire goes to the run's CAN log
 (any python-can Listener, e.g. ``can.ASCWriter``); injected frame loss and
 frames the stream decoder rejects are counted.
 
+Speed (the harness handles ~10^5 frames per simulated minute of a 16-robot
+swarm): frame lengths by integer arithmetic (:func:`frame_bits`, held equal
+to the bit-string definition), python-can's ASC writer fed its own lines
+without a ``can.Message`` per frame (:class:`AscLog`), and besides python-can's
+``send``/``recv`` the raw ``send_frame``/``recv_frames``.
+
 SocketCAN where present: when a vcan interface is up (``COVCTL_VCAN`` names
 it, or the first ``vcan*`` of /sys/class/net that is up) and python-can's
 socketcan interface opens it, every frame delivered on a robot's bus is also

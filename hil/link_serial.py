@@ -2,7 +2,8 @@
 master on the harness side (pyserial over the master fd would add nothing
 but a copy, so the harness reads and writes the fd itself).  MAVLink 2 both
 ways; every frame sent, dropped by injected loss, or rejected is counted, and
-the traffic both ways goes to the run's .tlog."""
+the traffic both ways goes to the run's .tlog.  Frames from the node are
+parsed by hil/protocol/mav_fast.py (pymavlink's messages, faster)."""
 
 from __future__ import annotations
 
