@@ -48,12 +48,13 @@ def _scenario(n: int | None = None, **hil: Any) -> scen.CoverageScenario:
 
 
 def _run(sc: scen.CoverageScenario, out: Path, steps: int, seed: int = 1,
-         extra_hil: dict[str, Any] | None = None, **kw: Any) -> HilResult:
+         extra_hil: dict[str, Any] | None = None, metric_stride: int = 4,
+         **kw: Any) -> HilResult:
     binary = build_node("node-host")
     if extra_hil:
         sc = replace(sc, hil=replace(sc.hil, **extra_hil))
     return HilRun(sc, out, seed=seed, steps=steps, binary=binary, progress=False,
-                  metric_stride=4, **kw).run()
+                  metric_stride=metric_stride, **kw).run()
 
 
 class _UdpSink:
