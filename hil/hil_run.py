@@ -39,6 +39,7 @@ timeseries.csv/.npz, shadow.csv, mavlink.tlog, can.asc and PNG figures.
 from __future__ import annotations
 
 import argparse
+import fcntl
 import math
 import os
 import select
@@ -46,6 +47,7 @@ import signal
 import socket
 import struct
 import sys
+import termios
 import threading
 import time
 from collections.abc import Sequence
@@ -590,8 +592,35 @@ class HilRun:
                         if not self.ir.relay_lost():
                             self._can(self.robots[j], ID_IR_AHAT_RX, bytes(msg.data))
 
+    def _can_delivered(self) -> None:
+        """Waits until every live node has read the CAN bytes of this tick.
+
+        Lockstep needs it: a node stamps each CAN frame with its clock when
+        it reads the frame; were SYSTEM_TIME already there, some frames of a
+        tick would carry the new time and some the old, depending on how the
+        node's process was scheduled, and the run would depend on the load
+        of the machine (measured: sim20 runs of one seed differed from
+        t = 0.3 s on).  So CAN of tick k is always read at the time of tick
+        k - 1, before SYSTEM_TIME(k) is written.  A node that does not read
+        within ACK_TIMEOUT_S is caught by the tick's own wait."""
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        for r in self.robots:
+            sock = getattr(r.bus, "_sock", None)  # the harness's end of the node's stream
+            if not r.alive or sock is None:
+                continue
+            buf = bytearray(4)
+            while True:
+                try:
+                    fcntl.ioctl(sock.fileno(), termios.TIOCOUTQ, buf)
+                except OSError:
+                    break  # the node is gone: the supervisor reports it
+                if struct.unpack("i", bytes(buf))[0] == 0 or time.monotonic() > deadline:
+                    break
+                time.sleep(0.0001)
+
     def _tick_nodes(self, t_ms: int) -> None:
         """Pose and SYSTEM_TIME to every live node; waits for every answer."""
+        self._can_delivered()
         fixes = self.camera.capture(t_ms, self.world.poses)
         for f in fixes:
             r = self.robots[f.robot]

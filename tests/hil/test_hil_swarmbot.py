@@ -363,6 +363,17 @@ def test_sim20_every_step_shadow_checked(sim20_pair: dict[str, HilResult]) -> No
         assert rc["max_centroid_dev_m"]["value"] < 1e-3
 
 
+def test_sim20_same_seed_same_run(tmp_path: Path) -> None:
+    """20 nodes on saturated buses: the run does not depend on how the node
+    processes were scheduled (CAN of a tick is read before its SYSTEM_TIME;
+    without that, runs of one seed differed from t = 0.3 s on)."""
+    a, b = (_run(scen.load_coverage("sim20-consensus"), tmp_path / k, 12, udp=None, seed=4)
+            for k in ("a", "b"))
+    assert (a.out / "mavlink.tlog").read_bytes() == (b.out / "mavlink.tlog").read_bytes()
+    za, zb = np.load(a.out / "timeseries.npz"), np.load(b.out / "timeseries.npz")
+    assert all(np.array_equal(za[k], zb[k]) for k in za.files)
+
+
 # ---------------------------------------------------------------- Sec. 5.3.2
 
 LIGHT_STEPS = 30
