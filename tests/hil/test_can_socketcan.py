@@ -117,7 +117,7 @@ def _mirrored(mirror: can.BusABC, receiver: can.BusABC) -> None:
         node.sendall(can_stream.encode(0x100, bytes([1, 0, 2, 0, 3, 1])))
         bus.tick(0.0, 0.02)
         got: list[tuple[int, bytes]] = []
-        while (m := receiver.recv(1.0)) is not None and len(got) < 4:
+        while len(got) < 4 and (m := receiver.recv(1.0)) is not None:
             got.append((m.arbitration_id, bytes(m.data)))
         # every frame delivered, in arbitration order, both directions
         assert got == [(0x100, bytes([1, 0, 2, 0, 3, 1])), (0x101, b"\x01\x01"),
