@@ -27,6 +27,7 @@ from ground_station.model import HARNESS_SYSID, SwarmModel
 from ground_station.widgets import Rows, RowsView
 
 HB_STALE_S = 3.0
+GEO_HZ = 2.0  # cells, disagreement and map at most this often (unless forced)
 BOLD = Style(bold=True)
 RED = Style(color="red")
 COLUMNS = ("robot", "pose x, y (m)", "arm", "|C-p| mm", "|a-a*|", "disagr", "rx/s",
@@ -48,9 +49,13 @@ class FrameStats:
 
     frame_s: list[float] = field(default_factory=list)
     latency_s: list[float] = field(default_factory=list)
+    map_frame_s: list[float] = field(default_factory=list)  # frames that redrew the map
 
-    def add(self, frame: float, latency: float | None) -> None:
+    def add(self, frame: float, latency: float | None, with_map: bool = False) -> None:
         self.frame_s.append(frame)
+        if with_map:
+            self.map_frame_s.append(frame)
+            del self.map_frame_s[:-2000]
         if latency is not None:
             self.latency_s.append(latency)
         del self.frame_s[:-2000]
@@ -96,7 +101,11 @@ class Console(App[None]):
         self._shown_version = -1
         self._shown_log = -1
         self.map_layout: mapview.Layout | None = None
-        self._asked: dict[int, float] = {}  # PARAM_REQUEST_LIST sent (system id -> time)
+        self._asked: dict[int, float] = {}
+        self._geo_key: tuple[object, ...] = ()
+        self._geo_version = -1
+        self._geo_t = 0.0
+        self._dis: dict[int, float] = {}  # PARAM_REQUEST_LIST sent (system id -> time)
         self.mod: Any = None
 
     # ---------------------------------------------------------------- layout
@@ -218,7 +227,7 @@ class Console(App[None]):
             self.model.dirty_since = None
             self._shown_version = self.model.version
             self._shown_log = log_n
-            status, table, map_text, cost, events = self._build()
+            status, table, map_text, cost, events = self._build(force)
         self.query_one("#status", Static).update(status)
         self.query_one("#table", RowsView).set_rows(table)
         if map_text is not None:
@@ -228,15 +237,16 @@ class Console(App[None]):
             self.query_one("#costlabel", Static).update(
                 f"cost H (last {cost[-1]:.4g}, {len(cost)} samples)")
         self.query_one("#log", Static).update(events)
-        self.call_after_refresh(self._frame_done, t0, dirty)
+        self.call_after_refresh(self._frame_done, t0, dirty, map_text is not None)
 
-    def _frame_done(self, t0: float, dirty: float | None) -> None:
+    def _frame_done(self, t0: float, dirty: float | None, with_map: bool) -> None:
         """After the screen was refreshed: the frame's time (build, update,
         layout and render) and how old the oldest change it shows was."""
         now = time.monotonic()
-        self.stats.add(time.perf_counter() - t0, None if dirty is None else now - dirty)
+        self.stats.add(time.perf_counter() - t0, None if dirty is None else now - dirty,
+                       with_map)
 
-    def _build(self) -> tuple[Text, Rows, Rows | None, list[float], Text]:
+    def _build(self, force: bool = False) -> tuple[Text, Rows, Rows | None, list[float], Text]:
         m = self.model
         ids = sorted(m.robots)
         rate = self.link.rate() if self.link is not None else 0.0
@@ -252,8 +262,21 @@ class Console(App[None]):
         status = Text(f" {self.conn_title} | {len(ids)} robots | {m.messages} msgs "
                       f"({rate:.0f}/s) | bad frames {m.bad_frames} | {harness} | env: "
                       f"{m.env_source or 'unknown'}", no_wrap=True, overflow="ellipsis")
-        cells = m.cells() if m.env is not None else {}
-        dis = m.disagreement(cells) if cells else {}
+        # the geometry (cells, disagreement, map) at most GEO_HZ: positions and
+        # a-hat change once per control step, not with every message
+        mw = self.query_one("#map", RowsView)
+        size = (mw.size.width, mw.size.height)
+        now_w = time.monotonic()
+        stale_ids = tuple(i for i in ids if m.robots[i].last_heartbeat is None
+                          or m.clock - (m.robots[i].last_heartbeat or 0.0) > HB_STALE_S)
+        key = (tuple(ids), id(m.env), size, stale_ids)
+        geo = force or key != self._geo_key or (
+            m.geo_version != self._geo_version and now_w - self._geo_t >= 1.0 / GEO_HZ)
+        if geo:
+            self._geo_key, self._geo_version, self._geo_t = key, m.geo_version, now_w
+            cells = m.cells() if m.env is not None else {}
+            self._dis = m.disagreement(cells) if cells else {}
+        dis = self._dis
         tab: Rows = [[(_row(COLUMNS), BOLD)]]
         for rid in ids:
             r = m.robots[rid]
@@ -277,8 +300,7 @@ class Console(App[None]):
                 f"{r.bad_radio}/{r.bad_can}/{r.link_bad_total}", hb, str(r.step))),
                 RED if stale else None)])
         map_text = None
-        if m.env is not None:
-            mw = self.query_one("#map", RowsView)
+        if m.env is not None and geo:
             mw_w = max(20, mw.size.width or 60)
             mw_h = max(8, mw.size.height or 20)
             pos = np.array([m.robots[i].pos for i in ids if m.robots[i].pos is not None],

@@ -113,6 +113,7 @@ class SwarmModel:
         self.messages = 0
         self.bad_frames = 0
         self.version = 0  # bumps on every change; the UI redraws when it moved
+        self.geo_version = 0  # bumps when a position, a-hat or the environment changes
         self.dirty_since: float | None = None  # monotonic time of the oldest unshown change
         self.ack_listeners: list[Any] = []
         self._chunks: dict[tuple[int, int], dict[int, str]] = {}
@@ -244,6 +245,7 @@ class SwarmModel:
                     and (self.env is None or not env.equals(self.env)):
                 self.env, self.env_source = env, f"robot {r.rid} ENV_* parameters"
                 self._grid = None
+                self.geo_version += 1
         m = int(p.get("BAS_M", 0))
         if m and all(f"BAS_{c}{k}" in p for c in "XYS" for k in range(m)):
             self.basis_mu = np.array([[p[f"BAS_X{k}"], p[f"BAS_Y{k}"]] for k in range(m)])
@@ -280,6 +282,7 @@ class SwarmModel:
         if env.is_valid and env.area > 0 and (self.env is None or not env.equals(self.env)):
             self.env, self.env_source = env, f"robot {r.rid} ENV_* parameters"
             self._grid = None
+            self.geo_version += 1
 
     def sample_cost(self, step: int) -> None:
         if step <= self._cost_step or self.env is None:
@@ -368,12 +371,14 @@ def _heartbeat(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
 
 
 def _local_position(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
+    m.geo_version += 1
     r.pos = ned.ned_to_en(float(msg.x), float(msg.y))
     if r.is_quad:
         r.z = -float(msg.z)
 
 
 def _step(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
+    m.geo_version += 1
     m.step_seen(int(msg.step))
     r.pos = (msg.pos_x / Q16, msg.pos_y / Q16)
     r.heading = msg.heading / Q16
@@ -385,6 +390,7 @@ def _step(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
 
 
 def _ahat(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
+    m.geo_version += 1
     n = max(0, min(int(msg.m), len(msg.a_hat)))
     r.a_hat = np.array(msg.a_hat[:n], dtype=np.float64) / Q16
 
@@ -401,6 +407,7 @@ def _link_stats(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
 
 
 def _cam_step(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
+    m.geo_version += 1
     x, y, z, psi = (v / Q16 for v in msg.pose)
     r.pos, r.z, r.heading = (x, y), z, psi
     r.waypoint = (msg.waypoint[0] / Q16, msg.waypoint[1] / Q16)

@@ -67,13 +67,17 @@ def test_64_robots_frame_time_and_latency_bounded() -> None:
     stop.set()
     frames = sorted(app.stats.frame_s)
     lat = sorted(app.stats.latency_s)
+    maps = sorted(app.stats.map_frame_s)
+    map95 = maps[int(0.95 * (len(maps) - 1))]
     p95 = frames[int(0.95 * (len(frames) - 1))]
     lat95 = lat[int(0.95 * (len(lat) - 1))]
     rec = {"robots": N, "seconds": SECONDS, "messages_sent": counts["sent"],
            "messages_handled": counts["handled"],
            "messages_per_s": counts["sent"] / SECONDS, "frames": len(frames),
            "frame_ms_median": 1e3 * statistics.median(frames), "frame_ms_p95": 1e3 * p95,
-           "frame_ms_max": 1e3 * frames[-1], "latency_ms_median": 1e3 * statistics.median(lat),
+           "frame_ms_max": 1e3 * frames[-1], "map_frames": len(maps),
+           "map_frame_ms_median": 1e3 * statistics.median(maps),
+           "map_frame_ms_p95": 1e3 * map95, "latency_ms_median": 1e3 * statistics.median(lat),
            "latency_ms_p95": 1e3 * lat95, "latency_ms_max": 1e3 * lat[-1],
            "feeder_late_ms": counts.get("late_s", 0)}
     REPORT.parent.mkdir(parents=True, exist_ok=True)
@@ -90,4 +94,7 @@ def test_64_robots_frame_time_and_latency_bounded() -> None:
     # fits the 5 Hz redraw period at p95, and what arrives is on screen
     # within half a second
     assert p95 < 0.200, rec
+    # the map (cells, shading, glyphs) is redrawn at GEO_HZ = 2 Hz while the
+    # swarm moves, each such frame within the 5 Hz period at p95
+    assert len(maps) >= 1.5 * SECONDS and map95 < 0.200, rec
     assert lat95 < 0.5, rec
