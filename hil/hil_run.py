@@ -70,7 +70,7 @@ from hil.coverage_params import MAX_ENV_VERTS
 from hil.link_can import EmulatedCanBus
 from hil.link_serial import PtyLink
 from hil.progress import Progress
-from hil.protocol import mavlink_dialect, ned, signing
+from hil.protocol import mav_fast, mavlink_dialect, ned, signing
 from hil.reference import coverage as ref
 from hil.run_record import write_csv, write_summary
 from hil.sensor_camera import OverheadCamera
@@ -539,7 +539,7 @@ class HilRun:
         TIMESYNC marker closes a configuration round, neither the radio's).
         ``signed``: a command (PARAM_SET), signed with the run's key."""
         assert r.radio is not None
-        buf = bytes(msg.pack(self.gcs_cmd if signed else self.gcs))
+        buf = mav_fast.pack(msg, self.gcs_cmd if signed else self.gcs)
         sent = r.radio.queue(buf, faults=not control)
         name = msg.get_type()
         self.sent_by_type[name] = self.sent_by_type.get(name, 0) + 1
@@ -551,7 +551,7 @@ class HilRun:
             self.tlog.add(self.t_ms * 1000, sent)
 
     def _can(self, r: Robot, frame_id: int, data: bytes) -> None:
-        r.bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+        r.bus.send_frame(frame_id, data)
 
     def _sensors(self, t_ms: int) -> None:
         poses = self.world.poses
@@ -576,21 +576,18 @@ class HilRun:
         motor boards, a-hat entries to the IR ring."""
         alive = [r.alive for r in self.robots]
         for i, r in enumerate(self.robots):
-            while True:
-                msg = r.bus.recv(0.0)
-                if msg is None:
-                    break
-                if msg.arbitration_id == ID_MOTOR_CMD:
-                    lw, rw, _seq, enable = frames.motor_cmd(bytes(msg.data))
+            for ident, data, _ext in r.bus.recv_frames():
+                if ident == ID_MOTOR_CMD:
+                    lw, rw, _seq, enable = frames.motor_cmd(data)
                     self.world.command(i, lw, rw, enable, t_s)
                     b = self.world.boards[i]
                     self._can(r, ID_MOTOR_ODOM, frames.motor_odom(b.measured_left,
                                                                   b.measured_right, r.odom_seq))
                     r.odom_seq += 1
-                elif msg.arbitration_id == ID_IR_AHAT_TX and r.alive:
+                elif ident == ID_IR_AHAT_TX and r.alive:
                     for j in self.ir.in_range(self.world.poses, i, alive):
                         if not self.ir.relay_lost():
-                            self._can(self.robots[j], ID_IR_AHAT_RX, bytes(msg.data))
+                            self.robots[j].bus.send_frame(ID_IR_AHAT_RX, data)
 
     def _can_delivered(self) -> None:
         """Waits until every live node has read the CAN bytes of this tick.

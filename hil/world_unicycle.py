@@ -80,8 +80,8 @@ class UnicycleWorld:
             lw, rw = (b.left, b.right) if live else (0.0, 0.0)
             if abs(lw) > self.wheel_max or abs(rw) > self.wheel_max:
                 self.saturated += 1
-            lw = float(np.clip(lw, -self.wheel_max, self.wheel_max))
-            rw = float(np.clip(rw, -self.wheel_max, self.wheel_max))
+            lw = max(-self.wheel_max, min(self.wheel_max, lw))
+            rw = max(-self.wheel_max, min(self.wheel_max, rw))
             if self.actuator_noise > 0.0 and live:
                 lw *= 1.0 + self.actuator_noise * float(self.rng.standard_normal())
                 rw *= 1.0 + self.actuator_noise * float(self.rng.standard_normal())
