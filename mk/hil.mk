@@ -1,6 +1,6 @@
 # The hardware-in-the-loop run (included by the Makefile):
 #
-#   make hil [SCENARIO=swarmbot-sim16] [OUT=dir] [SEED=n] [STEPS=n]
+#   make hil [SCENARIO=swarmbot-sim16|file.toml] [OUT=dir] [SEED=n] [STEPS=n]
 #            [INJECT="radio_loss=0.05 can_loss=0.01"] [PACE=x]
 #
 # runs the scenario's SwarmBot swarm as node processes (the host build of
@@ -14,11 +14,27 @@
 # PACE x real time.
 
 SCENARIO ?= swarmbot-sim16
-HIL_OUT = $(if $(filter file,$(origin OUT)),runs/hil-$(SCENARIO),$(OUT))
+HIL_TOML = $(if $(filter %.toml,$(SCENARIO)),$(SCENARIO),hil/scenarios/$(SCENARIO).toml)
+HIL_NAME = $(basename $(notdir $(SCENARIO)))
+HIL_OUT = $(if $(filter file,$(origin OUT)),runs/hil-$(HIL_NAME),$(OUT))
+# SEED and STEPS only when given (else the scenario's own seed and length)
+HIL_GIVEN = $(filter command line environment,$(origin $(1)))
+HIL_COMMON = --scenario $(SCENARIO) --out $(HIL_OUT) $(if $(call HIL_GIVEN,SEED),--seed $(SEED)) \
+	$(if $(call HIL_GIVEN,STEPS),--steps $(STEPS))
 HIL_FLAGS = $(foreach i,$(INJECT),--inject $(i)) $(if $(PACE),--pace $(PACE))
 
 .PHONY: hil
 
-hil: $(STAMP_DEPS) $(STAMP_VENV) $(BUILD)/node/host/swarmbot $(MAV_PY)
-	$(PY) -m hil.hil_run --scenario $(SCENARIO) --out $(HIL_OUT) --seed $(SEED) --steps $(STEPS) \
-		$(HIL_FLAGS)
+# Algorithm 1 scenarios run the SwarmBot HIL (hil/hil_run.py); Algorithm 2
+# ones (algorithm = "camera": quad3-failures, quad10-nonconvex) the
+# quad-rotor HIL (hil/hil_quad.py, no INJECT/PACE).
+hil: $(STAMP_DEPS) $(STAMP_VENV) $(BUILD)/node/host/swarmbot $(BUILD)/node/host/quad $(MAV_PY)
+	@test -f $(HIL_TOML) || { echo "error: SCENARIO=$(SCENARIO): no scenario file $(HIL_TOML)" \
+		"(known: $$(ls hil/scenarios | sed 's/\.toml//' | tr '\n' ' '))" >&2; exit 2; }
+	@if grep -qE '^algorithm *= *"camera"' $(HIL_TOML); then \
+		echo "$(PY) -m hil.hil_quad $(HIL_COMMON)"; \
+		$(PY) -m hil.hil_quad $(HIL_COMMON); \
+	else \
+		echo "$(PY) -m hil.hil_run $(HIL_COMMON) $(HIL_FLAGS)"; \
+		$(PY) -m hil.hil_run $(HIL_COMMON) $(HIL_FLAGS); \
+	fi
