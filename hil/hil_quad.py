@@ -408,6 +408,14 @@ class QuadHilRun:
                     z=round(fx.z * FX_ONE), psi=round(fx.yaw * FX_ONE), id=fx.robot + 1))
 
     def _tick_nodes(self, t_ms: int) -> None:
+        # A node stamps each CAN frame with its clock when it reads it: the
+        # tick's flight-controller frames are read before SYSTEM_TIME is
+        # written, so the run does not depend on process scheduling (as in
+        # hil_run.HilRun._can_delivered).
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        for r in self.robots:
+            while r.alive and r.bus.unread_by_node() > 0 and time.monotonic() <= deadline:
+                time.sleep(0.0001)
         pending: dict[int, QuadRobot] = {}
         for r in self.robots:
             if r.alive and r.radio is not None:

@@ -39,7 +39,6 @@ timeseries.csv/.npz, shadow.csv, mavlink.tlog, can.asc and PNG figures.
 from __future__ import annotations
 
 import argparse
-import fcntl
 import math
 import os
 import select
@@ -47,7 +46,6 @@ import signal
 import socket
 import struct
 import sys
-import termios
 import threading
 import time
 from collections.abc import Sequence
@@ -602,17 +600,10 @@ class HilRun:
         within ACK_TIMEOUT_S is caught by the tick's own wait."""
         deadline = time.monotonic() + ACK_TIMEOUT_S
         for r in self.robots:
-            sock = getattr(r.bus, "_sock", None)  # the harness's end of the node's stream
-            if not r.alive or sock is None:
+            if not r.alive:
                 continue
-            buf = bytearray(4)
-            while True:
-                try:
-                    fcntl.ioctl(sock.fileno(), termios.TIOCOUTQ, buf)
-                except OSError:
-                    break  # the node is gone: the supervisor reports it
-                if struct.unpack("i", bytes(buf))[0] == 0 or time.monotonic() > deadline:
-                    break
+            # a node that is gone reads 0: the supervisor reports it
+            while r.bus.unread_by_node() > 0 and time.monotonic() <= deadline:
                 time.sleep(0.0001)
 
     def _tick_nodes(self, t_ms: int) -> None:

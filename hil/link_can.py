@@ -34,10 +34,12 @@ from __future__ import annotations
 
 import binascii
 import contextlib
+import fcntl
 import functools
 import os
 import socket
 import struct
+import termios
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -290,6 +292,20 @@ class EmulatedCanBus(can.BusABC):
         if self._node_end is not None:
             self._node_end.close()
             self._node_end = None
+
+    def unread_by_node(self) -> int:
+        """Bytes the harness has written to the node's stream that the node
+        has not read yet (Linux: an AF_UNIX stream's queued data counts
+        against the sender until the peer reads it; TIOCOUTQ/SIOCOUTQ).
+        0 when no node is connected or the stream is gone."""
+        if self._sock is None:
+            return 0
+        buf = bytearray(4)
+        try:
+            fcntl.ioctl(self._sock.fileno(), termios.TIOCOUTQ, buf)
+        except OSError:
+            return 0
+        return int(struct.unpack("i", bytes(buf))[0])
 
     def disconnect(self) -> None:
         for s in (self._sock, self._node_end):
