@@ -7,9 +7,10 @@ can command the run (protocol/README.md, "Ground station and harness").
   COMMAND_ACK / PARAM_VALUE, which the harness forwards like all telemetry).
   A target of 0 (broadcast) goes to every live robot.
 * The harness is system HARNESS_SYSID (250), component 1, with a HEARTBEAT
-  and its own COVCTL_LINK_STATS at 1 Hz (wall time, so a ground station sees
-  1 Hz at any pace).  It takes COMMAND_LONG MAV_CMD_USER_1 (kill param2 = 0 /
-  revive param2 = 1 robot param1), PARAM_SET of HIL_A_N, HIL_A0..15,
+  and its own COVCTL_LINK_STATS every simulated second (deterministic, so the
+  run record of a seed stays the same; 1 Hz of wall time at ``--pace 1``).
+  It takes COMMAND_LONG MAV_CMD_USER_1 (kill param2 = 0 / revive param2 = 1
+  robot param1), PARAM_SET of HIL_A_N, HIL_A0..15,
   HIL_ENV_N, HIL_ENV_X0..15, HIL_ENV_Y0..15 (staged, echoed by PARAM_VALUE),
   MAV_CMD_USER_2 (apply the staged sensory a) and MAV_CMD_USER_3 (apply the
   staged environment), and answers PARAM_REQUEST_LIST / READ.
@@ -24,7 +25,6 @@ from __future__ import annotations
 
 import hashlib
 import socket
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -85,8 +85,10 @@ class GcsBridge:
         self.params: dict[str, float] = {}
         self.staged: dict[str, float] = {}
         self.gcs_addr: tuple[str, int] | None = None
-        self.next_heartbeat = 0.0
+        self.next_heartbeat_ms = 0
         self.status_id = 0
+        self.last_command: tuple[Any, ...] | None = None  # (src, command, params) and
+        self.last_result: int | None = None  # its answer, for retransmissions
         if self.sock is not None:
             self.sock.setblocking(False)
 
@@ -123,9 +125,9 @@ class GcsBridge:
         """Once per tick: heartbeat when due, then every datagram waiting."""
         if not self.params:
             self._init_params(run)
-        now = time.monotonic()
-        if now >= self.next_heartbeat:
-            self.next_heartbeat = now + 1.0
+        t_ms = int(getattr(run, "t_ms", 0))
+        if t_ms >= self.next_heartbeat_ms:  # simulated time: the run record stays
+            self.next_heartbeat_ms = t_ms - t_ms % 1000 + 1000  # the same for a seed
             self._heartbeat(run)
         if self.sock is None:
             return
@@ -271,6 +273,7 @@ class GcsBridge:
                 severity, raw[50 * k:50 * k + 50], self.status_id, k))
 
     def _ack(self, run: Any, command: int, result: int, why: str = "") -> None:
+        self.last_result = result
         self._own(run, self.mod.MAVLink_command_ack_message(command, result))
         if why:
             self._status(run, 4 if result else 6, why)
@@ -291,8 +294,16 @@ class GcsBridge:
             else:
                 self._status(run, 4, f"no parameter {pid}")
         elif name == "COMMAND_LONG":
-            self._command(run, int(msg.command), [float(getattr(msg, f"param{k}"))
-                                                  for k in range(1, 8)])
+            params = [float(getattr(msg, f"param{k}")) for k in range(1, 8)]
+            key = (msg.get_srcSystem(), msg.get_srcComponent(), int(msg.command), *params)
+            if int(msg.confirmation) > 0 and key == self.last_command \
+                    and self.last_result is not None:
+                # a retransmission of the command just carried out: answer
+                # again, do not do it twice
+                self._ack(run, int(msg.command), self.last_result)
+                return
+            self.last_command, self.last_result = key, None
+            self._command(run, int(msg.command), params)
 
     def _call(self, run: Any, command: int, method: str, *args: Any) -> bool:
         fn = getattr(run, method, None)

@@ -200,6 +200,9 @@ class HilRun:
             self.udp_addrs = [(str(h), int(pt)) for h, pt in udp]
         self.udp_addr = self.udp_addrs[0] if self.udp_addrs else None
         self.udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if self.udp_addrs else None
+        from hil.gcs_bridge import GcsBridge  # the same socket takes ground-station commands
+
+        self.gcs_bridge = GcsBridge(self.udp, list(self.udp_addrs))  # key: main's --gcs-key
         self.udp_sent = 0
         self.udp_errors = 0
         self.udp_sent_to: dict[Endpoint, int] = {a: 0 for a in self.udp_addrs}
@@ -671,6 +674,7 @@ class HilRun:
                 t_s = t_ms / 1000.0
                 while faults and faults[0].at_s * 1000.0 <= t_ms + 1e-9:
                     self._fault(faults.pop(0))
+                self.gcs_bridge.poll(self)  # ground-station commands (hil/gcs_bridge.py)
                 self._apply_requests()
                 self._sensors(t_ms)
                 for r in self.robots:
@@ -1052,6 +1056,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pace", type=float, default=None, metavar="X",
                     help="hold simulated time to at most X x wall time (1 = real time); "
                     "default: as fast as the nodes go")
+    ap.add_argument("--gcs-key", type=Path, default=None, metavar="FILE",
+                    help="ground-station signing key (64 hex digits): commands on the UDP "
+                    "socket signed with it are taken (hil/gcs_bridge.py); without it none is")
     ap.add_argument("--metric-stride", type=int, default=5)
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
@@ -1081,10 +1088,19 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: --udp {text!r}: expected HOST:PORT", file=sys.stderr)
             return 2
         udp.append((host, int(port)))
+    gcs_key = None
+    if args.gcs_key is not None:
+        try:
+            gcs_key = signing.read_key_file(args.gcs_key)
+        except (OSError, ValueError) as e:
+            print(f"error: --gcs-key {args.gcs_key}: {e} (expected a file of 64 hex digits)",
+                  file=sys.stderr)
+            return 2
     out = args.out or Path("runs") / f"hil-{sc.name}"
     run = HilRun(sc, out, seed, steps, binary=args.binary, faults=args.fault, udp=udp,
                  progress=not args.no_progress, metric_stride=args.metric_stride,
                  pace=args.pace, injected=args.inject)
+    run.gcs_bridge.key = gcs_key
     try:
         res = run.run()
     except HilSetupError as e:

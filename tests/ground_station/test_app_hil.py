@@ -66,6 +66,10 @@ def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
     mp_out = (tmp_path / "mavproxy.txt").open("w")
     mp = subprocess.Popen([mavproxy, "--master", f"udpin:127.0.0.1:{p_mavproxy}",
                            "--non-interactive", "--state-basedir", str(tmp_path),
+                           # the link module only (vehicle detection, forwarding): the
+                           # parameter and FTP fetches of the other modules slow MAVProxy's
+                           # loop until its UDP buffer overflows on the 1 Hz bursts
+                           "--default-modules", "link",
                            "--logfile", str(tmp_path / "mavproxy.tlog")],
                           cwd=tmp_path, stdout=mp_out, stderr=subprocess.STDOUT, env=env,
                           stdin=subprocess.DEVNULL)
@@ -158,7 +162,7 @@ def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
             square = square_want
             log = await command(pilot, "env " + " ".join(f"{x:g},{y:g}" for x, y in square),
                                 typed=False)
-            assert "apply environment: COMMAND_ACK ACCEPTED" in log
+            assert "apply environment: COMMAND_ACK ACCEPTED" in log, answers[-1]
             # the nodes are reconfigured; their ENV_* echoes redraw the map
             await until(pilot, lambda: model.env is not None and np.allclose(
                 model.env.bounds, (-0.1, -0.1, 2.54, 2.54), atol=1e-4), 5.0,

@@ -108,7 +108,7 @@ def test_unsigned_and_badly_signed_commands_refused_and_counted(link: Any) -> No
     assert run.sent == [] and run.calls == []
     assert not [m for m in got if m.get_type() == "COMMAND_ACK"]  # dropped, no ACK
     # the harness's own link stats report them
-    bridge.next_heartbeat = 0.0
+    bridge.next_heartbeat_ms = 0
     got = _exchange(bridge, run, gcs, harness, [], plain)
     stats = [m for m in got if m.get_type() == "COVCTL_LINK_STATS"]
     assert stats and (stats[0].radio_unsigned, stats[0].radio_bad_sig) == (2, 2)
@@ -198,3 +198,20 @@ def test_garbage_counted(link: Any) -> None:
     bridge.poll(run)
     assert bridge.counters.datagrams == 1 and bridge.counters.messages == 0
     assert bridge.counters.bad_frames >= 1
+
+
+def test_retransmitted_command_answered_not_repeated(link: Any) -> None:
+    """A retry (confirmation > 0) of the command just carried out gets its ACK
+    again and is not carried out twice; a fresh command (confirmation 0) is."""
+    harness, gcs = link
+    run = FakeRun([FakeRobot(1), FakeRobot(2)])
+    bridge = GcsBridge(harness, [gcs.getsockname()], key=KEY)
+    good = mavlink_dialect.mavlink(255, 190)
+    signing.enable(good, KEY, timestamp=10**12)
+    kill = MOD.MAVLink_command_long_message(HARNESS_SYSID, 1, 31010, 0, 2, 0, 0, 0, 0, 0, 0)
+    retry = MOD.MAVLink_command_long_message(HARNESS_SYSID, 1, 31010, 1, 2, 0, 0, 0, 0, 0, 0)
+    again = MOD.MAVLink_command_long_message(HARNESS_SYSID, 1, 31010, 0, 2, 0, 0, 0, 0, 0, 0)
+    got = _exchange(bridge, run, gcs, harness, [kill, retry, again], good)
+    assert [(m.command, m.result) for m in got if m.get_type() == "COMMAND_ACK"] == \
+        [(31010, 0)] * 3
+    assert run.calls == [("kill", 2), ("kill", 2)]
