@@ -8,7 +8,9 @@ can command the run (protocol/README.md, "Ground station and harness").
   A target of 0 (broadcast) goes to every live robot.
 * The harness is system HARNESS_SYSID (250), component 1, with a HEARTBEAT
   and its own COVCTL_LINK_STATS every simulated second (deterministic, so the
-  run record of a seed stays the same; 1 Hz of wall time at ``--pace 1``).
+  run record of a seed stays the same; 1 Hz of wall time at ``--pace 1``)
+  once it can be commanded (a key) or a ground station has spoken to it; a
+  run without either sends only the robots' telemetry.
   It takes COMMAND_LONG MAV_CMD_USER_1 (kill param2 = 0 / revive param2 = 1
   robot param1), PARAM_SET of HIL_A_N, HIL_A0..15,
   HIL_ENV_N, HIL_ENV_X0..15, HIL_ENV_Y0..15 (staged, echoed by PARAM_VALUE),
@@ -107,6 +109,16 @@ class GcsBridge:
                 ok = False
         return ok
 
+    def _count(self, run: Any, sent: int) -> None:
+        """The harness's own datagrams in the run's UDP totals (run record)."""
+        if hasattr(run, "udp_sent"):
+            run.udp_sent += sent
+        per = getattr(run, "udp_sent_to", None)
+        if isinstance(per, dict):
+            for addr in self._dests():
+                if addr in per:
+                    per[addr] += 1
+
     def _dests(self) -> list[tuple[str, int]]:
         out = list(self.dests)
         if self.gcs_addr is not None and self.gcs_addr not in out:
@@ -115,7 +127,9 @@ class GcsBridge:
 
     def _own(self, run: Any, msg: Any) -> None:
         buf = bytes(msg.pack(self.enc))
+        before = self.counters.sent
         self.send(buf)
+        self._count(run, self.counters.sent - before)
         tlog = getattr(run, "tlog", None)
         if tlog is not None:
             tlog.add(int(getattr(run, "t_ms", 0)) * 1000, buf)
@@ -126,8 +140,9 @@ class GcsBridge:
         if not self.params:
             self._init_params(run)
         t_ms = int(getattr(run, "t_ms", 0))
-        if t_ms >= self.next_heartbeat_ms:  # simulated time: the run record stays
-            self.next_heartbeat_ms = t_ms - t_ms % 1000 + 1000  # the same for a seed
+        announce = self.key is not None or self.counters.datagrams > 0
+        if announce and t_ms >= self.next_heartbeat_ms:  # simulated time: the same
+            self.next_heartbeat_ms = t_ms - t_ms % 1000 + 1000  # run record for a seed
             self._heartbeat(run)
         if self.sock is None:
             return

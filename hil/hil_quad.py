@@ -143,6 +143,9 @@ class QuadHilRun:
         self.tlog = Tlog(out / "mavlink.tlog")
         self.udp_addr = udp
         self.udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if udp else None
+        from hil.gcs_bridge import GcsBridge  # the same socket takes ground-station commands
+
+        self.gcs_bridge = GcsBridge(self.udp, [udp] if udp else [])  # key: main's --gcs-key
         self.udp_sent = 0
         self.udp_errors = 0
         self.robots = [QuadRobot(i + 1, EmulatedCanBus(i + 1, self.cfg.can_bitrate,
@@ -475,6 +478,7 @@ class QuadHilRun:
                 t_s = t_ms / 1000.0
                 while faults and faults[0].at_s * 1000.0 <= t_ms + 1e-9:
                     self._fault(faults.pop(0))
+                self.gcs_bridge.poll(self)  # ground-station commands (hil/gcs_bridge.py)
                 for r in self.robots:
                     if r.alive:
                         r.bus.tick(t_s, tick / 1000.0)
@@ -733,6 +737,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="ROBOT:kill|revive|signal:AT_S[:SIGNAME] (repeatable)")
     ap.add_argument("--udp", default="127.0.0.1:14550",
                     help="udpout endpoint for the telemetry ('' for none)")
+    ap.add_argument("--gcs-key", type=Path, default=None, metavar="FILE",
+                    help="ground-station signing key (64 hex digits): commands on the UDP "
+                    "socket signed with it are taken (hil/gcs_bridge.py); without it none is")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     try:
@@ -753,10 +760,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.udp:
         host, _, port = args.udp.rpartition(":")
         udp = (host, int(port))
+    gcs_key = None
+    if args.gcs_key is not None:
+        try:
+            gcs_key = signing.read_key_file(args.gcs_key)
+        except (OSError, ValueError) as e:
+            print(f"error: --gcs-key {args.gcs_key}: {e} (expected a file of 64 hex digits)",
+                  file=sys.stderr)
+            return 2
     out = args.out or Path("runs") / f"hil-{sc.name}"
     try:
         run = QuadHilRun(sc, out, seed, steps, binary=args.binary, faults=args.fault, udp=udp,
                          progress=not args.no_progress)
+        run.gcs_bridge.key = gcs_key
         res = run.run()
     except (HilSetupError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -299,3 +299,61 @@ def test_console_short_live_session(tmp_path: Path) -> None:
     assert ("request_kill", 5) in [(e.get("event"), e.get("robot"))
                                    for e in summary["nodes"]["events"]]
     assert [r["alive"] for r in summary["robots"]].count(False) == 1
+
+
+def test_console_with_the_quad_hil(tmp_path: Path) -> None:
+    """The quad-rotor HIL (hil/hil_quad.py, same bridge): three cameras with
+    their fields of view on the map, a signed ARM_DISARM answered, and what
+    that harness does not offer (kill through system 250) refused with the
+    reason on screen."""
+    key_file = tmp_path / "gcs.key"
+    signing.write_key_file(key_file)
+    port = _free_port()
+    run_dir = tmp_path / "quad"
+    hil = [sys.executable, "-m", "hil.hil_quad", "--steps", "150", "--out", str(run_dir),
+           "--udp", f"127.0.0.1:{port}", "--gcs-key", str(key_file), "--no-progress"]
+    conn = connection.open_endpoint(connection.parse(f"udpin:127.0.0.1:{port}"))
+    model = SwarmModel()
+    app = Console(model, Link(conn, model, key=read_key(key_file)), ack_timeout_s=0.5,
+                  retries=1)
+    proc = subprocess.Popen(hil, cwd=REPO, env={**os.environ, "MAVLINK20": "1"},
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    seen: dict[str, str] = {}
+
+    async def wait(pilot: Pilot[None], cond: Callable[[], bool], timeout: float,
+                   what: str) -> None:
+        t0 = time.monotonic()
+        while not cond():
+            if time.monotonic() - t0 > timeout:
+                raise AssertionError(f"not achieved within {timeout} s: {what}")
+            await pilot.pause(0.05)
+
+    async def drive() -> None:
+        async with app.run_test(size=(160, 48)) as pilot:
+            await wait(pilot, lambda: len(model.robots) >= 3 and model.env is not None
+                       and all(r.is_quad and r.z is not None for r in model.robots.values()),
+                       30.0, "3 quad-rotors with their height, and the environment")
+            # the run goes at ~15x real time: the pilot's key presses wait for
+            # the process to go idle, which the reader thread never lets it,
+            # so the commands go in through the command line's handler
+            for text in ("disarm 2", "kill 3"):
+                app.run_command(text)
+                await wait(pilot, lambda: not app.commands.pending, 5.0, f"answer to {text}")
+            app.redraw(force=True)
+            await pilot.pause(0.1)
+            seen["log"] = "\n".join(o.text for o in app.commands.log)
+            seen["map"] = app.query_one("#map", RowsView).plain
+            seen["table"] = app.query_one("#table", RowsView).plain
+
+    try:
+        asyncio.run(drive())
+    finally:
+        proc.kill()
+        proc.communicate(timeout=30)
+    assert "disarm robot 2: COMMAND_ACK ACCEPTED" in seen["log"]
+    assert "kill robot 3: COMMAND_ACK UNSUPPORTED (refused: not supported by the receiver)" \
+        in seen["log"]
+    assert mapview.FOV in seen["map"]
+    assert all(g in seen["map"] for g in "123")
+    rows = seen["table"].splitlines()
+    assert len(rows) == 4 and all(", z " in r for r in rows[1:])
