@@ -19,22 +19,13 @@ import numpy.typing as npt
 from shapely.geometry import Point, Polygon
 
 from hil.coverage_params import MAX_BASIS, MAX_ENV_VERTS, CoverageParams, Weighting
+from hil.scenario_reader import SCENARIO_DIR as SCENARIO_DIR
+from hil.scenario_reader import Reader, ScenarioError, read_file
 
 if TYPE_CHECKING:
     from hil.scenario_camera import CameraScenario
 
-SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 FArray = npt.NDArray[np.float64]
-
-
-class ScenarioError(ValueError):
-    """A scenario file is malformed; the message names file, field and expectation."""
-
-    def __init__(self, path: Path | str, fieldname: str, expected: str) -> None:
-        super().__init__(f"{path}: field '{fieldname}': expected {expected}")
-        self.path = str(path)
-        self.field = fieldname
-        self.expected = expected
 
 
 @dataclass(frozen=True)
@@ -163,84 +154,16 @@ _FAULT_KEYS = {"robot", "action", "at_s", "signal"}
 _LIGHT_KEYS = {"x", "y", "height", "intensity"}
 
 
-class _Reader:
+class _Reader(Reader):
     def __init__(self, path: Path, data: dict[str, Any]) -> None:
-        self.path = path
-        self.data = data
-
-    def err(self, name: str, expected: str) -> ScenarioError:
-        return ScenarioError(self.path, name, expected)
-
-    def section(self, name: str, required: bool = True) -> dict[str, Any]:
-        sec = self.data.get(name)
-        if sec is None:
-            if required:
-                raise self.err(name, "a [" + name + "] table")
-            return {}
-        if not isinstance(sec, dict):
-            raise self.err(name, "a table")
-        unknown = set(sec) - _SECTIONS[name]
-        if unknown:
-            raise self.err(f"{name}.{sorted(unknown)[0]}",
-                           f"one of {sorted(_SECTIONS[name])} (unknown key)")
-        return sec
-
-    def number(self, sec: dict[str, Any], secname: str, key: str, *, default: float | None = None,
-               lo: float | None = None, lo_open: bool = False, hi: float | None = None) -> float:
-        name = f"{secname}.{key}" if secname else key
-        if key not in sec:
-            if default is None:
-                raise self.err(name, "a number (missing)")
-            return default
-        v = sec[key]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise self.err(name, f"a finite number, got {v!r}")
-        if lo is not None and (v < lo or (lo_open and v <= lo)):
-            raise self.err(name, f"a number {'>' if lo_open else '>='} {lo}, got {v}")
-        if hi is not None and v > hi:
-            raise self.err(name, f"a number <= {hi}, got {v}")
-        return float(v)
-
-    def integer(self, sec: dict[str, Any], secname: str, key: str, *, default: int | None = None,
-                lo: int | None = None, hi: int | None = None) -> int:
-        name = f"{secname}.{key}" if secname else key
-        if key not in sec:
-            if default is None:
-                raise self.err(name, "an integer (missing)")
-            return default
-        v = sec[key]
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise self.err(name, f"an integer, got {v!r}")
-        if lo is not None and v < lo:
-            raise self.err(name, f"an integer >= {lo}, got {v}")
-        if hi is not None and v > hi:
-            raise self.err(name, f"an integer <= {hi}, got {v}")
-        return v
-
-    def points(self, v: Any, name: str, min_len: int = 1) -> FArray:
-        try:
-            a = np.asarray(v, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise self.err(name, "a list of [x, y] pairs") from None
-        if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < min_len or not np.isfinite(a).all():
-            raise self.err(name, f"a list of at least {min_len} finite [x, y] pairs")
-        return a
+        super().__init__(path, data, _SECTIONS)
 
 
 def load(name_or_path: str | Path) -> CoverageScenario | CameraScenario:
     """Load a scenario by name (``swarmbot-sim16``) or path, validating it all;
     ``algorithm = "camera"`` files (Algorithm 2) are read by
     hil/scenario_camera.py."""
-    path = Path(name_or_path)
-    if not path.suffix:
-        path = SCENARIO_DIR / f"{name_or_path}.toml"
-    if not path.exists():
-        known = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
-        raise ScenarioError(path, "(file)", f"an existing scenario file; known: {known}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(path, "(syntax)", f"valid TOML ({e})") from None
+    path, data = read_file(name_or_path)
     if data.get("algorithm") == "camera":
         from hil import scenario_camera
 

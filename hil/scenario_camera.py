@@ -22,7 +22,6 @@ Layout (SI units; East-North-Up; see hil/scenarios/quad3-failures.toml)::
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,7 +33,8 @@ from shapely.ops import unary_union
 
 from hil.reference.camera import Discretisation, StepRule
 from hil.reference.camera_model import Camera, CircularFov, Environment, Importance
-from hil.scenario import FAULT_ACTIONS, Fault, ScenarioError
+from hil.scenario import FAULT_ACTIONS, Fault
+from hil.scenario_reader import Reader, read_file
 
 FArray = npt.NDArray[np.float64]
 MAX_POLYS = 4
@@ -115,87 +115,14 @@ class CameraScenario:
         return "camera"
 
 
-class _Reader:
+class _Reader(Reader):
     def __init__(self, path: Path, data: dict[str, Any]) -> None:
-        self.path = path
-        self.data = data
-
-    def err(self, name: str, expected: str) -> ScenarioError:
-        return ScenarioError(self.path, name, expected)
-
-    def section(self, name: str, required: bool = True) -> dict[str, Any]:
-        sec = self.data.get(name)
-        if sec is None:
-            if required:
-                raise self.err(name, f"a [{name}] table (missing)")
-            return {}
-        if not isinstance(sec, dict):
-            raise self.err(name, "a table")
-        unknown = set(sec) - _SECTIONS[name]
-        if unknown:
-            raise self.err(f"{name}.{sorted(unknown)[0]}",
-                           f"one of {sorted(_SECTIONS[name])} (unknown key)")
-        return sec
-
-    def number(self, sec: dict[str, Any], secname: str, key: str, *, default: float | None = None,
-               lo: float | None = None, lo_open: bool = False, hi: float | None = None,
-               hi_open: bool = False) -> float:
-        name = f"{secname}.{key}" if secname else key
-        if key not in sec:
-            if default is None:
-                raise self.err(name, "a number (missing)")
-            return default
-        v = sec[key]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise self.err(name, f"a finite number, got {v!r}")
-        if lo is not None and (v < lo or (lo_open and v <= lo)):
-            raise self.err(name, f"a number {'>' if lo_open else '>='} {lo}, got {v}")
-        if hi is not None and (v > hi or (hi_open and v >= hi)):
-            raise self.err(name, f"a number {'<' if hi_open else '<='} {hi}, got {v}")
-        return float(v)
-
-    def integer(self, sec: dict[str, Any], secname: str, key: str, *, default: int | None = None,
-                lo: int | None = None, hi: int | None = None) -> int:
-        name = f"{secname}.{key}" if secname else key
-        if key not in sec:
-            if default is None:
-                raise self.err(name, "an integer (missing)")
-            return default
-        v = sec[key]
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise self.err(name, f"an integer, got {v!r}")
-        if lo is not None and v < lo:
-            raise self.err(name, f"an integer >= {lo}, got {v}")
-        if hi is not None and v > hi:
-            raise self.err(name, f"an integer <= {hi}, got {v}")
-        return v
-
-    def array(self, v: Any, name: str, width: int, min_len: int = 1) -> FArray:
-        what = "[x, y]" if width == 2 else "[x, y, z]"
-        try:
-            a = np.asarray(v, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise self.err(name, f"a list of {what} lists") from None
-        if a.ndim != 2 or a.shape[1] != width or a.shape[0] < min_len \
-                or not np.isfinite(a).all():
-            raise self.err(name, f"a list of at least {min_len} finite {what} lists")
-        return a
+        super().__init__(path, data, _SECTIONS)
 
 
 def load(name_or_path: str | Path) -> CameraScenario:
     """Load an Algorithm 2 scenario by name or path, validating it all."""
-    from hil.scenario import SCENARIO_DIR
-
-    path = Path(name_or_path)
-    if not path.suffix:
-        path = SCENARIO_DIR / f"{name_or_path}.toml"
-    if not path.exists():
-        known = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
-        raise ScenarioError(path, "(file)", f"an existing scenario file; known: {known}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(path, "(syntax)", f"valid TOML ({e})") from None
+    path, data = read_file(name_or_path)
     return parse(path, data)
 
 
