@@ -105,7 +105,7 @@ check-float: $(BUILD)/cortex-m3/libcovctl.a $(BUILD)/arm7tdmi/libcovctl.a
 # ---------------------------------------------------------------- tests
 test: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m ruff check hil ground_station tests tools
-	$(PY) -m mypy hil tools
+	$(PY) -m mypy hil tools ground_station
 	$(PY) -m pytest -q
 
 test-slow: $(STAMP_DEPS) $(STAMP_VENV) firmware
@@ -113,7 +113,7 @@ test-slow: $(STAMP_DEPS) $(STAMP_VENV) firmware
 
 lint: $(STAMP_VENV)
 	$(PY) -m ruff check hil ground_station tests tools
-	$(PY) -m mypy hil tools
+	$(PY) -m mypy hil tools ground_station
 
 # ---------------------------------------------------------------- main job
 demo: $(STAMP_DEPS) $(STAMP_VENV) firmware
