@@ -4,8 +4,10 @@ model from messages, command planning and ACK tracking, map glyph placement."""
 from __future__ import annotations
 
 import math
+import os
 import struct
 import time
+import tty
 from pathlib import Path
 
 import numpy as np
@@ -362,3 +364,26 @@ def test_replay_speed(tmp_path: Path) -> None:
         took = time.monotonic() - w0
         assert len(stamps) == 11 and stamps[-1] - stamps[0] == pytest.approx(1.0)
         assert want <= took < want + 0.08
+
+
+def test_serial_link_over_a_pty() -> None:
+    """A serial connection string (device,baud) opens through pymavlink and
+    carries MAVLink both ways (a pty stands in for the radio)."""
+    master, slave = os.openpty()
+    tty.setraw(master)
+    name = os.ttyname(slave)
+    try:
+        conn = connection.open_endpoint(connection.parse(f"{name},57600"))
+        robot = mavlink_dialect.mavlink(7, 1)
+        os.write(master, bytes(MOD.MAVLink_heartbeat_message(10, 8, 128, 0, 4, 3).pack(robot)))
+        msg = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
+        assert msg is not None and msg.get_srcSystem() == 7
+        conn.mav.send(MOD.MAVLink_command_long_message(7, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+        time.sleep(0.1)
+        got = mavlink_dialect.mavlink(7, 1).parse_buffer(os.read(master, 4096)) or []
+        assert [(m.get_type(), m.command, m.get_srcSystem()) for m in got] == \
+            [("COMMAND_LONG", 400, 255)]
+        conn.close()
+    finally:
+        os.close(master)
+        os.close(slave)
