@@ -52,10 +52,17 @@ $(STAMP_DEPS): tools/install-deps.sh
 
 deps: $(STAMP_DEPS)
 
-$(STAMP_VENV): pyproject.toml
+# MAVProxy for the console's interoperability test: installed without its
+# declared dependencies, which pull in opencv-python and vtk (about 1 GB) for
+# GUI modules the test does not load; its link module needs only pymavlink,
+# pyserial and numpy, pinned in pyproject.toml.
+MAVPROXY = MAVProxy==1.8.75
+
+$(STAMP_VENV): pyproject.toml Makefile
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@$(PY) -m pip install -q --upgrade pip >/dev/null
 	@$(PY) -m pip install -q -e '.[dev]'
+	@$(PY) -m pip install -q --no-deps '$(MAVPROXY)'
 	@touch $@
 
 venv: $(STAMP_VENV)
