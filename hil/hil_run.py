@@ -39,6 +39,7 @@ timeseries.csv/.npz, shadow.csv, mavlink.tlog, can.asc and PNG figures.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import select
@@ -74,7 +75,7 @@ from hil.run_record import write_csv, write_summary
 from hil.sensor_camera import OverheadCamera
 from hil.sensor_ir import IrRing
 from hil.sensor_light import LightSensor, TrueField
-from hil.shadow import ShadowCheck, params_from_node
+from hil.shadow import SHADOW_PARAM_PREFIXES, ShadowCheck, params_from_node
 from hil.supervisor import NODE_BINARY, NodeReport, Supervisor
 from hil.world_unicycle import UnicycleWorld
 
@@ -114,6 +115,8 @@ class Robot:
     phi_seq: int = 0
     odom_seq: int = 0
     starts: int = 0
+    pversion: int = 0  # bumped by every PARAM_VALUE the shadow check depends on
+    shadow_pversion: int = 0  # the version the shadow check has
 
 
 @dataclass
@@ -410,6 +413,8 @@ class HilRun:
                     k2: v for k2, v in m.to_dict().items() if k2 != "mavpackettype"}
             if name == "PARAM_VALUE":
                 r.params[m.param_id] = float(m.param_value)
+                if m.param_id.startswith(SHADOW_PARAM_PREFIXES):
+                    r.pversion += 1
 
     def _configured(self) -> None:
         """The parameters in force on the nodes, from their echoes, for the
@@ -630,6 +635,14 @@ class HilRun:
         msgs = self._collect(pending, lambda m: m.get_type() == "SYSTEM_TIME"
                              and m.time_boot_ms == t_ms, "tick")
         for rid, got in msgs.items():
+            r = self.robots[rid - 1]
+            if r.pversion != r.shadow_pversion and self.shadow.params is not None:
+                # the node's parameters changed (an operator's PARAM_SET, a
+                # reconfiguration): its steps from now on are checked with them
+                r.shadow_pversion = r.pversion
+                # (a part-staged change raises: the old ones stay until it completes)
+                with contextlib.suppress(KeyError, ValueError):
+                    self.shadow.node_params(rid, params_from_node(r.params))
             self.shadow.feed(rid, got, t_s)
 
     def _params_known(self, r: Robot) -> None:

@@ -67,6 +67,20 @@ def params_from_node(values: dict[str, float]) -> CoverageParams:
     )
 
 
+#: PARAM_VALUE names whose change changes what the shadow check computes
+SHADOW_PARAM_PREFIXES = ("COV_", "ENV_", "BAS_")
+
+
+def same_params(p: CoverageParams, q: CoverageParams) -> bool:
+    """Field-wise equality (the arrays exactly)."""
+    return (p.env.shape == q.env.shape and bool(np.array_equal(p.env, q.env))
+            and p.mu.shape == q.mu.shape and bool(np.array_equal(p.mu, q.mu))
+            and bool(np.array_equal(p.sigma, q.sigma)) and p.gamma == q.gamma
+            and p.zeta == q.zeta and p.a_min == q.a_min and p.pitch == q.pitch
+            and p.weighting == q.weighting and p.forget_shift == q.forget_shift
+            and p.integration == q.integration)
+
+
 @dataclass
 class Deviation:
     robot: int
@@ -126,6 +140,7 @@ class ShadowError(RuntimeError):
 
 _RESULT_FIELDS = ("states", "last_step", "deviations", "records", "skipped_rc", "ambiguous",
                   "incomplete", "restarts", "failures")
+_STATE_FIELDS = ("states", "last_step", "robot_params")
 
 
 class ShadowCheck:
@@ -134,6 +149,10 @@ class ShadowCheck:
     def __init__(self, params: CoverageParams | None = None,
                  background: bool | None = None) -> None:
         self._params = params
+        # a node whose parameters differ from the run's (an operator's
+        # PARAM_SET of a gain, say): the ones that node echoed
+        self.robot_params: dict[int, CoverageParams] = {}
+        self.param_changes = 0  # times a node's parameters in force changed mid-run
         self.states: dict[int, ref.RobotState] = {}
         self.last_step: dict[int, int] = {}
         self._deviations: list[Deviation] = []
@@ -158,6 +177,22 @@ class ShadowCheck:
         self._sync()
         self._params = p
 
+    def node_params(self, robot: int, p: CoverageParams) -> None:
+        """The parameters now in force on one node (from its PARAM_VALUE
+        echoes): its later steps are checked with them.  Takes effect in
+        order with the steps fed so far."""
+        now = self.robot_params.get(robot, self._params)
+        if now is not None and same_params(now, p):
+            return
+        self.param_changes += 1
+        if self._params is not None and same_params(self._params, p):
+            self.robot_params.pop(robot, None)
+        else:
+            self.robot_params[robot] = p
+        self.flush()
+        if self._worker is not None:
+            self._send(("params", robot, self.robot_params.get(robot)))
+
     @property
     def deviations(self) -> list[Deviation]:
         self._sync()
@@ -169,9 +204,10 @@ class ShadowCheck:
         return self._records
 
     def state(self, robot: int) -> ref.RobotState:
-        assert self._params is not None
+        p = self.robot_params.get(robot, self._params)
+        assert p is not None
         if robot not in self.states:
-            self.states[robot] = ref.RobotState.initial(self._params)
+            self.states[robot] = ref.RobotState.initial(p)
         return self.states[robot]
 
     # ------------------------------------------------------------ input
@@ -202,8 +238,7 @@ class ShadowCheck:
             self._worker = subprocess.Popen(
                 [sys.executable, "-m", "hil.shadow", "--worker"], stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE, close_fds=True, cwd=REPO)
-            self._send(("start", self._params, {k: getattr(self, k) for k in
-                                                ("states", "last_step")}))
+            self._send(("start", self._params, {k: getattr(self, k) for k in _STATE_FIELDS}))
         self._send(("feed", self._batch))
         self._batch = []
 
@@ -257,7 +292,7 @@ class ShadowCheck:
             w.wait()
 
     def _step(self, robot: int, st: Any, msgs: list[Any], t_s: float) -> None:
-        p = self._params
+        p = self.robot_params.get(robot, self._params)
         assert p is not None
         k = int(st.step)
         if k <= self.last_step.get(robot, 0):
@@ -350,6 +385,7 @@ class ShadowCheck:
             "incomplete_telemetry_steps": self.incomplete,
             "failed_steps_rc": self.skipped_rc,
             "restarts_seen": self.restarts,
+            "node_param_changes": self.param_changes,
             "tolerances": {"centroid_m": CENTROID_TOL_M, "a_hat_rel": A_HAT_REL_TOL,
                            "a_hat_abs": A_HAT_ABS_TOL, "area_rel": AREA_REL_TOL},
             "passed": self.passed,
@@ -370,7 +406,13 @@ def _worker(inp: IO[bytes], out: IO[bytes]) -> int:
                 return 1  # the harness went away without asking for the results
             if msg[0] == "start":
                 sc._params = msg[1]
-                sc.states, sc.last_step = msg[2]["states"], msg[2]["last_step"]
+                for k in _STATE_FIELDS:
+                    setattr(sc, k, msg[2][k])
+            elif msg[0] == "params":
+                if msg[2] is None:
+                    sc.robot_params.pop(msg[1], None)
+                else:
+                    sc.robot_params[msg[1]] = msg[2]
             elif msg[0] == "feed":
                 for robot, msgs, t_s in msg[1]:
                     sc._feed_now(robot, msgs, t_s)

@@ -798,3 +798,29 @@ def test_light16_long_run(tmp_path: Path) -> None:
     assert m["cost_final"] < 0.6 * m["cost_initial"]
     # disagreement grows, then falls as the parameters tend to consensus (Fig. 5-4b)
     assert m["disagreement_final"] < 0.6 * m["disagreement_max"]
+
+
+def _gain_change(run: HilRun) -> None:
+    """An operator's signed PARAM_SET of one node's learning gain."""
+    msg = run.mod.MAVLink_param_set_message(3, 1, b"COV_GAMMA", 0.2,
+                                            run.mod.MAV_PARAM_TYPE_REAL32)
+    run._send(run.robots[2], msg, signed=True)
+
+
+def test_a_gain_changed_mid_run_is_shadow_checked_with_the_new_gain(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The node echoes the new COV_GAMMA; its later steps are re-run with it
+    (and only its own), so the check still passes.  Without following the
+    node's parameters the same run fails: the check can tell."""
+    from hil.shadow import ShadowCheck
+
+    res = _hooked(_scenario(6), tmp_path / "gain", 12, {2000: _gain_change})
+    rc = res.summary["reference_check"]
+    assert res.exit_code == 0 and rc["passed"], json.dumps(rc, indent=1)
+    assert rc["node_param_changes"] == 1
+    assert rc["steps_compared"] == 6 * 12 and rc["failures"] == 0
+
+    monkeypatch.setattr(ShadowCheck, "node_params", lambda self, robot, p: None)
+    res = _hooked(_scenario(6), tmp_path / "gain-ignored", 12, {2000: _gain_change})
+    rc = res.summary["reference_check"]
+    assert res.exit_code == 1 and not rc["passed"] and rc["failures"] > 0
