@@ -340,6 +340,27 @@ class QuadHilRun:
             ev["ignored"] = "robot already " + ("up" if r.alive else "down")
         self.events.append(ev)
 
+    # ------------------------------------------------------------ console requests
+    def request_kill(self, robot: int) -> None:
+        """The console's kill (hil/gcs_bridge.py calls it between ticks): the
+        node is killed before this tick's inputs, as a scheduled kill is."""
+        self._request(robot, "kill")
+
+    def request_revive(self, robot: int) -> None:
+        """The console's revive: the node starts again, configured from the
+        scenario before its first step."""
+        self._request(robot, "revive")
+
+    def _request(self, robot: int, action: str) -> None:
+        if isinstance(robot, bool) or not isinstance(robot, int) \
+                or not 1 <= robot <= len(self.robots):
+            raise ValueError(f"robot: expected 1..{len(self.robots)}, got {robot!r}")
+        r = self.robots[robot - 1]
+        if (action == "kill") != r.alive:
+            raise ValueError(f"robot {robot} is already {'down' if action == 'kill' else 'up'}")
+        self._fault(scen.Fault(robot, action, self.t_ms / 1000.0))
+        self.events[-1]["event"] = f"request_{action}"
+
     # ------------------------------------------------------------ io
     def _send(self, r: QuadRobot, msg: Any, control: bool = False,
               signed: bool = False) -> None:

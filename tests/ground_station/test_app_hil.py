@@ -303,9 +303,10 @@ def test_console_short_live_session(tmp_path: Path) -> None:
 
 def test_console_with_the_quad_hil(tmp_path: Path) -> None:
     """The quad-rotor HIL (hil/hil_quad.py, same bridge): three cameras with
-    their fields of view on the map, a signed ARM_DISARM answered, and what
-    that harness does not offer (kill through system 250) refused with the
-    reason on screen."""
+    their fields of view on the map, a signed ARM_DISARM answered, a kill
+    through the harness (system 250) accepted, a second one refused with the
+    reason, and what that harness does not offer (a sensory change: the
+    quad-rotors' phi is compiled in) refused with the reason on screen."""
     key_file = tmp_path / "gcs.key"
     signing.write_key_file(key_file)
     port = _free_port()
@@ -336,7 +337,7 @@ def test_console_with_the_quad_hil(tmp_path: Path) -> None:
             # the run goes at ~15x real time: the pilot's key presses wait for
             # the process to go idle, which the reader thread never lets it,
             # so the commands go in through the command line's handler
-            for text in ("disarm 2", "kill 3"):
+            for text in ("disarm 2", "kill 3", "kill 3", "sensory 1 1 1"):
                 app.run_command(text)
                 await wait(pilot, lambda: not app.commands.pending, 5.0, f"answer to {text}")
             app.redraw(force=True)
@@ -351,8 +352,12 @@ def test_console_with_the_quad_hil(tmp_path: Path) -> None:
         proc.kill()
         proc.communicate(timeout=30)
     assert "disarm robot 2: COMMAND_ACK ACCEPTED" in seen["log"]
-    assert "kill robot 3: COMMAND_ACK UNSUPPORTED (refused: not supported by the receiver)" \
-        in seen["log"]
+    log = seen["log"].splitlines()
+    kills = [x for x in log if x.startswith("kill robot 3: COMMAND_ACK")]
+    assert kills[0] == "kill robot 3: COMMAND_ACK ACCEPTED"
+    assert kills[1].startswith("kill robot 3: COMMAND_ACK DENIED")  # it is down already
+    assert "apply sensory a: COMMAND_ACK UNSUPPORTED (refused: not supported by the receiver)" \
+        in log
     assert mapview.FOV in seen["map"]
     assert all(g in seen["map"] for g in "123")
     rows = seen["table"].splitlines()

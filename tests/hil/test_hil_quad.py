@@ -485,3 +485,37 @@ def test_vicon_latency_dropout_and_relay_probability() -> None:
     relay = NeighbourRelay(comm_range=1.5, seed=3)
     assert relay.p_link(0.0) == 1.0 and relay.p_link(0.75) == 0.5 and relay.p_link(2.0) == 0.0
     assert NeighbourRelay().p_link(100.0) == 1.0
+
+
+def test_console_kill_and_revive_requests(tmp_path: Path) -> None:
+    """request_kill / request_revive (what hil/gcs_bridge.py calls for the
+    console): applied before that tick's inputs, the revived node configured
+    again, a request for a robot that is already down or up refused."""
+
+    sc = replace(scam.load("quad3-failures"), steps=6)
+    calls = {2000: lambda q: q.request_kill(1), 4000: lambda q: q.request_revive(1)}
+    refused: list[str] = []
+
+    q = QuadHilRun(sc, tmp_path / "req", 1, 6, binary=quad_binary(), progress=False, udp=None)
+    poll = q.gcs_bridge.poll
+
+    def hook(run: QuadHilRun) -> None:
+        if run.t_ms in calls:
+            calls[run.t_ms](run)
+            for bad in (lambda: run.request_kill(1) if run.t_ms == 2000 else run.request_revive(1),
+                        lambda: run.request_kill(9)):
+                with pytest.raises(ValueError) as e:
+                    bad()
+                refused.append(str(e.value))
+        poll(run)
+
+    q.gcs_bridge.poll = hook  # type: ignore[method-assign]
+    s = q.run().summary
+    assert [(e["robot"], e["event"], e["t_s"]) for e in s["nodes"]["events"]] == [
+        (1, "request_kill", 2.0), (1, "request_revive", 4.0)]
+    assert refused == ["robot 1 is already down", "robot: expected 1..3, got 9",
+                       "robot 1 is already up", "robot: expected 1..3, got 9"]
+    r = {x["id"]: x for x in s["robots"]}
+    assert r[1]["starts"] == 2 and r[1]["alive"] and r[1]["steps"] == 2 + 3
+    assert s["nodes"]["params_set"] == 4 * 21  # the revived node configured again
+    assert s["reference_check"]["passed"]
