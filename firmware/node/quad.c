@@ -170,11 +170,11 @@ typedef struct {
 
 static void indexed_name(char name[17], const char *prefix, unsigned k)
 {
-    size_t len = 0;
-    while (prefix[len] != '\0' && len < 12U) {
-        name[len] = prefix[len];
-        len++;
-    }
+    size_t len;
+    /* at most 12 characters of the prefix: room for two digits and the terminator */
+    memset(name, 0, 17U);
+    (void)strncpy(name, prefix, 12U);
+    len = strlen(name);
     if (k >= 10U) {
         name[len++] = (char)('0' + (char)(k / 10U));
     }
