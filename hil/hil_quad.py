@@ -33,8 +33,6 @@ import argparse
 import math
 import os
 import select
-import signal
-import socket
 import sys
 import time
 from collections.abc import Sequence
@@ -42,7 +40,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import can
 import numpy as np
 import numpy.typing as npt
 
@@ -51,23 +48,32 @@ from hil import scenario_camera as scam
 from hil.camera_core import CameraProblem, quantise_problem
 from hil.camera_figures import cost_over_time, fields_of_view
 from hil.fc_board import FlightController
-from hil.hil_run import UDP_DEFAULT, HilResult, HilSetupError, Tlog, _fault_arg
 from hil.link_can import EmulatedCanBus
 from hil.link_serial import PtyLink
+from hil.lockstep import (
+    ACK_TIMEOUT_S,
+    UDP_DEFAULT,
+    Endpoint,
+    HilResult,
+    HilSetupError,
+    LinkedRobot,
+    Lockstep,
+    fault_arg,
+    parse_endpoints,
+)
 from hil.progress import Progress
-from hil.protocol import mavlink_dialect, ned, signing
+from hil.protocol import ned, signing
 from hil.qformat import FX_ONE
 from hil.reference.camera import StepRule, cost_grid, covered_fraction
 from hil.reference.camera_model import Environment
 from hil.run_record import write_csv, write_summary
 from hil.sensor_vicon import NeighbourRelay, Vicon, ViconFix
 from hil.shadow_camera import CameraShadow
-from hil.supervisor import REPO, NodeReport, Supervisor
+from hil.supervisor import REPO
 from hil.world_quad import AttitudeCommand, QuadWorld
 
 FArray = npt.NDArray[np.float64]
 QUAD_BINARY = REPO / "build" / "node" / "host" / "quad"
-ACK_TIMEOUT_S = 10.0
 SIGNING_TIMESTAMP0 = 10**11  # the harness's first signing timestamp (10 us units)
 PARAM_TIMEOUT_S = 10.0
 # What the quad node compiles in (firmware/node/quad.c qd_camera_config).
@@ -82,15 +88,11 @@ RULE_PARAMS = {"gain": "CAM_GAIN", "max_step": "CAM_MAX_STEP", "max_yaw_step": "
                "gain_max": "CAM_GAIN_MAX"}
 
 
-@dataclass
-class QuadRobot:
-    rid: int
-    bus: EmulatedCanBus
+@dataclass(kw_only=True)
+class QuadRobot(LinkedRobot):
+    """One quad-rotor's harness-side state: its links and flight controller."""
+
     fc: FlightController
-    radio: PtyLink | None = None
-    alive: bool = False
-    starts: int = 0
-    params: dict[str, float] = field(default_factory=dict)
     statustext: list[str] = field(default_factory=list)
 
 
@@ -99,10 +101,10 @@ def fxq(v: float) -> float:
     return round(v * FX_ONE) / FX_ONE
 
 
-class QuadHilRun:
+class QuadHilRun(Lockstep[QuadRobot]):
     def __init__(self, sc: scam.CameraScenario, out: Path, seed: int, steps: int, *,
                  binary: Path = QUAD_BINARY, faults: Sequence[scen.Fault] = (),
-                 udp: tuple[str, int] | None = UDP_DEFAULT, progress: bool = True,
+                 udp: Endpoint | Sequence[Endpoint] | None = UDP_DEFAULT, progress: bool = True,
                  extra_args: dict[int, Sequence[str]] | None = None,
                  cost_stride: int = 1) -> None:
         self.sc = sc
@@ -116,19 +118,8 @@ class QuadHilRun:
         self.progress_on = progress
         out.mkdir(parents=True, exist_ok=True)
         self._check_node_problem()
-        self.mod = mavlink_dialect.load()
-        self.gcs = mavlink_dialect.mavlink(255, 190)
-        # commands (PARAM_SET) are signed with the run's key, derived from its
-        # seed so that the same seed gives the same bytes on the wire
-        self.key = signing.key_from_passphrase(f"covctl hil run {seed}")
-        self.key_file = out / "nodes" / "run.key"
-        self.gcs_cmd = mavlink_dialect.mavlink(255, 190)
-        signing.enable(self.gcs_cmd, self.key, timestamp=SIGNING_TIMESTAMP0)
-        self.sup = Supervisor(out, binary=binary, extra_args=dict(extra_args or {}))
-        signing.write_key_file(self.key_file, self.key)
         n = sc.n_robots
-        for i in range(n):  # a run begins with blank node storage (signing timestamps)
-            (out / "nodes" / f"robot{i + 1}.nv").unlink(missing_ok=True)
+        self._init_links(out, seed, n, binary, extra_args, udp)
         self.world = QuadWorld(pos=sc.start[:, :3].copy(), yaw=sc.start[:, 3].copy(),
                                drag=sc.drag, hover=sc.hover,
                                velocity_noise_std=sc.velocity_noise_std, seed=seed)
@@ -138,35 +129,18 @@ class QuadHilRun:
                            self.cfg.vicon_latency_ms, self.cfg.vicon_dropout, seed)
         self.relay = NeighbourRelay(sc.comm_range, seed)
         self.latest: dict[int, ViconFix] = {}
-        self.can_log_path = out / "can.asc"
-        self.can_log = can.ASCWriter(str(self.can_log_path))
-        self.tlog = Tlog(out / "mavlink.tlog")
-        self.udp_addr = udp
-        self.udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if udp else None
-        from hil.gcs_bridge import GcsBridge  # the same socket takes ground-station commands
-
-        self.gcs_bridge = GcsBridge(self.udp, [udp] if udp else [])  # key: main's --gcs-key
-        self.udp_sent = 0
-        self.udp_errors = 0
-        self.robots = [QuadRobot(i + 1, EmulatedCanBus(i + 1, self.cfg.can_bitrate,
-                                                       loss=self.cfg.can_loss, seed=seed,
-                                                       listener=self.can_log),
-                                 FlightController(i + 1)) for i in range(n)]
+        self.robots = [QuadRobot(rid=i + 1, bus=EmulatedCanBus(i + 1, self.cfg.can_bitrate,
+                                                               loss=self.cfg.can_loss, seed=seed,
+                                                               listener=self.can_log),
+                                 fc=FlightController(i + 1)) for i in range(n)]
         self.problem = quantise_problem(sc.env, sc.camera, sc.phi, sc.disc, sc.rule)
         self.shadow = CameraShadow()
-        self.node_link_stats: dict[int, dict[str, Any]] = {}
-        self.events: list[dict[str, Any]] = []
-        self.crashes: list[NodeReport] = []
         self.removals: list[tuple[float, int]] = []
         self.tick_times: list[float] = []
         self.tick_poses: list[FArray] = []
         self.tick_present: list[list[bool]] = []
         self.h_t: list[float] = []
         self.h: list[float] = []
-        self.t_ms = 0
-        self.sent_by_type: dict[str, int] = {}
-        self.recv_by_type: dict[str, int] = {}
-        self.radio_totals: dict[str, int] = {}
         self.params_set = 0
         self.node_problem: CameraProblem | None = None
 
@@ -227,8 +201,9 @@ class QuadHilRun:
                 if not self.sup.alive(r.rid):
                     break
                 continue
-            for m in r.radio.read():
-                self._recv(r, m)
+            answer = r.radio.read()
+            self._record(r, answer)
+            for m in answer:
                 if m.get_type() == "PARAM_VALUE":
                     n_total = int(m.param_count)
                     if m.param_id in last and m.param_id not in echoes:
@@ -303,8 +278,7 @@ class QuadHilRun:
                     return  # the next tick's poll reports it
                 continue
             got = r.radio.read()
-            for m in got:
-                self._recv(r, m)
+            self._record(r, got)
             if any(m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == t_ms for m in got):
                 return
 
@@ -314,31 +288,6 @@ class QuadHilRun:
         r.bus.disconnect()
         self.world.remove(r.rid - 1)
         self.removals.append((self.t_ms / 1000.0, r.rid))
-
-    def _crashed(self, rep: NodeReport) -> None:
-        r = self.robots[rep.robot - 1]
-        self._down(r)
-        self.crashes.append(rep)
-        self.events.append({"t_s": rep.t_s, "robot": rep.robot, "event": "crash",
-                            "returncode": rep.returncode, "signal": rep.signal})
-        if self.progress_on:
-            sys.stderr.write("\n" + rep.describe() + "\n")
-
-    def _fault(self, f: scen.Fault) -> None:
-        r = self.robots[f.robot - 1]
-        t_s = self.t_ms / 1000.0
-        ev: dict[str, Any] = {"t_s": t_s, "robot": f.robot, "event": f.action}
-        if f.action == "kill" and r.alive:
-            self.sup.kill(r.rid, t_s)
-            self._down(r)
-        elif f.action == "revive" and not r.alive:
-            self._start(r)
-        elif f.action == "signal" and r.alive:
-            ev["signal"] = f.signal
-            self.sup.signal(r.rid, int(getattr(signal, f.signal)))
-        else:
-            ev["ignored"] = "robot already " + ("up" if r.alive else "down")
-        self.events.append(ev)
 
     # ------------------------------------------------------------ console requests
     def request_kill(self, robot: int) -> None:
@@ -362,38 +311,9 @@ class QuadHilRun:
         self.events[-1]["event"] = f"request_{action}"
 
     # ------------------------------------------------------------ io
-    def _send(self, r: QuadRobot, msg: Any, control: bool = False,
-              signed: bool = False) -> None:
-        """One message to a node; injected radio faults spare the harness's
-        control messages (SYSTEM_TIME, configuration).  ``signed``: a command
-        (PARAM_SET), signed with the run's key."""
-        assert r.radio is not None
-        buf = bytes(msg.pack(self.gcs_cmd if signed else self.gcs))
-        sent = r.radio.queue(buf, faults=not control)
-        name = msg.get_type()
-        self.sent_by_type[name] = self.sent_by_type.get(name, 0) + 1
-        if sent is not None:
-            self.tlog.add(self.t_ms * 1000, sent)
-
-    def _recv(self, r: QuadRobot, m: Any) -> None:
-        """Bookkeeping of one message from a node: tlog, UDP, counters."""
-        buf = bytes(m.get_msgbuf())
-        self.tlog.add(self.t_ms * 1000, buf)
-        name = m.get_type()
-        self.recv_by_type[name] = self.recv_by_type.get(name, 0) + 1
-        if self.udp is not None and self.udp_addr is not None:
-            try:
-                self.udp.sendto(buf, self.udp_addr)
-                self.udp_sent += 1
-            except OSError:
-                self.udp_errors += 1
-        if name == "PARAM_VALUE":
-            r.params[m.param_id] = float(m.param_value)
-        elif name == "STATUSTEXT":
+    def _received(self, r: QuadRobot, name: str, m: Any) -> None:
+        if name == "STATUSTEXT":
             r.statustext.append(str(m.text))
-        elif name == "COVCTL_LINK_STATS":
-            self.node_link_stats[r.rid] = {k: v for k, v in m.to_dict().items()
-                                           if k != "mavpackettype"}
 
     def _fc(self, t_s: float) -> None:
         """The flight controllers take the commands the buses delivered and
@@ -432,47 +352,10 @@ class QuadHilRun:
                     z=round(fx.z * FX_ONE), psi=round(fx.yaw * FX_ONE), id=fx.robot + 1))
 
     def _tick_nodes(self, t_ms: int) -> None:
-        # A node stamps each CAN frame with its clock when it reads it: the
-        # tick's flight-controller frames are read before SYSTEM_TIME is
-        # written, so the run does not depend on process scheduling (as in
-        # hil_run.HilRun._can_delivered).
-        deadline = time.monotonic() + ACK_TIMEOUT_S
-        for r in self.robots:
-            while r.alive and r.bus.unread_by_node() > 0 and time.monotonic() <= deadline:
-                time.sleep(0.0001)
-        pending: dict[int, QuadRobot] = {}
-        for r in self.robots:
-            if r.alive and r.radio is not None:
-                self._send(r, self.mod.MAVLink_system_time_message(0, t_ms), control=True)
-                r.radio.flush()
-                pending[r.radio.master] = r
-        msgs: dict[int, list[Any]] = {r.rid: [] for r in pending.values()}
-        deadline = time.monotonic() + ACK_TIMEOUT_S
         t_s = t_ms / 1000.0
-        while pending:
-            ready, _, _ = select.select(list(pending), [], [], 0.2)
-            for fd in ready:
-                r = pending[fd]
-                assert r.radio is not None
-                got = r.radio.read()
-                msgs[r.rid] += got
-                if any(m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == t_ms for m in got):
-                    del pending[fd]
-            for rep in self.sup.poll(t_s):
-                self._crashed(rep)
-                pending = {fd: r for fd, r in pending.items() if r.rid != rep.robot}
-            if pending and time.monotonic() > deadline:
-                for r in list(pending.values()):
-                    hung = self.sup.kill(r.rid, t_s, scheduled=False)
-                    if hung is not None:
-                        hung.output += f"\n(harness: tick {t_ms} ms not answered within " \
-                                       f"{ACK_TIMEOUT_S} s; killed)"
-                        self._crashed(hung)
-                pending = {}
+        msgs = self._system_time(t_ms)
         for rid, got in msgs.items():
-            r = self.robots[rid - 1]
             for m in got:
-                self._recv(r, m)
                 if m.get_type() == "COVCTL_CAM_STEP":
                     self.shadow.feed(rid, m, t_s)
 
@@ -517,25 +400,10 @@ class QuadHilRun:
                 if prog is not None:
                     prog(min(k, prog.total), prog.total)
         finally:
-            for r in self.robots:
-                self._close_radio(r)
-            self.sup.stop_all()
-            for r in self.robots:
-                r.bus.shutdown()
-            self.can_log.stop()
-            self.tlog.close()
-            if self.udp is not None:
-                self.udp.close()
+            self._close_links()
         return self._finish(time.monotonic() - wall0)
 
     # ------------------------------------------------------------ record
-    def _close_radio(self, r: QuadRobot) -> None:
-        if r.radio is not None:
-            for k, v in r.radio.counters.as_dict().items():
-                self.radio_totals[k] = self.radio_totals.get(k, 0) + v
-            r.radio.close()
-            r.radio = None
-
     def _links(self, elapsed: float) -> dict[str, Any]:
         per_can = []
         tot: dict[str, float] = {}
@@ -553,6 +421,8 @@ class QuadHilRun:
         return {
             "radio": {"messages_sent_by_type": dict(sorted(self.sent_by_type.items())),
                       "messages_received_by_type": dict(sorted(self.recv_by_type.items())),
+                      "dropped_by_type": dict(sorted(self.dropped_by_type.items())),
+                      "corrupted_by_type": dict(sorted(self.corrupted_by_type.items())),
                       **self.radio_totals},
             "vicon": {"poses_sent": self.vicon.sent, "poses_dropped": self.vicon.dropped,
                       "rate_hz": self.cfg.vicon_rate_hz,
@@ -754,10 +624,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=None,
                     help="coverage updates (default: the scenario's)")
     ap.add_argument("--binary", type=Path, default=QUAD_BINARY)
-    ap.add_argument("--fault", type=_fault_arg, action="append", default=[],
+    ap.add_argument("--fault", type=fault_arg, action="append", default=[],
                     help="ROBOT:kill|revive|signal:AT_S[:SIGNAME] (repeatable)")
-    ap.add_argument("--udp", default="127.0.0.1:14550",
-                    help="udpout endpoint for the telemetry ('' for none)")
+    ap.add_argument("--udp", action="append", default=None,
+                    help="udpout endpoint HOST:PORT for the telemetry, repeatable (default "
+                    "127.0.0.1:14550; '' for none)")
     ap.add_argument("--gcs-key", type=Path, default=None, metavar="FILE",
                     help="ground-station signing key (64 hex digits): commands on the UDP "
                     "socket signed with it are taken (hil/gcs_bridge.py); without it none is")
@@ -777,10 +648,11 @@ def main(argv: list[str] | None = None) -> int:
     if steps < 1:
         print("error: --steps must be >= 1", file=sys.stderr)
         return 2
-    udp = None
-    if args.udp:
-        host, _, port = args.udp.rpartition(":")
-        udp = (host, int(port))
+    try:
+        udp = parse_endpoints(args.udp)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     gcs_key = None
     if args.gcs_key is not None:
         try:

@@ -42,19 +42,14 @@ import argparse
 import contextlib
 import math
 import os
-import select
-import signal
-import socket
-import struct
 import sys
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import can
 import numpy as np
 import numpy.typing as npt
 from shapely.geometry import Polygon
@@ -68,23 +63,29 @@ from hil.coverage_metrics import CoverageMetrics, Truth, compute
 from hil.coverage_params import MAX_ENV_VERTS
 from hil.link_can import EmulatedCanBus
 from hil.link_serial import PtyLink
+from hil.lockstep import (
+    UDP_DEFAULT,
+    Endpoint,
+    HilResult,
+    HilSetupError,
+    LinkedRobot,
+    Lockstep,
+    fault_arg,
+    parse_endpoints,
+)
 from hil.progress import Progress
-from hil.protocol import mav_fast, mavlink_dialect, ned, signing
+from hil.protocol import ned, signing
 from hil.reference import coverage as ref
 from hil.run_record import write_csv, write_summary
 from hil.sensor_camera import OverheadCamera
 from hil.sensor_ir import IrRing
 from hil.sensor_light import LightSensor, TrueField
 from hil.shadow import SHADOW_PARAM_PREFIXES, ShadowCheck, params_from_node
-from hil.supervisor import NODE_BINARY, NodeReport, Supervisor
+from hil.supervisor import NODE_BINARY
 from hil.world_unicycle import UnicycleWorld
 
 FArray = npt.NDArray[np.float64]
-UDP_DEFAULT = ("127.0.0.1", 14550)
-TLOG_EPOCH_US = 1_800_000_000 * 1_000_000  # tlog timestamps: a fixed epoch + simulated time
-ACK_TIMEOUT_S = 10.0
 CONFIG_ROUNDS = 10  # PARAM_SET rounds before a parameter counts as never confirmed
-SIGNING_TIMESTAMP0 = 10**11  # the harness's first signing timestamp (10 us units)
 ID_MOTOR_CMD = 0x100
 ID_MOTOR_ODOM = 0x101
 ID_IR_RB = 0x200
@@ -93,53 +94,18 @@ ID_IR_AHAT_TX = 0x220
 ID_LIGHT = 0x300
 
 
-class HilSetupError(RuntimeError):
-    """The run cannot be set up: a node refused a parameter or never
-    confirmed it (the message names robot, parameter, wanted and echoed
-    value)."""
+@dataclass(kw_only=True)
+class Robot(LinkedRobot):
+    """One SwarmBot's harness-side state."""
 
-
-Endpoint = tuple[str, int]
-
-
-@dataclass
-class Robot:
-    """One robot's harness-side state."""
-
-    rid: int  # robot id = MAVLink system id
-    bus: EmulatedCanBus
-    radio: PtyLink | None = None
-    alive: bool = False
-    params: dict[str, float] = field(default_factory=dict)
     ir_seq: int = 0
     phi_seq: int = 0
     odom_seq: int = 0
-    starts: int = 0
     pversion: int = 0  # bumped by every PARAM_VALUE the shadow check depends on
     shadow_pversion: int = 0  # the version the shadow check has
 
 
-@dataclass
-class HilResult:
-    summary: dict[str, Any]
-    out: Path
-    exit_code: int
-
-
-class Tlog:
-    """MAVLink traffic both ways, as pymavlink's .tlog (big-endian us + frame)."""
-
-    def __init__(self, path: Path) -> None:
-        self.fh = path.open("wb")
-
-    def add(self, t_us: int, buf: bytes) -> None:
-        self.fh.write(struct.pack(">Q", TLOG_EPOCH_US + t_us) + buf)
-
-    def close(self) -> None:
-        self.fh.close()
-
-
-class HilRun:
+class HilRun(Lockstep[Robot]):
     def __init__(self, sc: scen.CoverageScenario, out: Path, seed: int, steps: int, *,
                  binary: Path = NODE_BINARY, extra_args: dict[int, Sequence[str]] | None = None,
                  faults: Sequence[scen.Fault] = (),
@@ -167,19 +133,8 @@ class HilRun:
         self.faults = sorted([*sc.hil.faults, *faults], key=lambda f: (f.at_s, f.robot))
         self.progress_on = progress
         out.mkdir(parents=True, exist_ok=True)
-        self.mod = mavlink_dialect.load()
-        self.gcs = mavlink_dialect.mavlink(255, 190)
-        # commands (PARAM_SET) are signed; the key is the run's, derived from
-        # its seed so that the same seed gives the same bytes on the wire
-        self.key = signing.key_from_passphrase(f"covctl hil run {seed}")
-        self.key_file = out / "nodes" / "run.key"
-        self.gcs_cmd = mavlink_dialect.mavlink(255, 190)
-        signing.enable(self.gcs_cmd, self.key, timestamp=SIGNING_TIMESTAMP0)
-        self.sup = Supervisor(out, binary=binary, extra_args=dict(extra_args or {}))
-        signing.write_key_file(self.key_file, self.key)
         n = sc.n_robots
-        for i in range(n):  # a run begins with blank node storage (signing timestamps)
-            (out / "nodes" / f"robot{i + 1}.nv").unlink(missing_ok=True)
+        self._init_links(out, seed, n, binary, extra_args, udp)
         self.want = node_params.wanted(sc.params.quantised(), self.cfg)
         start = sc.start_positions(seed)
         rng = np.random.default_rng([seed, 0x4EAD])
@@ -192,47 +147,22 @@ class HilRun:
         self.ir = IrRing(self.cfg.ir_range, self.cfg.ir_range_noise, self.cfg.ir_bearing_noise,
                          self.cfg.ir_loss, seed)
         self.light = LightSensor(self.field, self.cfg.light_noise, seed)
-        self.can_log_path = out / "can.asc"
-        self.can_log = can.ASCWriter(str(self.can_log_path))
-        self.tlog = Tlog(out / "mavlink.tlog")
-        if udp is None:
-            self.udp_addrs: list[Endpoint] = []
-        elif isinstance(udp, tuple) and len(udp) == 2 and isinstance(udp[1], int):
-            self.udp_addrs = [(str(udp[0]), int(udp[1]))]
-        else:
-            self.udp_addrs = [(str(h), int(pt)) for h, pt in udp]
-        self.udp_addr = self.udp_addrs[0] if self.udp_addrs else None
-        self.udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if self.udp_addrs else None
-        from hil.gcs_bridge import GcsBridge  # the same socket takes ground-station commands
-
-        self.gcs_bridge = GcsBridge(self.udp, list(self.udp_addrs))  # key: main's --gcs-key
-        self.udp_sent = 0
-        self.udp_errors = 0
-        self.udp_sent_to: dict[Endpoint, int] = {a: 0 for a in self.udp_addrs}
-        self.robots = [Robot(i + 1, EmulatedCanBus(i + 1, self.cfg.can_bitrate,
-                                                   loss=self.cfg.can_loss, seed=seed,
-                                                   listener=self.can_log)) for i in range(n)]
-        self.node_link_stats: dict[int, dict[str, Any]] = {}
+        self.robots = [Robot(rid=i + 1, bus=EmulatedCanBus(i + 1, self.cfg.can_bitrate,
+                                                           loss=self.cfg.can_loss, seed=seed,
+                                                           listener=self.can_log))
+                       for i in range(n)]
         self.node_link_lives: list[dict[str, Any]] = []  # last stats of nodes that went down
         self.shadow = ShadowCheck()
-        self.events: list[dict[str, Any]] = []
         self.reconfigurations: list[dict[str, Any]] = []
         self.configurations: list[dict[str, Any]] = []
-        self.dropped_by_type: dict[str, int] = {}
-        self.corrupted_by_type: dict[str, int] = {}
         self.tick_alive: list[list[bool]] = []
         self.period_ms = self.cfg.node_period_ms
         self.sync_marker = 0
         self._requests: list[tuple[str, Any]] = []
         self._req_lock = threading.Lock()
-        self.crashes: list[NodeReport] = []
         self.tick_poses: list[FArray] = []
         self.tick_times: list[float] = []
-        self.t_ms = 0
         self.node_params_match: bool | None = None
-        self.sent_by_type: dict[str, int] = {}
-        self.recv_by_type: dict[str, int] = {}
-        self.radio_totals: dict[str, int] = {}
 
     # ------------------------------------------------------------ nodes
     def _start(self, r: Robot) -> None:
@@ -254,31 +184,9 @@ class HilRun:
         r.bus.disconnect()
         self.world.stop(r.rid - 1)
 
-    def _crashed(self, rep: NodeReport) -> None:
-        r = self.robots[rep.robot - 1]
-        self._down(r)
-        self.crashes.append(rep)
-        self.events.append({"t_s": rep.t_s, "robot": rep.robot, "event": "crash",
-                            "returncode": rep.returncode, "signal": rep.signal})
-        if self.progress_on:
-            sys.stderr.write("\n" + rep.describe() + "\n")
-
-    def _fault(self, f: scen.Fault) -> None:
-        r = self.robots[f.robot - 1]
-        t_s = self.t_ms / 1000.0
-        ev: dict[str, Any] = {"t_s": t_s, "robot": f.robot, "event": f.action}
-        if f.action == "kill" and r.alive:
-            self.sup.kill(r.rid, t_s)
-            self._down(r)
-        elif f.action == "revive" and not r.alive:
-            self._start(r)
-            self._configure([r], self.want, "revive")
-        elif f.action == "signal" and r.alive:
-            ev["signal"] = f.signal
-            self.sup.signal(r.rid, int(getattr(signal, f.signal)))
-        else:
-            ev["ignored"] = "robot already " + ("up" if r.alive else "down")
-        self.events.append(ev)
+    def _revive(self, r: Robot) -> None:
+        self._start(r)
+        self._configure([r], self.want, "revive")
 
     # ------------------------------------------------------------ configuration
     def _configure(self, robots: Sequence[Robot], want: dict[str, float], why: str) -> None:
@@ -362,59 +270,9 @@ class HilRun:
         return self._collect(pending, lambda m: m.get_type() == "TIMESYNC" and m.ts1 == marker,
                              f"configuration marker {marker}")
 
-    def _collect(self, pending: dict[int, Robot], done: Any, what: str) -> dict[int, list[Any]]:
-        """Reads every node of ``pending`` (master fd -> robot) until one of
-        its messages satisfies ``done``; crashed nodes are reported, a node
-        silent for ACK_TIMEOUT_S is killed as hung.  Records what arrived."""
-        msgs: dict[int, list[Any]] = {r.rid: [] for r in pending.values()}
-        deadline = time.monotonic() + ACK_TIMEOUT_S
-        t_s = self.t_ms / 1000.0
-        while pending:
-            ready, _, _ = select.select(list(pending), [], [], 0.2)
-            for fd in ready:
-                r = pending[fd]
-                assert r.radio is not None
-                got = r.radio.read()
-                msgs[r.rid] += got
-                if any(done(m) for m in got):
-                    del pending[fd]
-            for rep in self.sup.poll(t_s):
-                self._crashed(rep)
-                pending = {fd: r for fd, r in pending.items() if r.rid != rep.robot}
-            if pending and time.monotonic() > deadline:
-                for r in list(pending.values()):
-                    hung = self.sup.kill(r.rid, t_s, scheduled=False)
-                    if hung is not None:
-                        hung.output += f"\n(harness: {what} at {self.t_ms} ms not answered " \
-                                       f"within {ACK_TIMEOUT_S} s; killed)"
-                        self._crashed(hung)
-                pending = {}
-        for rid, got in msgs.items():
-            self._record(self.robots[rid - 1], got)
-        return msgs
-
-    def _record(self, r: Robot, got: list[Any]) -> None:
-        """A node's messages into the tlog, the counters and the UDP endpoints."""
-        for m in got:
-            buf = bytes(m.get_msgbuf())
-            self.tlog.add(self.t_ms * 1000, buf)
-            name = m.get_type()
-            self.recv_by_type[name] = self.recv_by_type.get(name, 0) + 1
-            if self.udp is not None:
-                for addr in self.udp_addrs:
-                    try:
-                        self.udp.sendto(buf, addr)
-                        self.udp_sent += 1
-                        self.udp_sent_to[addr] += 1
-                    except OSError:
-                        self.udp_errors += 1
-            if name == "COVCTL_LINK_STATS":
-                self.node_link_stats[r.rid] = {
-                    k2: v for k2, v in m.to_dict().items() if k2 != "mavpackettype"}
-            if name == "PARAM_VALUE":
-                r.params[m.param_id] = float(m.param_value)
-                if m.param_id.startswith(SHADOW_PARAM_PREFIXES):
-                    r.pversion += 1
+    def _received(self, r: Robot, name: str, m: Any) -> None:
+        if name == "PARAM_VALUE" and m.param_id.startswith(SHADOW_PARAM_PREFIXES):
+            r.pversion += 1
 
     def _configured(self) -> None:
         """The parameters in force on the nodes, from their echoes, for the
@@ -539,23 +397,6 @@ class HilRun:
         self.truth = [t for t in self.truth if t.start < start] + [Truth(start, self.field)]
 
     # ------------------------------------------------------------ io
-    def _send(self, r: Robot, msg: Any, control: bool = False, signed: bool = False) -> None:
-        """One message to a node; injected radio faults spare the lockstep
-        harness's control messages (SYSTEM_TIME is the simulator's clock, the
-        TIMESYNC marker closes a configuration round, neither the radio's).
-        ``signed``: a command (PARAM_SET), signed with the run's key."""
-        assert r.radio is not None
-        buf = mav_fast.pack(msg, self.gcs_cmd if signed else self.gcs)
-        sent = r.radio.queue(buf, faults=not control)
-        name = msg.get_type()
-        self.sent_by_type[name] = self.sent_by_type.get(name, 0) + 1
-        if sent is None:
-            self.dropped_by_type[name] = self.dropped_by_type.get(name, 0) + 1
-        else:
-            if sent != buf:
-                self.corrupted_by_type[name] = self.corrupted_by_type.get(name, 0) + 1
-            self.tlog.add(self.t_ms * 1000, sent)
-
     def _can(self, r: Robot, frame_id: int, data: bytes) -> None:
         r.bus.send_frame(frame_id, data)
 
@@ -595,28 +436,8 @@ class HilRun:
                         if not self.ir.relay_lost():
                             self.robots[j].bus.send_frame(ID_IR_AHAT_RX, data)
 
-    def _can_delivered(self) -> None:
-        """Waits until every live node has read the CAN bytes of this tick.
-
-        Lockstep needs it: a node stamps each CAN frame with its clock when
-        it reads the frame; were SYSTEM_TIME already there, some frames of a
-        tick would carry the new time and some the old, depending on how the
-        node's process was scheduled, and the run would depend on the load
-        of the machine (measured: sim20 runs of one seed differed from
-        t = 0.3 s on).  So CAN of tick k is always read at the time of tick
-        k - 1, before SYSTEM_TIME(k) is written.  A node that does not read
-        within ACK_TIMEOUT_S is caught by the tick's own wait."""
-        deadline = time.monotonic() + ACK_TIMEOUT_S
-        for r in self.robots:
-            if not r.alive:
-                continue
-            # a node that is gone reads 0: the supervisor reports it
-            while r.bus.unread_by_node() > 0 and time.monotonic() <= deadline:
-                time.sleep(0.0001)
-
     def _tick_nodes(self, t_ms: int) -> None:
         """Pose and SYSTEM_TIME to every live node; waits for every answer."""
-        self._can_delivered()
         fixes = self.camera.capture(t_ms, self.world.poses)
         for f in fixes:
             r = self.robots[f.robot]
@@ -625,15 +446,8 @@ class HilRun:
             n, e = ned.en_to_ned(f.x, f.y)
             self._send(r, self.mod.MAVLink_att_pos_mocap_message(
                 f.t_us, ned.quat_from_heading(f.heading), n, e, 0.0))
-        pending: dict[int, Robot] = {}
-        for r in self.robots:
-            if r.alive and r.radio is not None:
-                self._send(r, self.mod.MAVLink_system_time_message(0, t_ms), control=True)
-                r.radio.flush()
-                pending[r.radio.master] = r
         t_s = t_ms / 1000.0
-        msgs = self._collect(pending, lambda m: m.get_type() == "SYSTEM_TIME"
-                             and m.time_boot_ms == t_ms, "tick")
+        msgs = self._system_time(t_ms)
         for rid, got in msgs.items():
             r = self.robots[rid - 1]
             if r.pversion != r.shadow_pversion and self.shadow.params is not None:
@@ -709,15 +523,7 @@ class HilRun:
                     if ahead > 0:
                         time.sleep(ahead)
         finally:
-            for r in self.robots:
-                self._close_radio(r)
-            self.sup.stop_all()
-            for r in self.robots:
-                r.bus.shutdown()
-            self.can_log.stop()
-            self.tlog.close()
-            if self.udp is not None:
-                self.udp.close()
+            self._close_links()
         wall = time.monotonic() - wall0
         return self._finish(wall)
 
@@ -833,13 +639,6 @@ class HilRun:
 
     def _radio_totals(self) -> dict[str, int]:
         return dict(self.radio_totals)
-
-    def _close_radio(self, r: Robot) -> None:
-        if r.radio is not None:
-            for k2, v in r.radio.counters.as_dict().items():
-                self.radio_totals[k2] = self.radio_totals.get(k2, 0) + v
-            r.radio.close()
-            r.radio = None
 
     def _finish(self, wall: float) -> HilResult:
         sim_time = self.tick_times[-1] if self.tick_times else 0.0
@@ -1040,15 +839,6 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  run directory         {out}")
 
 
-def _fault_arg(text: str) -> scen.Fault:
-    parts = text.split(":")
-    if len(parts) not in (3, 4) or parts[1] not in scen.FAULT_ACTIONS:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected ROBOT:kill|revive|signal:AT_S"
-                                         "[:SIGNAME]")
-    return scen.Fault(int(parts[0]), parts[1], float(parts[2]),
-                      parts[3] if len(parts) == 4 else "")
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil.hil_run",
                                  description="SwarmBot HIL run: node processes in lockstep")
@@ -1058,7 +848,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=None,
                     help="control steps (default: the scenario's)")
     ap.add_argument("--binary", type=Path, default=NODE_BINARY)
-    ap.add_argument("--fault", type=_fault_arg, action="append", default=[],
+    ap.add_argument("--fault", type=fault_arg, action="append", default=[],
                     help="ROBOT:kill|revive|signal:AT_S[:SIGNAME] (repeatable)")
     ap.add_argument("--udp", action="append", default=None,
                     help="udpout endpoint HOST:PORT for the telemetry, repeatable (default "
@@ -1092,15 +882,11 @@ def main(argv: list[str] | None = None) -> int:
     if steps < 1:
         print("error: --steps must be >= 1", file=sys.stderr)
         return 2
-    udp: list[Endpoint] = []
-    for text in ["127.0.0.1:14550"] if args.udp is None else args.udp:
-        if not text:
-            continue
-        host, _, port = text.rpartition(":")
-        if not host or not port.isdigit() or not 0 < int(port) < 65536:
-            print(f"error: --udp {text!r}: expected HOST:PORT", file=sys.stderr)
-            return 2
-        udp.append((host, int(port)))
+    try:
+        udp = parse_endpoints(args.udp)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     gcs_key = None
     if args.gcs_key is not None:
         try:

@@ -235,6 +235,8 @@ def test_link_faults_counted_and_the_shadow_check_holds(tmp_path: Path) -> None:
     assert res.exit_code == 0 and s["reference_check"]["passed"]
     radio, c = s["links"]["radio"], s["links"]["can"]
     assert radio["corrupted"] > 0 and radio["dropped"] > 0 and c["dropped"] > 0
+    assert sum(radio["dropped_by_type"].values()) == radio["dropped"]
+    assert sum(radio["corrupted_by_type"].values()) == radio["corrupted"]
     assert s["links"]["vicon"]["poses_dropped"] > 0
     rep = s["links"]["node_reported"]
     assert sum(r["radio_bad_crc"] + r["radio_bad_field"] for r in rep) > 0

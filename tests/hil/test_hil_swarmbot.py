@@ -207,9 +207,9 @@ def test_crashed_nodes_reported_with_their_output(tmp_path: Path) -> None:
 
 
 def test_hung_node_killed_and_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import hil.hil_run
+    import hil.lockstep
 
-    monkeypatch.setattr(hil.hil_run, "ACK_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(hil.lockstep, "ACK_TIMEOUT_S", 1.0)
     faults = (scen.Fault(2, "signal", 1.0, "SIGSTOP"),)
     res = _run(_scenario(3), tmp_path / "hung", 4, faults=faults, udp=None)
     crashes = res.summary["nodes"]["crashes"]
