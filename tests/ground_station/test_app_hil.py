@@ -13,7 +13,6 @@ import json
 import os
 import re
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -31,7 +30,7 @@ from ground_station.link import Link
 from ground_station.model import SwarmModel
 from ground_station.widgets import RowsView
 from hil.protocol import signing
-from tests.ground_station.conftest import REPO
+from tests.ground_station.conftest import REPO, free_udp_port
 
 REPORT = REPO / "build" / "reports" / "gcs_hil.json"
 N = 16
@@ -40,13 +39,6 @@ square_want = [(-0.1, -0.1), (2.54, -0.1), (2.54, 2.54), (-0.1, 2.54)]
 STEPS = 70  # 35 s of simulated time at --pace 1: room for the whole session
 HIL_CMD = os.environ.get("GCS_TEST_HIL", "")  # a stand-in harness command, for development
 
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = int(s.getsockname()[1])
-    s.close()
-    return port
 
 
 def _mavproxy() -> str | None:
@@ -61,7 +53,7 @@ def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
         pytest.fail("mavproxy.py is not installed (pyproject.toml dev dependency MAVProxy)")
     key_file = tmp_path / "gcs.key"
     signing.write_key_file(key_file)
-    p_console, p_mavproxy = _free_port(), _free_port()
+    p_console, p_mavproxy = free_udp_port(), free_udp_port()
     env = {**os.environ, "MAVLINK20": "1"}
     mp_out = (tmp_path / "mavproxy.txt").open("w")
     mp = subprocess.Popen([mavproxy, "--master", f"udpin:127.0.0.1:{p_mavproxy}",
@@ -242,7 +234,7 @@ def test_console_short_live_session(tmp_path: Path) -> None:
     command dropped by the harness (no ACK, counted) with the reason on screen."""
     key_file = tmp_path / "gcs.key"
     signing.write_key_file(key_file)
-    port = _free_port()
+    port = free_udp_port()
     run_dir = tmp_path / "run"
     hil = [*(HIL_CMD.split() if HIL_CMD else [sys.executable, "-m", "hil.hil_run"]),
            "--steps", "56", "--seed", "4", "--out", str(run_dir), "--udp", f"127.0.0.1:{port}",
@@ -309,7 +301,7 @@ def test_console_with_the_quad_hil(tmp_path: Path) -> None:
     quad-rotors' phi is compiled in) refused with the reason on screen."""
     key_file = tmp_path / "gcs.key"
     signing.write_key_file(key_file)
-    port = _free_port()
+    port = free_udp_port()
     run_dir = tmp_path / "quad"
     hil = [sys.executable, "-m", "hil.hil_quad", "--steps", "150", "--out", str(run_dir),
            "--udp", f"127.0.0.1:{port}", "--gcs-key", str(key_file), "--no-progress"]

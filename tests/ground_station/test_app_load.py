@@ -17,22 +17,16 @@ from ground_station.link import Link
 from ground_station.model import SwarmModel
 from ground_station.widgets import RowsView
 from tests.ground_station import synthetic
+from tests.ground_station.conftest import free_udp_port
 
 REPORT = Path(__file__).resolve().parents[2] / "build" / "reports" / "gcs_load.json"
 N = 64
 SECONDS = 8.0
 
 
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = int(s.getsockname()[1])
-    s.close()
-    return port
-
 
 def test_64_robots_frame_time_and_latency_bounded() -> None:
-    port = _free_port()
+    port = free_udp_port()
     conn = connection.open_endpoint(connection.parse(f"udpin:127.0.0.1:{port}"))
     conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     model = SwarmModel()

@@ -6,25 +6,17 @@ from __future__ import annotations
 
 import os
 import re
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 from hil.protocol import signing
-from tests.ground_station.conftest import REPO
+from tests.ground_station.conftest import REPO, free_udp_port
 
 N_ROBOTS = 16  # swarmbot-sim16
 HARNESS_SYSID = 250
 
-
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = int(s.getsockname()[1])
-    s.close()
-    return port
 
 
 def test_mavproxy_sees_each_robot_and_the_harness_as_its_own_vehicle(tmp_path: Path) -> None:
@@ -32,7 +24,7 @@ def test_mavproxy_sees_each_robot_and_the_harness_as_its_own_vehicle(tmp_path: P
     assert exe.is_file(), "mavproxy.py missing from the venv (the Makefile installs MAVPROXY)"
     key = tmp_path / "gcs.key"
     signing.write_key_file(key)
-    port = _free_udp_port()
+    port = free_udp_port()
     env = {**os.environ, "MAVLINK20": "1"}
     out = (tmp_path / "mavproxy.txt").open("w")
     mp = subprocess.Popen([str(exe), "--master", f"udpin:127.0.0.1:{port}", "--non-interactive",
@@ -47,7 +39,7 @@ def test_mavproxy_sees_each_robot_and_the_harness_as_its_own_vehicle(tmp_path: P
                               "--gcs-key", str(key), "--pace", "1", "--no-progress"],
                              cwd=REPO, env=env, capture_output=True, text=True, timeout=240)
         assert hil.returncode == 0, hil.stdout + hil.stderr
-        time.sleep(0.5)
+        time.sleep(2.0)  # MAVProxy works through what it has received
     finally:
         mp.terminate()
         try:
