@@ -42,6 +42,8 @@ SIGNING_TIMESTAMP0 = 10**11  # the harness's first signing timestamp (10 us unit
 #: configuration markers (TIMESYNC): in the tlog, not telemetry for the UDP
 #: endpoints (50 a second per robot that a ground station would have to drop)
 LOCKSTEP_ECHOES = frozenset({"SYSTEM_TIME", "TIMESYNC"})
+#: sent first of a tick's burst to the UDP endpoints
+UDP_FIRST = frozenset({"HEARTBEAT", "STATUSTEXT", "COMMAND_ACK"})
 
 
 class HilSetupError(RuntimeError):
@@ -157,6 +159,7 @@ class Lockstep(Generic[R]):
         self.udp_sent = 0
         self.udp_errors = 0
         self.udp_sent_to: dict[Endpoint, int] = {a: 0 for a in self.udp_addrs}
+        self._udp_out: list[tuple[int, int, bytes]] = []  # (priority, order, datagram)
         self.node_link_stats: dict[int, dict[str, Any]] = {}
         self.events: list[dict[str, Any]] = []
         self.crashes: list[NodeReport] = []
@@ -229,29 +232,45 @@ class Lockstep(Generic[R]):
                 self.corrupted_by_type[name] = self.corrupted_by_type.get(name, 0) + 1
             self.tlog.add(self.t_ms * 1000, sent)
 
-    def _record(self, r: R, got: list[Any]) -> None:
+    def _record(self, r: R, got: list[Any], flush: bool = True) -> None:
         """A node's messages into the tlog, the counters and the UDP
         endpoints (all but the lockstep's own echoes); its PARAM_VALUE echoes
-        and link statistics kept."""
+        and link statistics kept.  ``flush=False``: the UDP datagrams wait
+        for :meth:`_udp_flush` (one tick's burst of every node together)."""
         for m in got:
             buf = bytes(m.get_msgbuf())
             self.tlog.add(self.t_ms * 1000, buf)
             name = m.get_type()
             self.recv_by_type[name] = self.recv_by_type.get(name, 0) + 1
             if self.udp is not None and name not in LOCKSTEP_ECHOES:
-                for addr in self.udp_addrs:
-                    try:
-                        self.udp.sendto(buf, addr)
-                        self.udp_sent += 1
-                        self.udp_sent_to[addr] += 1
-                    except OSError:
-                        self.udp_errors += 1
+                self._udp_out.append((0 if name in UDP_FIRST else 1, len(self._udp_out), buf))
             if name == "COVCTL_LINK_STATS":
                 self.node_link_stats[r.rid] = {
                     k: v for k, v in m.to_dict().items() if k != "mavpackettype"}
             elif name == "PARAM_VALUE":
                 r.params[m.param_id] = float(m.param_value)
             self._received(r, name, m)
+
+        if flush:
+            self._udp_flush()
+
+    def _udp_flush(self) -> None:
+        """Sends the datagrams waiting, heartbeats and statuses first: a
+        ground station that cannot keep up with a tick's burst loses its
+        tail in its socket buffer, and must not lose the heartbeats by which
+        it tells that a robot is there (MAVProxy missed the last robots'
+        vehicles that way)."""
+        out, self._udp_out = sorted(self._udp_out), []
+        if self.udp is None:
+            return
+        for _, _, buf in out:
+            for addr in self.udp_addrs:
+                try:
+                    self.udp.sendto(buf, addr)
+                    self.udp_sent += 1
+                    self.udp_sent_to[addr] += 1
+                except OSError:
+                    self.udp_errors += 1
 
     def _received(self, r: R, name: str, m: Any) -> None:
         """One more message of a node, for the run's own bookkeeping."""
@@ -285,7 +304,8 @@ class Lockstep(Generic[R]):
                         self._crashed(hung)
                 pending = {}
         for rid, got in msgs.items():
-            self._record(self.robots[rid - 1], got)
+            self._record(self.robots[rid - 1], got, flush=False)
+        self._udp_flush()
         return msgs
 
     def _can_read(self) -> None:
