@@ -18,6 +18,7 @@ from rich.text import Text
 from textual.app import App, ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical, VerticalScroll
+from textual.css.query import NoMatches
 from textual.widgets import Footer, Input, Sparkline, Static
 
 from ground_station import figures, mapview
@@ -216,6 +217,10 @@ class Console(App[None]):
                 self.link.send(self.mod.MAVLink_param_request_list_message(sysid, 1))
 
     def redraw(self, force: bool = False) -> None:
+        try:
+            self.query_one("#map", RowsView)
+        except NoMatches:
+            return  # the screen is being torn down (the app is exiting): nothing to draw on
         self._ask_params()
         t0 = time.perf_counter()
         log_n = len(self.commands.log)
