@@ -1,6 +1,8 @@
 """MAVProxy on the HIL's telemetry endpoint sees every robot as a vehicle of
 its own system id, and the harness (with a ground-station key) as system
-250: the interoperability the console's issue asks for, in CI."""
+250: the interoperability the console's issue asks for, in CI.  The run is
+paced at half real time: MAVProxy (Python) reads slower than the harness
+writes, and a full socket buffer drops the tail of a tick's burst."""
 
 from __future__ import annotations
 
@@ -36,7 +38,7 @@ def test_mavproxy_sees_each_robot_and_the_harness_as_its_own_vehicle(tmp_path: P
         time.sleep(1.0)  # MAVProxy's socket is bound before the first datagram
         hil = subprocess.run([sys.executable, "-m", "hil.hil_run", "--steps", "8", "--seed", "3",
                               "--out", str(tmp_path / "run"), "--udp", f"127.0.0.1:{port}",
-                              "--gcs-key", str(key), "--pace", "1", "--no-progress"],
+                              "--gcs-key", str(key), "--pace", "0.5", "--no-progress"],
                              cwd=REPO, env=env, capture_output=True, text=True, timeout=240)
         assert hil.returncode == 0, hil.stdout + hil.stderr
         time.sleep(2.0)  # MAVProxy works through what it has received
