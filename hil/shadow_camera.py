@@ -86,6 +86,11 @@ class CameraShadow:
         own = np.array(pose[:3])
         others = np.array([[st.nb_x[k], st.nb_y[k], st.nb_z[k]] for k in range(n)],
                           dtype=np.float64).reshape(-1, 3) / FX_ONE
+        # as the core does (covctl/camera.h, "Heights"): a height outside
+        # [z_min, z_max], own or a neighbour's (a quad on the ground after it
+        # lost its Vicon pose), is used at the clamped height
+        own[2] = min(max(own[2], p.rule.z_min), p.rule.z_max)
+        others[:, 2] = np.clip(others[:, 2], p.rule.z_min, p.rule.z_max)
         try:
             g_ref = gradient(own, others, p.env, p.camera, p.phi, p.disc)
         except ValueError:  # a camera at or below its lens height b: no reference

@@ -521,3 +521,36 @@ def test_console_kill_and_revive_requests(tmp_path: Path) -> None:
     assert r[1]["starts"] == 2 and r[1]["alive"] and r[1]["steps"] == 2 + 3
     assert s["nodes"]["params_set"] == 4 * 21  # the revived node configured again
     assert s["reference_check"]["passed"]
+
+
+def test_command_line_fault_injection(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--inject sets any [hil] field, validated as the file's table is; the
+    injected faults are counted in the run record."""
+    from hil.hil_quad import main
+
+    out = tmp_path / "inj"
+    code = main(["--scenario", "quad3-failures", "--steps", "4", "--out", str(out), "--udp", "",
+                 "--no-progress", "--inject", "vicon_dropout=0.2", "--inject", "radio_loss=0.05",
+                 "--inject", "can_loss=0.02"])
+    assert code == 0, capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    # a dropped first Vicon pose disarms a quad, which falls below z_min: the
+    # others' steps use it at the clamped height (covctl/camera.h), and so
+    # does the shadow check: every step compared and within tolerance
+    rc = summary["reference_check"]
+    assert rc["passed"] and rc["failures"] == 0 and rc["out_of_domain_steps"] == 0
+    z = np.load(out / "timeseries.npz")
+    assert rc["steps_compared"] == len(z["step_robot"]) > 3 * 4  # every step a node reported
+    assert float(z["tick_poses"][:, :, 2].min()) < 0.3  # a quad went below z_min
+    ln = summary["links"]
+    inj = ln["injected"]
+    assert (inj["vicon_dropout"], inj["radio_loss"], inj["can_loss"]) == (0.2, 0.05, 0.02)
+    assert inj["command_line"] == ["vicon_dropout=0.2", "radio_loss=0.05", "can_loss=0.02"]
+    assert ln["vicon"]["poses_dropped"] > 0 and ln["radio"]["dropped"] > 0
+    assert ln["can"]["dropped"] > 0
+    assert sum(ln["radio"]["dropped_by_type"].values()) == ln["radio"]["dropped"]
+    for bad, what in (("vicon_dropout=2", "hil.vicon_dropout"), ("wind=1", "wind"),
+                      ("radio_loss", "radio_loss")):
+        assert main(["--scenario", "quad3-failures", "--out", str(tmp_path / "bad"),
+                     "--inject", bad]) == 2
+        assert f"field '{what}'" in capsys.readouterr().err
