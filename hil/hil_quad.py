@@ -106,7 +106,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
                  binary: Path = QUAD_BINARY, faults: Sequence[scen.Fault] = (),
                  udp: Endpoint | Sequence[Endpoint] | None = UDP_DEFAULT, progress: bool = True,
                  extra_args: dict[int, Sequence[str]] | None = None,
-                 cost_stride: int = 1) -> None:
+                 cost_stride: int = 1, injected: Sequence[str] = ()) -> None:
         self.sc = sc
         self.cfg = sc.hil
         self.out = out
@@ -116,6 +116,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
         self.cost_stride = max(1, cost_stride)
         self.faults = sorted([*sc.hil.faults, *faults], key=lambda f: (f.at_s, f.robot))
         self.progress_on = progress
+        self.injected = list(injected)  # the command line's --inject items, for the record
         out.mkdir(parents=True, exist_ok=True)
         self._check_node_problem()
         n = sc.n_robots
@@ -438,7 +439,9 @@ class QuadHilRun(Lockstep[QuadRobot]):
             "injected": {"radio_loss": self.cfg.radio_loss,
                          "radio_bit_error": self.cfg.radio_bit_error,
                          "can_loss": self.cfg.can_loss, "vicon_dropout": self.cfg.vicon_dropout,
-                         "velocity_noise_std": self.sc.velocity_noise_std},
+                         "vicon_noise": self.cfg.vicon_noise,
+                         "velocity_noise_std": self.sc.velocity_noise_std,
+                         "command_line": list(self.injected)},
             "udp": {"endpoint": f"{self.udp_addr[0]}:{self.udp_addr[1]}" if self.udp_addr
                     else None, "datagrams_sent": self.udp_sent, "errors": self.udp_errors},
         }
@@ -632,10 +635,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gcs-key", type=Path, default=None, metavar="FILE",
                     help="ground-station signing key (64 hex digits): commands on the UDP "
                     "socket signed with it are taken (hil/gcs_bridge.py); without it none is")
+    ap.add_argument("--inject", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a [hil] field of the scenario, e.g. vicon_dropout=0.1, "
+                    "radio_loss=0.05, can_loss=0.01 (repeatable)")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     try:
-        sc = scam.load(args.scenario)
+        sc = scam.with_hil_overrides(scam.load(args.scenario), args.inject)
     except scen.ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -664,6 +670,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("runs") / f"hil-{sc.name}"
     try:
         run = QuadHilRun(sc, out, seed, steps, binary=args.binary, faults=args.fault, udp=udp,
+                         injected=args.inject,
                          progress=not args.no_progress)
         run.gcs_bridge.key = gcs_key
         res = run.run()

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +19,7 @@ from shapely.geometry import Point, Polygon
 
 from hil.coverage_params import MAX_BASIS, MAX_ENV_VERTS, CoverageParams, Weighting
 from hil.scenario_reader import SCENARIO_DIR as SCENARIO_DIR
-from hil.scenario_reader import Reader, ScenarioError, read_file
+from hil.scenario_reader import Reader, ScenarioError, override_table, read_file
 
 if TYPE_CHECKING:
     from hil.scenario_camera import CameraScenario
@@ -432,26 +431,7 @@ def with_hil_overrides(sc: CoverageScenario, items: Sequence[str],
     naming it."""
     if not items:
         return sc
-    table: dict[str, Any] = {}
-    for f in dataclasses.fields(HilConfig):
-        v = getattr(sc.hil, f.name)
-        if f.name == "faults":
-            table["faults"] = [{"robot": x.robot, "action": x.action, "at_s": x.at_s,
-                                **({"signal": x.signal} if x.signal else {})} for x in v]
-        elif not (isinstance(v, float) and math.isinf(v)):
-            table[f.name] = v
-    for item in items:
-        name, eq, text = item.partition("=")
-        name = name.strip()
-        if not eq or not name:
-            raise ScenarioError(source, item, "NAME=VALUE, e.g. radio_loss=0.05")
-        if name not in INJECTABLE:
-            raise ScenarioError(source, name, f"one of {sorted(INJECTABLE)} (unknown name)")
-        try:
-            value = tomllib.loads(f"v = {text.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
-            raise ScenarioError(source, f"hil.{name}", f"a number, got {text!r}") from None
-        table[name] = value
+    table = override_table(sc.hil, items, source)
     data = {"hil": table}
     return dataclasses.replace(sc, hil=_hil(_Reader(Path(source), data), sc.n_robots,
                                             default_period_ms=sc.hil.node_period_ms))

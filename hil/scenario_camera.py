@@ -22,7 +22,8 @@ Layout (SI units; East-North-Up; see hil/scenarios/quad3-failures.toml)::
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +35,7 @@ from shapely.ops import unary_union
 from hil.reference.camera import Discretisation, StepRule
 from hil.reference.camera_model import Camera, CircularFov, Environment, Importance
 from hil.scenario import FAULT_ACTIONS, Fault
-from hil.scenario_reader import Reader, read_file
+from hil.scenario_reader import Reader, override_table, read_file
 
 FArray = npt.NDArray[np.float64]
 MAX_POLYS = 4
@@ -241,6 +242,17 @@ def parse(path: Path, data: dict[str, Any]) -> CameraScenario:
         drag=r.number(dyn, "dynamics", "drag", default=0.3, lo=0.0, lo_open=True),
         hover=r.number(dyn, "dynamics", "hover", default=0.5, lo=0.1, hi=1.0),
         comm_range=comm, hil=_hil(r, n))
+
+
+def with_hil_overrides(sc: CameraScenario, items: Sequence[str],
+                       source: str = "--inject") -> CameraScenario:
+    """The scenario with [hil] fields replaced by ``NAME=VALUE`` items
+    (``--inject vicon_dropout=0.1``), validated exactly as the file's [hil]
+    table is; a bad item raises :class:`ScenarioError` naming it."""
+    if not items:
+        return sc
+    table = override_table(sc.hil, items, source)
+    return replace(sc, hil=_hil(_Reader(Path(source), {"hil": table}), sc.n_robots))
 
 
 def _hil(r: _Reader, n_robots: int) -> QuadHilConfig:

@@ -8,8 +8,10 @@ what was expected.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -118,3 +120,34 @@ class Reader:
 
     def points(self, v: Any, name: str, min_len: int = 1) -> FArray:
         return self.array(v, name, 2, min_len)
+
+
+def override_table(config: Any, items: Sequence[str], source: str) -> dict[str, Any]:
+    """A scenario's [hil] table as the file would hold it (``config``, a
+    dataclass; faults as tables, infinite values left out) with the
+    ``NAME=VALUE`` items of the command line (``--inject radio_loss=0.05``)
+    put in, for the loader to validate as it validates the file.  Raises
+    :class:`ScenarioError` for an item that is not NAME=VALUE, a name that is
+    not a field of the table (faults are given by --fault) or a value that
+    is not TOML."""
+    table: dict[str, Any] = {}
+    names = [f.name for f in dataclasses.fields(config) if f.name != "faults"]
+    for f in dataclasses.fields(config):
+        v = getattr(config, f.name)
+        if f.name == "faults":
+            table["faults"] = [{"robot": x.robot, "action": x.action, "at_s": x.at_s,
+                                **({"signal": x.signal} if x.signal else {})} for x in v]
+        elif not (isinstance(v, float) and math.isinf(v)):
+            table[f.name] = v
+    for item in items:
+        name, eq, text = item.partition("=")
+        name = name.strip()
+        if not eq or not name:
+            raise ScenarioError(source, item, "NAME=VALUE, e.g. radio_loss=0.05")
+        if name not in names:
+            raise ScenarioError(source, name, f"one of {sorted(names)} (unknown name)")
+        try:
+            table[name] = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise ScenarioError(source, f"hil.{name}", f"a number, got {text!r}") from None
+    return table

@@ -21,19 +21,20 @@ HIL_OUT = $(if $(filter file,$(origin OUT)),runs/hil-$(HIL_NAME),$(OUT))
 HIL_GIVEN = $(filter command line environment,$(origin $(1)))
 HIL_COMMON = --scenario $(SCENARIO) --out $(HIL_OUT) $(if $(call HIL_GIVEN,SEED),--seed $(SEED)) \
 	$(if $(call HIL_GIVEN,STEPS),--steps $(STEPS))
-HIL_FLAGS = $(foreach i,$(INJECT),--inject $(i)) $(if $(PACE),--pace $(PACE))
+HIL_INJECT = $(foreach i,$(INJECT),--inject $(i))
+HIL_FLAGS = $(HIL_INJECT) $(if $(PACE),--pace $(PACE))
 
 .PHONY: hil
 
 # Algorithm 1 scenarios run the SwarmBot HIL (hil/hil_run.py); Algorithm 2
 # ones (algorithm = "camera": quad3-failures, quad10-nonconvex) the
-# quad-rotor HIL (hil/hil_quad.py, no INJECT/PACE).
+# quad-rotor HIL (hil/hil_quad.py: INJECT, no PACE).
 hil: $(STAMP_DEPS) $(STAMP_VENV) $(BUILD)/node/host/swarmbot $(BUILD)/node/host/quad $(MAV_PY)
 	@test -f $(HIL_TOML) || { echo "error: SCENARIO=$(SCENARIO): no scenario file $(HIL_TOML)" \
 		"(known: $$(ls hil/scenarios | sed 's/\.toml//' | tr '\n' ' '))" >&2; exit 2; }
 	@if grep -qE '^algorithm *= *"camera"' $(HIL_TOML); then \
-		echo "$(PY) -m hil.hil_quad $(HIL_COMMON)"; \
-		$(PY) -m hil.hil_quad $(HIL_COMMON); \
+		echo "$(PY) -m hil.hil_quad $(HIL_COMMON) $(HIL_INJECT)"; \
+		$(PY) -m hil.hil_quad $(HIL_COMMON) $(HIL_INJECT); \
 	else \
 		echo "$(PY) -m hil.hil_run $(HIL_COMMON) $(HIL_FLAGS)"; \
 		$(PY) -m hil.hil_run $(HIL_COMMON) $(HIL_FLAGS); \
