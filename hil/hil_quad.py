@@ -58,11 +58,12 @@ from hil.lockstep import (
     HilSetupError,
     LinkedRobot,
     Lockstep,
-    fault_arg,
-    parse_endpoints,
+    add_run_arguments,
+    print_crashes,
+    run_options,
 )
 from hil.progress import Progress
-from hil.protocol import ned, signing
+from hil.protocol import ned
 from hil.qformat import FX_ONE
 from hil.reference.camera import StepRule, cost_grid, covered_fraction
 from hil.reference.camera_model import Environment
@@ -611,75 +612,37 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  Vicon / relay         {vi['poses_sent']} poses ({vi['poses_dropped']} dropped); "
           f"{nr['delivered']} neighbour poses ({nr['lost']} lost); UDP "
           f"{ln['udp']['datagrams_sent']} datagrams to {ln['udp']['endpoint']}")
-    for cr in s["nodes"]["crashes"]:
-        print(f"  CRASH robot {cr['robot']} at {cr['t_s']:.2f} s: "
-              f"{cr['signal'] or 'exit ' + str(cr['returncode'])}; "
-              f"{(cr['output'].strip().splitlines() or ['(no output)'])[-1]}")
+    print_crashes(s)
     print(f"  run directory         {out}")
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil.hil_quad",
                                  description="Quad-rotor HIL run: node processes in lockstep")
-    ap.add_argument("--scenario", default="quad3-failures")
-    ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/hil-NAME)")
-    ap.add_argument("--seed", type=int, default=None)
-    ap.add_argument("--steps", type=int, default=None,
-                    help="coverage updates (default: the scenario's)")
-    ap.add_argument("--binary", type=Path, default=QUAD_BINARY)
-    ap.add_argument("--fault", type=fault_arg, action="append", default=[],
-                    help="ROBOT:kill|revive|signal:AT_S[:SIGNAME] (repeatable)")
-    ap.add_argument("--udp", action="append", default=None,
-                    help="udpout endpoint HOST:PORT for the telemetry, repeatable (default "
-                    "127.0.0.1:14550; '' for none)")
-    ap.add_argument("--gcs-key", type=Path, default=None, metavar="FILE",
-                    help="ground-station signing key (64 hex digits): commands on the UDP "
-                    "socket signed with it are taken (hil/gcs_bridge.py); without it none is")
-    ap.add_argument("--inject", action="append", default=[], metavar="NAME=VALUE",
-                    help="override a [hil] field of the scenario, e.g. vicon_dropout=0.1, "
-                    "radio_loss=0.05, can_loss=0.01 (repeatable)")
-    ap.add_argument("--no-progress", action="store_true")
+    add_run_arguments(ap, scenario="quad3-failures", binary=QUAD_BINARY,
+                      steps_help="coverage updates",
+                      inject_example="vicon_dropout=0.1, radio_loss=0.05, can_loss=0.01")
     args = ap.parse_args(argv)
     try:
         sc = scam.with_hil_overrides(scam.load(args.scenario), args.inject)
     except scen.ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    for f in args.fault:
-        if not 1 <= f.robot <= sc.n_robots:
-            print(f"error: --fault robot {f.robot}: expected 1..{sc.n_robots}", file=sys.stderr)
-            return 2
-    seed = sc.seed if args.seed is None else args.seed
-    steps = sc.steps if args.steps is None else args.steps
-    if steps < 1:
-        print("error: --steps must be >= 1", file=sys.stderr)
-        return 2
     try:
-        udp = parse_endpoints(args.udp)
+        o = run_options(args, sc.name, sc.n_robots, sc.seed, sc.steps)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    gcs_key = None
-    if args.gcs_key is not None:
-        try:
-            gcs_key = signing.read_key_file(args.gcs_key)
-        except (OSError, ValueError) as e:
-            print(f"error: --gcs-key {args.gcs_key}: {e} (expected a file of 64 hex digits)",
-                  file=sys.stderr)
-            return 2
-    out = args.out or Path("runs") / f"hil-{sc.name}"
     try:
-        run = QuadHilRun(sc, out, seed, steps, binary=args.binary, faults=args.fault, udp=udp,
-                         injected=args.inject,
-                         progress=not args.no_progress)
-        run.gcs_bridge.key = gcs_key
+        run = QuadHilRun(sc, o.out, o.seed, o.steps, binary=args.binary, faults=args.fault,
+                         udp=o.udp, injected=args.inject, progress=not args.no_progress)
+        run.gcs_bridge.key = o.gcs_key
         res = run.run()
     except (HilSetupError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    print_summary(res.summary, out)
+    print_summary(res.summary, o.out)
     return res.exit_code
-
 
 if __name__ == "__main__":
     os.environ.setdefault("MAVLINK20", "1")

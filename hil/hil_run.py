@@ -70,11 +70,12 @@ from hil.lockstep import (
     HilSetupError,
     LinkedRobot,
     Lockstep,
-    fault_arg,
-    parse_endpoints,
+    add_run_arguments,
+    print_crashes,
+    run_options,
 )
 from hil.progress import Progress
-from hil.protocol import ned, signing
+from hil.protocol import ned
 from hil.reference import coverage as ref
 from hil.run_record import write_csv, write_summary
 from hil.sensor_camera import OverheadCamera
@@ -832,38 +833,19 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  camera / IR           {cam['poses_sent']} poses ({cam['poses_dropped']} dropped), "
           f"{ln['ir']['sightings']} IR sightings; UDP {ln['udp']['datagrams_sent']} datagrams "
           f"to {ln['udp']['endpoint']}")
-    for cr in s["nodes"]["crashes"]:
-        print(f"  CRASH robot {cr['robot']} at {cr['t_s']:.2f} s: "
-              f"{cr['signal'] or 'exit ' + str(cr['returncode'])}; "
-              f"{(cr['output'].strip().splitlines() or ['(no output)'])[-1]}")
+    print_crashes(s)
     print(f"  run directory         {out}")
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil.hil_run",
                                  description="SwarmBot HIL run: node processes in lockstep")
-    ap.add_argument("--scenario", default="swarmbot-sim16")
-    ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/hil-NAME)")
-    ap.add_argument("--seed", type=int, default=None)
-    ap.add_argument("--steps", type=int, default=None,
-                    help="control steps (default: the scenario's)")
-    ap.add_argument("--binary", type=Path, default=NODE_BINARY)
-    ap.add_argument("--fault", type=fault_arg, action="append", default=[],
-                    help="ROBOT:kill|revive|signal:AT_S[:SIGNAME] (repeatable)")
-    ap.add_argument("--udp", action="append", default=None,
-                    help="udpout endpoint HOST:PORT for the telemetry, repeatable (default "
-                    "127.0.0.1:14550; '' for none)")
-    ap.add_argument("--inject", action="append", default=[], metavar="NAME=VALUE",
-                    help="override a [hil] field of the scenario, e.g. radio_loss=0.05, "
-                    "camera_dropout=0.1 (repeatable)")
+    add_run_arguments(ap, scenario="swarmbot-sim16", binary=NODE_BINARY, steps_help="control steps",
+                      inject_example="radio_loss=0.05, camera_dropout=0.1")
     ap.add_argument("--pace", type=float, default=None, metavar="X",
                     help="hold simulated time to at most X x wall time (1 = real time); "
                     "default: as fast as the nodes go")
-    ap.add_argument("--gcs-key", type=Path, default=None, metavar="FILE",
-                    help="ground-station signing key (64 hex digits): commands on the UDP "
-                    "socket signed with it are taken (hil/gcs_bridge.py); without it none is")
     ap.add_argument("--metric-stride", type=int, default=5)
-    ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     try:
         sc = scen.with_hil_overrides(scen.load_coverage(args.scenario), args.inject)
@@ -873,41 +855,22 @@ def main(argv: list[str] | None = None) -> int:
     if args.pace is not None and not (math.isfinite(args.pace) and args.pace > 0):
         print(f"error: --pace: expected a number > 0, got {args.pace}", file=sys.stderr)
         return 2
-    for f in args.fault:
-        if not 1 <= f.robot <= sc.n_robots:
-            print(f"error: --fault robot {f.robot}: expected 1..{sc.n_robots}", file=sys.stderr)
-            return 2
-    seed = sc.seed if args.seed is None else args.seed
-    steps = sc.steps if args.steps is None else args.steps
-    if steps < 1:
-        print("error: --steps must be >= 1", file=sys.stderr)
-        return 2
     try:
-        udp = parse_endpoints(args.udp)
+        o = run_options(args, sc.name, sc.n_robots, sc.seed, sc.steps)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    gcs_key = None
-    if args.gcs_key is not None:
-        try:
-            gcs_key = signing.read_key_file(args.gcs_key)
-        except (OSError, ValueError) as e:
-            print(f"error: --gcs-key {args.gcs_key}: {e} (expected a file of 64 hex digits)",
-                  file=sys.stderr)
-            return 2
-    out = args.out or Path("runs") / f"hil-{sc.name}"
-    run = HilRun(sc, out, seed, steps, binary=args.binary, faults=args.fault, udp=udp,
+    run = HilRun(sc, o.out, o.seed, o.steps, binary=args.binary, faults=args.fault, udp=o.udp,
                  progress=not args.no_progress, metric_stride=args.metric_stride,
                  pace=args.pace, injected=args.inject)
-    run.gcs_bridge.key = gcs_key
+    run.gcs_bridge.key = o.gcs_key
     try:
         res = run.run()
     except HilSetupError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    print_summary(res.summary, out)
+    print_summary(res.summary, o.out)
     return res.exit_code
-
 
 if __name__ == "__main__":
     os.environ.setdefault("MAVLINK20", "1")

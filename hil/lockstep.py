@@ -350,3 +350,68 @@ class Lockstep(Generic[R]):
         self.tlog.close()
         if self.udp is not None:
             self.udp.close()
+
+
+# ---------------------------------------------------------------- command line
+def add_run_arguments(ap: argparse.ArgumentParser, *, scenario: str, binary: Path,
+                      steps_help: str, inject_example: str) -> None:
+    """The options both HIL programs take."""
+    ap.add_argument("--scenario", default=scenario)
+    ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/hil-NAME)")
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--steps", type=int, default=None, help=f"{steps_help} (default: the "
+                    "scenario's)")
+    ap.add_argument("--binary", type=Path, default=binary)
+    ap.add_argument("--fault", type=fault_arg, action="append", default=[],
+                    help="ROBOT:kill|revive|signal:AT_S[:SIGNAME] (repeatable)")
+    ap.add_argument("--udp", action="append", default=None,
+                    help="udpout endpoint HOST:PORT for the telemetry, repeatable (default "
+                    "127.0.0.1:14550; '' for none)")
+    ap.add_argument("--inject", action="append", default=[], metavar="NAME=VALUE",
+                    help=f"override a [hil] field of the scenario, e.g. {inject_example} "
+                    "(repeatable)")
+    ap.add_argument("--gcs-key", type=Path, default=None, metavar="FILE",
+                    help="ground-station signing key (64 hex digits): commands on the UDP "
+                    "socket signed with it are taken (hil/gcs_bridge.py); without it none is")
+    ap.add_argument("--no-progress", action="store_true")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """What the common options come to for one scenario."""
+
+    seed: int
+    steps: int
+    udp: list[Endpoint]
+    gcs_key: bytes | None
+    out: Path
+
+
+def run_options(args: argparse.Namespace, name: str, n_robots: int, seed: int,
+                steps: int) -> RunOptions:
+    """The common options checked against the scenario (its name, robot
+    count, seed and length as defaults); ValueError names a bad one."""
+    for f in args.fault:
+        if not 1 <= f.robot <= n_robots:
+            raise ValueError(f"--fault robot {f.robot}: expected 1..{n_robots}")
+    steps = steps if args.steps is None else args.steps
+    if steps < 1:
+        raise ValueError("--steps must be >= 1")
+    gcs_key = None
+    if args.gcs_key is not None:
+        try:
+            gcs_key = signing.read_key_file(args.gcs_key)
+        except (OSError, ValueError) as e:
+            raise ValueError(f"--gcs-key {args.gcs_key}: {e} (expected a file of 64 hex "
+                             "digits)") from None
+    return RunOptions(seed=seed if args.seed is None else args.seed, steps=steps,
+                      udp=parse_endpoints(args.udp), gcs_key=gcs_key,
+                      out=args.out or Path("runs") / f"hil-{name}")
+
+
+def print_crashes(summary: dict[str, Any]) -> None:
+    """The summary's lines for the nodes that crashed."""
+    for cr in summary["nodes"]["crashes"]:
+        print(f"  CRASH robot {cr['robot']} at {cr['t_s']:.2f} s: "
+              f"{cr['signal'] or 'exit ' + str(cr['returncode'])}; "
+              f"{(cr['output'].strip().splitlines() or ['(no output)'])[-1]}")
