@@ -335,11 +335,9 @@ def _lights(r: _Reader, sec: dict[str, Any], env: Polygon) -> tuple[Light, ...]:
     return tuple(out)
 
 
-def _hil(r: _Reader, n_robots: int, default_period_ms: int = 500) -> HilConfig:
-    """The optional [hil] table (the node's control period defaults to
-    dynamics.dt)."""
-    h = r.section("hil", required=False)
-    d = HilConfig()
+def read_faults(r: Reader, h: dict[str, Any], n_robots: int) -> tuple[Fault, ...]:
+    """The ``faults`` list of a [hil] table ``h`` (both scenario kinds), in
+    time order."""
     faults: list[Fault] = []
     raw = h.get("faults", [])
     if not isinstance(raw, list):
@@ -366,7 +364,15 @@ def _hil(r: _Reader, n_robots: int, default_period_ms: int = 500) -> HilConfig:
         faults.append(Fault(robot=r.integer(f, name, "robot", lo=1, hi=n_robots),
                             action=str(action), at_s=r.number(f, name, "at_s", lo=0.0),
                             signal=str(sig)))
-    faults.sort(key=lambda x: (x.at_s, x.robot))
+    return tuple(sorted(faults, key=lambda x: (x.at_s, x.robot)))
+
+
+def _hil(r: _Reader, n_robots: int, default_period_ms: int = 500) -> HilConfig:
+    """The optional [hil] table (the node's control period defaults to
+    dynamics.dt)."""
+    h = r.section("hil", required=False)
+    d = HilConfig()
+    faults = read_faults(r, h, n_robots)
     tick_ms = r.integer(h, "hil", "tick_ms", default=d.tick_ms, lo=1, hi=1000)
     if "node_period_ms" not in h and "hil" not in r.data and (
             default_period_ms % tick_ms != 0 or default_period_ms < 10):

@@ -34,7 +34,7 @@ from shapely.ops import unary_union
 
 from hil.reference.camera import Discretisation, StepRule
 from hil.reference.camera_model import Camera, CircularFov, Environment, Importance
-from hil.scenario import FAULT_ACTIONS, Fault
+from hil.scenario import Fault, read_faults
 from hil.scenario_reader import Reader, override_table, read_file
 
 FArray = npt.NDArray[np.float64]
@@ -57,7 +57,6 @@ _SECTIONS: dict[str, set[str]] = {
             "vicon_dropout", "relay_rate_hz", "can_bitrate", "can_loss", "radio_loss",
             "radio_bit_error", "faults"},
 }
-_FAULT_KEYS = {"robot", "action", "at_s", "signal"}
 
 
 @dataclass(frozen=True)
@@ -258,33 +257,7 @@ def with_hil_overrides(sc: CameraScenario, items: Sequence[str],
 def _hil(r: _Reader, n_robots: int) -> QuadHilConfig:
     h = r.section("hil", required=False)
     d = QuadHilConfig()
-    raw = h.get("faults", [])
-    if not isinstance(raw, list):
-        raise r.err("hil.faults", "a list of {robot, action, at_s} tables")
-    faults: list[Fault] = []
-    for k, f in enumerate(raw):
-        name = f"hil.faults[{k}]"
-        if not isinstance(f, dict):
-            raise r.err(name, "a table {robot, action, at_s}")
-        unknown = set(f) - _FAULT_KEYS
-        if unknown:
-            raise r.err(f"{name}.{sorted(unknown)[0]}",
-                        f"one of {sorted(_FAULT_KEYS)} (unknown key)")
-        action = f.get("action")
-        if action not in FAULT_ACTIONS:
-            raise r.err(f"{name}.action", f"one of {list(FAULT_ACTIONS)}, got {action!r}")
-        sig = f.get("signal", "")
-        if action == "signal":
-            import signal as _signal
-
-            if not isinstance(sig, str) or not sig.startswith("SIG") or not hasattr(_signal, sig):
-                raise r.err(f"{name}.signal", f"a signal name such as 'SIGSEGV', got {sig!r}")
-        elif "signal" in f:
-            raise r.err(f"{name}.signal", "no signal unless action = 'signal'")
-        faults.append(Fault(robot=r.integer(f, name, "robot", lo=1, hi=n_robots),
-                            action=str(action), at_s=r.number(f, name, "at_s", lo=0.0),
-                            signal=str(sig)))
-    faults.sort(key=lambda x: (x.at_s, x.robot))
+    faults = read_faults(r, h, n_robots)
     tick = r.integer(h, "hil", "tick_ms", default=d.tick_ms, lo=1, hi=100)
     vicon = r.number(h, "hil", "vicon_rate_hz", default=d.vicon_rate_hz, lo=0.0, lo_open=True,
                      hi=1000.0)
