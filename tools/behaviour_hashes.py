@@ -3,7 +3,8 @@
 Runs each HIL scenario (and the closed-loop demo) for a few steps at the
 scenario's own seed and records the SHA-256 of the run record's
 deterministic files: the MAVLink traffic (``mavlink.tlog``), the CAN traffic
-(``can.asc`` less its wall-clock ``date`` line, HIL only) and the time series (``timeseries.csv``).  A change
+(``can.asc`` less its wall-clock ``date`` line, HIL only) and the time series
+(``timeseries.csv``).  A change
 that is meant to move code, not behaviour, must leave every hash as it was:
 
     .venv/bin/python -m tools.behaviour_hashes --record tools/behaviour_hashes.json
