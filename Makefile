@@ -16,7 +16,9 @@ SEED ?= 1
 STEPS ?= 500
 
 CORE_SRC := $(sort $(wildcard firmware/src/*.c))
-CORE_HDR := $(wildcard firmware/include/covctl/*.h)
+# The public headers and the private ones beside the sources: the objects,
+# and the node programs (mk/node.mk, mk/quad.mk), rebuild when any changes.
+CORE_HDR := $(wildcard firmware/include/covctl/*.h) $(wildcard firmware/src/*.h)
 WARN := -std=c99 -Wall -Wextra -Werror -pedantic -Wshadow -Wconversion \
         -Wno-sign-conversion -Wstrict-prototypes -Wmissing-prototypes \
         -Wdouble-promotion -Wfloat-equal -Wvla

@@ -1,49 +1,12 @@
 /* Algorithm 1: consensus-based adaptive coverage, one robot, one step. */
 #include "covctl/coverage.h"
 
+#include "int_util.h"
+
 #define COV_MAGIC 0x434F5631U /* "COV1" */
 #define COORD_LIMIT FX_FROM_INT(8192)
 
 /* ---------------------------------------------------------------- helpers */
-
-static int fits32(int64_t v)
-{
-    return v >= INT32_MIN && v <= INT32_MAX;
-}
-
-static int64_t floor_div(int64_t a, int64_t b)
-{
-    int64_t q;
-    if (fits32(a) && fits32(b) && b != -1) {
-        /* 32-bit division (a hardware divide on Cortex-M3, not a libgcc
-         * call); b == -1 is excluded for INT32_MIN / -1 */
-        int32_t q32 = (int32_t)a / (int32_t)b;
-        if (((int32_t)a % (int32_t)b != 0) && ((a < 0) != (b < 0))) {
-            q32--;
-        }
-        return q32;
-    }
-    q = a / b;
-    if ((a % b != 0) && ((a < 0) != (b < 0))) {
-        q--;
-    }
-    return q;
-}
-
-static int64_t ceil_div(int64_t a, int64_t b)
-{
-    return -floor_div(-a, b);
-}
-
-static int bits64(uint64_t v)
-{
-    int b = 0;
-    while (v != 0U) {
-        v >>= 1;
-        b++;
-    }
-    return b;
-}
 
 static unsigned lam_index(unsigned m, unsigned j, unsigned k)
 {
@@ -62,7 +25,7 @@ static int64_t shr_round_pos(int64_t v, unsigned s)
  * consensus sums). */
 static int64_t mul_shift(int64_t a, int64_t b, unsigned shift, uint32_t *sat)
 {
-    if (fits32(a) && fits32(b) && shift <= 62U) {
+    if (int_fits32(a) && int_fits32(b) && shift <= 62U) {
         return fx_rshift_round(a * b, shift);
     }
     return fx_mul64_shift(a, b, shift, sat);
@@ -70,25 +33,14 @@ static int64_t mul_shift(int64_t a, int64_t b, unsigned shift, uint32_t *sat)
 
 /* round(a b / 2^30) for 0 <= a < 2^63, 0 <= b < 2^63 (fx_mul64_shift's
  * result for non-negative operands, saturating at INT64_MAX): the product
- * in 128 bits from four 32 x 32-bit multiplies. */
+ * in 128 bits (int_mul_u64). */
 static int64_t mul_pos_shr30(int64_t a, int64_t b, uint32_t *sat)
 {
-    uint64_t a0 = (uint32_t)a;
-    uint64_t a1 = (uint64_t)a >> 32;
-    uint64_t b0 = (uint32_t)b;
-    uint64_t b1 = (uint64_t)b >> 32;
-    uint64_t lo = a0 * b0;
-    uint64_t mid1 = a0 * b1;
-    uint64_t mid2 = a1 * b0;
-    uint64_t hi = a1 * b1;
-    uint64_t mid = (lo >> 32) + (uint32_t)mid1 + (uint32_t)mid2;
-    uint64_t r;
-    lo = (mid << 32) | (uint32_t)lo;
-    hi += (mid1 >> 32) + (mid2 >> 32) + (mid >> 32);
+    int_u128_t p = int_mul_u64((uint64_t)a, (uint64_t)b);
     /* floor(p / 2^30) plus bit 29 of p: round half up */
-    r = (lo >> 30) | (hi << 34);
-    r += (lo >> 29) & 1U;
-    if ((hi >> 30) != 0U || r > (uint64_t)INT64_MAX) {
+    uint64_t r = (p.lo >> 30) | (p.hi << 34);
+    r += (p.lo >> 29) & 1U;
+    if ((p.hi >> 30) != 0U || r > (uint64_t)INT64_MAX) {
         if (sat != 0) {
             (*sat)++;
         }
@@ -159,8 +111,8 @@ static void seeds_init_axis(cov_line_seeds_t *ls, const cov_basis_t *b, fx_t c0,
 {
     int64_t kc = fx_div64((int64_t)m - c0, h, 0); /* as basis_line rounds */
     /* support: |c0 + k h - m| < lim */
-    int64_t lo = floor_div((int64_t)m - b->lim - c0, h) + 1;
-    int64_t hi = -floor_div(-((int64_t)m + b->lim - c0), h) - 1;
+    int64_t lo = int_floor_div((int64_t)m - b->lim - c0, h) + 1;
+    int64_t hi = -int_floor_div(-((int64_t)m + b->lim - c0), h) - 1;
     int64_t n_up = 0;
     int64_t n_down = 0;
     int64_t t;
@@ -216,8 +168,8 @@ static void seeds_init(cov_config_t *cfg, fx_t xmin, fx_t xmax, fx_t ymin, fx_t 
 {
     unsigned j;
     fx_t h = cfg->pitch;
-    int64_t nx = floor_div((int64_t)xmax - xmin, h) + 1;
-    int64_t ny = floor_div((int64_t)ymax - ymin, h) + 1;
+    int64_t nx = int_floor_div((int64_t)xmax - xmin, h) + 1;
+    int64_t ny = int_floor_div((int64_t)ymax - ymin, h) + 1;
     for (j = 0; j < cfg->m; j++) {
         const cov_basis_t *b = &cfg->basis[j];
         seeds_init_axis(&cfg->seeds[j][0], b, (fx_t)(xmin + h / 2), h, b->mu.x, nx);
@@ -484,11 +436,6 @@ fx_t cov_phi_hat(const cov_config_t *cfg, const fx_t *a_hat, cov_vec_t q, uint32
 #define LOCAL_ENV_LIMIT ((int64_t)1 << 28)
 #define LOCAL_NEIGH_LIMIT ((int64_t)1 << 30)
 
-static int64_t abs64(int64_t v)
-{
-    return (v < 0) ? -v : v;
-}
-
 /* Largest squared distance of a vertex of p from the origin (the robot). */
 static int64_t max_radius2(const geo_poly_t *p)
 {
@@ -507,8 +454,8 @@ static int position_in_range(const cov_config_t *cfg, cov_vec_t pos)
 {
     unsigned k;
     for (k = 0; k < cfg->q.n; k++) {
-        if (abs64((int64_t)cfg->q.v[k].x - pos.x) > LOCAL_ENV_LIMIT ||
-            abs64((int64_t)cfg->q.v[k].y - pos.y) > LOCAL_ENV_LIMIT) {
+        if (int_abs64((int64_t)cfg->q.v[k].x - pos.x) > LOCAL_ENV_LIMIT ||
+            int_abs64((int64_t)cfg->q.v[k].y - pos.y) > LOCAL_ENV_LIMIT) {
             return 0;
         }
     }
@@ -521,8 +468,8 @@ static unsigned local_shift(const cov_config_t *cfg, cov_vec_t pos)
     unsigned k;
     unsigned s = 0U;
     for (k = 0; k < cfg->q.n; k++) {
-        int64_t dx = abs64((int64_t)cfg->q.v[k].x - pos.x);
-        int64_t dy = abs64((int64_t)cfg->q.v[k].y - pos.y);
+        int64_t dx = int_abs64((int64_t)cfg->q.v[k].x - pos.x);
+        int64_t dy = int_abs64((int64_t)cfg->q.v[k].y - pos.y);
         r = (dx > r) ? dx : r;
         r = (dy > r) ? dy : r;
     }
@@ -577,7 +524,7 @@ static void cell_geometry(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
             if (dx == 0 && dy == 0) {
                 out->flags |= COV_FLAG_NEIGH_COINCIDENT;
             }
-            dist2[j] = (abs64(dx) > LOCAL_NEIGH_LIMIT || abs64(dy) > LOCAL_NEIGH_LIMIT)
+            dist2[j] = (int_abs64(dx) > LOCAL_NEIGH_LIMIT || int_abs64(dy) > LOCAL_NEIGH_LIMIT)
                            ? INT64_MAX
                            : dx * dx + dy * dy;
             while (i > 0U && dist2[order[i - 1U]] > dist2[j]) {
@@ -649,14 +596,14 @@ static void cell_geometry(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
 static void lattice_range(fx_t corner, fx_t h, fx_t lo, fx_t hi, int64_t *klo, int64_t *khi)
 {
     int64_t h2 = 2 * (int64_t)h;
-    *klo = ceil_div(2 * ((int64_t)lo - corner) - h, h2);
-    *khi = floor_div(2 * ((int64_t)hi - corner) - h, h2);
+    *klo = int_ceil_div(2 * ((int64_t)lo - corner) - h, h2);
+    *khi = int_floor_div(2 * ((int64_t)hi - corner) - h, h2);
 }
 
 /* Index of the lattice square [corner + k h, corner + (k + 1) h) holding x. */
 static int64_t square_of(fx_t corner, fx_t h, fx_t x)
 {
-    return floor_div((int64_t)x - corner, h);
+    return int_floor_div((int64_t)x - corner, h);
 }
 
 static fx_t lattice_centre(fx_t corner, fx_t h, int64_t k, uint32_t *sat)
@@ -677,7 +624,7 @@ static pitch_recip_t pitch_recip(fx_t h)
 {
     pitch_recip_t p;
     p.h = h;
-    p.t = (unsigned)bits64((uint64_t)h);
+    p.t = (unsigned)int_bit_length((uint64_t)h);
     p.inv = ((((uint64_t)1) << (31U + p.t)) - 1U) / (uint64_t)h;
     return p;
 }
@@ -736,8 +683,8 @@ static void rows_between(const row_lines_t *g, int64_t ylo, int64_t yhi, int64_t
                          int64_t *r1)
 {
     int64_t n = (int64_t)g->nr;
-    int64_t a = -floor_div(g->y0 - ylo, g->h); /* ceil((ylo - y0) / h) */
-    int64_t b = floor_div(yhi - g->y0, g->h);
+    int64_t a = -int_floor_div(g->y0 - ylo, g->h); /* ceil((ylo - y0) / h) */
+    int64_t b = int_floor_div(yhi - g->y0, g->h);
     a = (a < 0) ? 0 : ((a > n) ? n : a);
     b = (b < -1) ? -1 : ((b > n - 1) ? n - 1 : b);
     /* the clamped end rows may sit off the progression */
@@ -804,7 +751,7 @@ static void edge_rows(cov_vec_t a, cov_vec_t b, const row_lines_t *g, int32_t *x
         if (have && y - yprev == g->h) {
             if (!have_step) {
                 int64_t step = sdx * g->h;
-                step_q = floor_div(step, den);
+                step_q = int_floor_div(step, den);
                 step_r = step - step_q * den;
                 have_step = 1;
             }
@@ -817,7 +764,7 @@ static void edge_rows(cov_vec_t a, cov_vec_t b, const row_lines_t *g, int32_t *x
             }
         } else {
             num = sdx * (y - a.y);
-            fq = floor_div(num, den);
+            fq = int_floor_div(num, den);
             rem = num - fq * den;
             have = 1;
         }
@@ -1096,7 +1043,7 @@ static void cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, con
     out->mass = fx_mul64_shift(M, (int64_t)h * h, 24U, sat);
     {
         /* mean column and row offsets, Q16, in [0, nc) and [0, nr) */
-        int sh = bits64((uint64_t)M) - 38;
+        int sh = int_bit_length((uint64_t)M) - 38;
         int64_t den = M;
         int64_t nx = LX;
         int64_t ny = LY;

@@ -1,6 +1,8 @@
 /* Integer and Q16.16 square roots (bit-by-bit, no division). */
 #include "covctl/fixed.h"
 
+#include "int_util.h"
+
 uint32_t fx_isqrt64(uint64_t v)
 {
     uint64_t res = 0;
@@ -10,14 +12,7 @@ uint32_t fx_isqrt64(uint64_t v)
         return 0U;
     }
     /* the highest power of 4 <= v */
-#if defined(__GNUC__)
-    bit = (uint64_t)1 << ((unsigned)(63 - __builtin_clzll(v)) & ~1U);
-#else
-    bit = (uint64_t)1 << 62;
-    while (bit > v) {
-        bit >>= 2;
-    }
-#endif
+    bit = (uint64_t)1 << ((unsigned)(int_bit_length(v) - 1) & ~1U);
     while (bit != 0U) {
         if (v >= res + bit) {
             v -= res + bit;

@@ -32,6 +32,8 @@
  */
 #include "covctl/fixed_trig.h"
 
+#include "int_util.h"
+
 #define ONE_Q32 ((uint64_t)1 << 32)
 #define HALF_PI_Q32 ((uint64_t)6746518852ULL)           /* pi/2 2^32 */
 #define HALF_PI_Q62 ((int64_t)7244019458077122842LL)    /* pi/2 2^62 */
@@ -165,16 +167,6 @@ fx30_t fx_cos(fx_angle_t a)
 
 /* ---------------------------------------------------------------- tan */
 
-static int bit_length(uint64_t v)
-{
-    int b = 0;
-    while (v != 0U) {
-        v >>= 1;
-        b++;
-    }
-    return b;
-}
-
 /* tan of r in [0, pi/4] given in Q62, result Q32 (<= 2^32). */
 static int64_t tan_low(int64_t r_q62)
 {
@@ -204,7 +196,7 @@ static int64_t cot_high(int64_t r_q62)
         q = ONE_Q32 - 1U;
     }
     /* r normalised to [2^61, 2^62) by e left shifts, then to 32 bits */
-    e = (unsigned)(62 - bit_length((uint64_t)r_q62));
+    e = (unsigned)(62 - int_bit_length((uint64_t)r_q62));
     rn = (((uint64_t)r_q62 << e) + ((uint64_t)1 << 29)) >> 30; /* [2^31, 2^32] */
     if (rn == 0U) {
         return INT64_MAX; /* r == 0: not reachable from fx_tan_q32 */

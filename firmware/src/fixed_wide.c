@@ -2,31 +2,11 @@
  * __int128: Cortex-M3 and ARM7TDMI compilers do not have it). */
 #include "covctl/fixed.h"
 
-typedef struct {
-    uint64_t hi;
-    uint64_t lo;
-} u128_t;
+#include "int_util.h"
 
-static u128_t mul_u64(uint64_t a, uint64_t b)
+static int_u128_t shr_u128(int_u128_t v, unsigned s)
 {
-    uint64_t a0 = a & 0xFFFFFFFFU;
-    uint64_t a1 = a >> 32;
-    uint64_t b0 = b & 0xFFFFFFFFU;
-    uint64_t b1 = b >> 32;
-    uint64_t p00 = a0 * b0;
-    uint64_t p01 = a0 * b1;
-    uint64_t p10 = a1 * b0;
-    uint64_t p11 = a1 * b1;
-    uint64_t mid = (p00 >> 32) + (p01 & 0xFFFFFFFFU) + (p10 & 0xFFFFFFFFU);
-    u128_t r;
-    r.lo = (mid << 32) | (p00 & 0xFFFFFFFFU);
-    r.hi = p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32);
-    return r;
-}
-
-static u128_t shr_u128(u128_t v, unsigned s)
-{
-    u128_t r;
+    int_u128_t r;
     if (s == 0U) {
         return v;
     }
@@ -40,9 +20,9 @@ static u128_t shr_u128(u128_t v, unsigned s)
     return r;
 }
 
-static u128_t add_u128(u128_t v, uint64_t x)
+static int_u128_t add_u128(int_u128_t v, uint64_t x)
 {
-    u128_t r;
+    int_u128_t r;
     r.lo = v.lo + x;
     r.hi = v.hi + ((r.lo < v.lo) ? 1U : 0U);
     return r;
@@ -53,14 +33,14 @@ static int64_t mul64_shift_wide(int64_t a, int64_t b, unsigned shift, uint32_t *
     int negative = ((a < 0) != (b < 0)) && a != 0 && b != 0;
     uint64_t ua = (a < 0) ? (uint64_t)(-(a + 1)) + 1U : (uint64_t)a;
     uint64_t ub = (b < 0) ? (uint64_t)(-(b + 1)) + 1U : (uint64_t)b;
-    u128_t p = mul_u64(ua, ub);
+    int_u128_t p = int_mul_u64(ua, ub);
 
     if (shift > 126U) {
         shift = 126U;
     }
     if (shift > 0U) {
         /* add half an LSB of the result before shifting: ties away from 0 */
-        u128_t half;
+        int_u128_t half;
         if (shift - 1U >= 64U) {
             half.hi = (uint64_t)1 << (shift - 1U - 64U);
             half.lo = 0U;

@@ -1,6 +1,8 @@
 /* Convex polygon clipping, area, centroid and grid-row spans in Q16.16. */
 #include "covctl/geometry.h"
 
+#include "int_util.h"
+
 static int64_t cross3(cov_vec_t o, cov_vec_t a, cov_vec_t b)
 {
     int64_t ax = (int64_t)a.x - o.x;
@@ -89,24 +91,6 @@ static int64_t dot_q32(cov_vec_t d, cov_vec_t q)
     return (int64_t)d.x * q.x + (int64_t)d.y * q.y;
 }
 
-/* Number of significant bits of v (0 for 0). */
-static int bits64(uint64_t v)
-{
-#if defined(__GNUC__)
-    return (v == 0U) ? 0 : 64 - __builtin_clzll(v);
-#else
-    int b = 0;
-    unsigned s;
-    for (s = 32U; s > 0U; s >>= 1) {
-        if ((v >> s) != 0U) {
-            v >>= s;
-            b += (int)s;
-        }
-    }
-    return b + (int)v;
-#endif
-}
-
 /* Point a + t (b - a) where t = fa / (fa - fb), fa and fb of opposite
  * signs (or fb == 0). */
 static cov_vec_t edge_point(cov_vec_t a, cov_vec_t b, int64_t fa, int64_t fb,
@@ -130,7 +114,7 @@ static cov_vec_t edge_point(cov_vec_t a, cov_vec_t b, int64_t fa, int64_t fb,
     if (num > den) {
         num = den;
     }
-    sh = bits64((uint64_t)den) - 32;
+    sh = int_bit_length((uint64_t)den) - 32;
     if (sh > 0) {
         num >>= sh;
         den >>= sh;
