@@ -26,7 +26,7 @@ SWARMBOT_SRC := $(NODE_COMMON_SRC) firmware/node/swarmbot.c
 SWARMBOT_GEN := $(GEN)/can/swarmbot_ir.c $(GEN)/can/swarmbot_light.c $(GEN)/can/swarmbot_motor.c
 NODE_HDR := $(wildcard firmware/node/*.h) $(CORE_HDR) $(NODE_GEN_HDR)
 # The Algorithm 1 core (the camera core is not part of the SwarmBot).
-COV_CORE_SRC := $(addprefix firmware/src/,fixed_basic.c fixed_div.c fixed_exp.c fixed_sqrt.c fixed_trig.c fixed_wide.c geometry.c basis.c coverage.c)
+COV_CORE_SRC := $(addprefix firmware/src/,fixed_basic.c fixed_div.c fixed_exp.c fixed_sqrt.c fixed_trig.c fixed_wide.c geometry.c basis.c) $(sort $(wildcard firmware/src/coverage*.c))
 NODE_ALL_SRC = $(COV_CORE_SRC) $(SWARMBOT_SRC) $(SWARMBOT_GEN) firmware/node/swarmbot_main.c
 
 # cantools 45.1.0 emits *_is_in_phys_range(double) even with

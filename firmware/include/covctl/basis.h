@@ -22,7 +22,7 @@
  * basis_line carries the values by a multiplicative recurrence reseeded
  * exactly every 16 values (basis.c): rounding accumulates between seeds, to
  * at most ~100 LSB of Q2.30 (1e-7; measured max 101 LSB, mean 2.7 LSB, over
- * random sigmas, pitches and offsets); the Voronoi-cell sums (coverage.c)
+ * random sigmas, pitches and offsets); the Voronoi-cell sums (coverage_lines.c)
  * use the same recurrence with the seeds at the configured pitch tabled at
  * configuration (measured max 74 LSB, mean 2.7 LSB).
  */

@@ -1,0 +1,152 @@
+/* Algorithm 1 core: the learning law (covctl/coverage.h): data weighting,
+ * Lambda and lambda, the gain normalisation, the a-hat update with the
+ * consensus term and the projection onto a_min; and the initial state.
+ * The rest of the core calls it through cov_learn and cov_state_init only
+ * (coverage_internal.h). */
+#include "coverage_internal.h"
+
+#include "int_util.h"
+
+static unsigned lam_index(unsigned m, unsigned j, unsigned k)
+{
+    /* packed upper triangle, j <= k */
+    return j * (2U * m - j + 1U) / 2U + (k - j);
+}
+
+/* fx_mul64_shift with the 32 x 32-bit case inline (the common one in the
+ * consensus sums). */
+static int64_t mul_shift(int64_t a, int64_t b, unsigned shift, uint32_t *sat)
+{
+    if (int_fits32(a) && int_fits32(b) && shift <= 62U) {
+        return fx_rshift_round(a * b, shift);
+    }
+    return fx_mul64_shift(a, b, shift, sat);
+}
+
+/* round(a b / 2^30) for 0 <= a < 2^63, 0 <= b < 2^63 (fx_mul64_shift's
+ * result for non-negative operands, saturating at INT64_MAX): the product
+ * in 128 bits (int_mul_u64). */
+static int64_t mul_pos_shr30(int64_t a, int64_t b, uint32_t *sat)
+{
+    int_u128_t p = int_mul_u64((uint64_t)a, (uint64_t)b);
+    /* floor(p / 2^30) plus bit 29 of p: round half up */
+    uint64_t r = (p.lo >> 30) | (p.hi << 34);
+    r += (p.lo >> 29) & 1U;
+    if ((p.hi >> 30) != 0U || r > (uint64_t)INT64_MAX) {
+        if (sat != 0) {
+            (*sat)++;
+        }
+        return INT64_MAX;
+    }
+    return (int64_t)r;
+}
+
+int cov_state_init(cov_state_t *st, const cov_config_t *cfg)
+{
+    unsigned k;
+    if (st == 0 || cfg == 0) {
+        return COV_ERR_NULL;
+    }
+    if (cfg->magic != COV_MAGIC) {
+        return COV_ERR_STATE;
+    }
+    for (k = 0; k < COV_MAX_BASIS; k++) {
+        st->a_hat[k] = (k < cfg->m) ? cfg->a_min : 0;
+        st->lambda[k] = 0;
+    }
+    for (k = 0; k < COV_LAMBDA_LEN; k++) {
+        st->Lambda[k] = 0;
+    }
+    st->steps = 0U;
+    st->sat = 0U;
+    st->magic = COV_MAGIC;
+    return COV_OK;
+}
+
+void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi,
+               const cov_neighbour_t *nb, unsigned n_nb, cov_output_t *out, uint32_t *sat)
+{
+    unsigned m = cfg->m;
+    unsigned j;
+    unsigned k;
+    fx30_t g[COV_MAX_BASIS];
+    int64_t b[COV_MAX_BASIS];
+    int64_t tr = 0;
+    int64_t wsum = 0;
+    int64_t s;
+    int64_t nu;
+
+    for (j = 0; j < m; j++) {
+        g[j] = basis_shape(&cfg->basis[j], pos, sat);
+    }
+    /* data weighting: forget once N_w = 2^forget_shift steps are in */
+    if (st->steps >= ((uint32_t)1 << cfg->forget_shift)) {
+        for (k = 0; k < (m * (m + 1U)) / 2U; k++) {
+            st->Lambda[k] -= fx_rshift_round(st->Lambda[k], cfg->forget_shift);
+        }
+        for (j = 0; j < m; j++) {
+            st->lambda[j] -= fx_rshift_round(st->lambda[j], cfg->forget_shift);
+        }
+    }
+    for (j = 0; j < m; j++) {
+        for (k = j; k < m; k++) {
+            st->Lambda[lam_index(m, j, k)] += cov_shr_round_pos((int64_t)g[j] * g[k], 30U);
+        }
+        st->lambda[j] += fx_rshift_round((int64_t)g[j] * phi, 30U);
+    }
+    /* s = gamma tr(Lambda) + zeta sum w, Q16 */
+    for (j = 0; j < m; j++) {
+        int64_t c2 = cfg->basis[j].c2; /* c^2, Q32 */
+        tr += fx_mul64_shift(c2, st->Lambda[lam_index(m, j, j)], 46U, sat); /* Q16 */
+    }
+    for (k = 0; k < n_nb; k++) {
+        if (out->voronoi[k] && nb[k].has_ahat) {
+            wsum += out->weight[k];
+        }
+    }
+    s = fx_mul64_shift(cfg->gamma, tr, 16U, sat) + fx_mul64_shift(cfg->zeta, wsum, 16U, sat);
+    if (s > FX_ONE) {
+        nu = fx_div64((int64_t)1 << 46, s, sat); /* Q30 */
+        out->flags |= COV_FLAG_NORMALISED;
+    } else {
+        nu = (int64_t)1 << 30;
+    }
+    out->nu = (fx_t)fx_rshift_round(nu, 14U);
+    for (j = 0; j < m; j++) {
+        b[j] = cov_peak(cfg, st->a_hat, j, sat);
+    }
+    for (j = 0; j < m; j++) {
+        int64_t e = st->lambda[j] * 256; /* Q16 -> Q24 */
+        int64_t cons = 0;
+        int64_t learn_j;
+        int64_t delta;
+        for (k = 0; k < m; k++) {
+            unsigned idx = (j <= k) ? lam_index(m, j, k) : lam_index(m, k, j);
+            /* Q30 * Q24 -> Q24; Lambda >= 0 (sums of g g >= 0) and b > 0
+             * (c > 0, a-hat >= a_min > 0) unless the state was corrupted */
+            if (st->Lambda[idx] >= 0 && b[k] >= 0) {
+                e -= mul_pos_shr30(st->Lambda[idx], b[k], sat);
+            } else {
+                e -= fx_mul64_shift(st->Lambda[idx], b[k], 30U, sat);
+            }
+        }
+        /* gamma c_j in Q32 (Q16 would cost up to 1e-3 relative for small gains) */
+        learn_j = fx_mul64_shift(fx_mul64_shift(cfg->gamma, cfg->basis[j].c, 16U, sat), e, 40U,
+                                 sat); /* Q32 * Q24 -> Q16 */
+        for (k = 0; k < n_nb; k++) {
+            if (out->voronoi[k] && nb[k].has_ahat) {
+                cons += mul_shift(out->weight[k], (int64_t)nb[k].a_hat[j] - st->a_hat[j], 16U,
+                                  sat);
+            }
+        }
+        delta = fx_mul64_shift(nu, learn_j + fx_mul64_shift(cfg->zeta, cons, 16U, sat), 30U,
+                               sat);
+        st->a_hat[j] = fx_sat32((int64_t)st->a_hat[j] + delta, sat);
+        if (st->a_hat[j] < cfg->a_min) {
+            st->a_hat[j] = cfg->a_min;
+        }
+    }
+    if (st->steps < UINT32_MAX) {
+        st->steps++;
+    }
+}
