@@ -10,8 +10,7 @@
  * one cam_line_runs call.  g^2 is Q30; the sum is Q30 in int64 (at most
  * 2^20 squares of at most CAM_PHI_MAX).
  */
-#define COVCTL_CAMERA_INTERNAL
-#include "covctl/camera.h"
+#include "camera_internal.h"
 
 typedef struct {
     cam_lattice_t lat;
@@ -44,7 +43,7 @@ static void area_run(cam_ctx_t *ctx, void *accp, int32_t ka, int32_t kb, int64_t
 static uint32_t circle_rows(cam_ctx_t *ctx, area_acc_t *acc, cam_output_t *out)
 {
     int64_t pitch = (int64_t)ctx->cfg->pitch * ((int64_t)1 << ctx->s);
-    int64_t kk = cam_ceil_div(ctx->r, pitch);
+    int64_t kk = int_ceil_div(ctx->r, pitch);
     int64_t r2 = ctx->r * ctx->r;
     cam_lattice_t *lat = &acc->lat;
     uint32_t n_cells = 0U;
@@ -93,8 +92,8 @@ static uint32_t circle_rows(cam_ctx_t *ctx, area_acc_t *acc, cam_output_t *out)
 static uint32_t rect_rows(cam_ctx_t *ctx, area_acc_t *acc, cam_output_t *out)
 {
     int64_t pitch = (int64_t)ctx->cfg->pitch * ((int64_t)1 << ctx->s);
-    int64_t n1 = cam_ceil_div(2 * ctx->h1, pitch);
-    int64_t n2 = cam_ceil_div(2 * ctx->h2, pitch);
+    int64_t n1 = int_ceil_div(2 * ctx->h1, pitch);
+    int64_t n2 = int_ceil_div(2 * ctx->h2, pitch);
     cam_lattice_t *lu = &acc->lat;
     cam_lattice_t lv;
     int32_t j;

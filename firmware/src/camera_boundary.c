@@ -16,8 +16,7 @@
  * once at the end.  Sums are Q30 int64 (at most CAM_MAX_BOUNDARY terms of
  * at most 2^42); lengths are Q32; results Q32.
  */
-#define COVCTL_CAMERA_INTERNAL
-#include "covctl/camera.h"
+#include "camera_internal.h"
 
 static int64_t phi_scale(const cam_ctx_t *ctx, int64_t acc)
 {
@@ -42,7 +41,7 @@ static void circle_boundary(cam_ctx_t *ctx, cam_output_t *out)
 {
     const cam_config_t *cfg = ctx->cfg;
     int64_t two_pi_r = fx_mul64_shift(ctx->r48[0], CAM_TWO_PI_Q60, 76U, ctx->sat); /* Q32 */
-    int64_t m = cam_ceil_div(two_pi_r, (int64_t)cfg->dq * 65536);
+    int64_t m = int_ceil_div(two_pi_r, (int64_t)cfg->dq * 65536);
     int64_t len;
     int64_t acc0 = 0;
     int64_t accx = 0;
@@ -130,7 +129,7 @@ static void rect_boundary(cam_ctx_t *ctx, cam_output_t *out)
         int64_t half = ((e & 1U) == 0U) ? ctx->h2 : ctx->h1;
         int64_t half48 = ctx->r48[((e & 1U) == 0U) ? 1U : 0U];
         int64_t across = ((e & 1U) == 0U) ? ctx->h1 : ctx->h2;
-        int64_t m = cam_ceil_div(2 * half, dq);
+        int64_t m = int_ceil_div(2 * half, dq);
         cam_lattice_t lat;
         edge_acc_t acc;
         int64_t len;

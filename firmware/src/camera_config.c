@@ -1,6 +1,5 @@
 /* Algorithm 2 core: configuration validation and derived fields, state init. */
-#define COVCTL_CAMERA_INTERNAL
-#include "covctl/camera.h"
+#include "camera_internal.h"
 
 #define COORD_LIMIT FX_FROM_INT(16384)
 #define THETA_MAX ((fx_t)91507)            /* 80 degrees in Q16.16 rad */
@@ -260,16 +259,16 @@ static int check_disc(cam_config_t *cfg)
     if (cfg->fov == CAM_FOV_CIRCLE) {
         int64_t r = cam_half_size(cfg, cfg->z_max, 0U, F);
         int64_t two_pi_r = fx_mul64_shift(r, CAM_TWO_PI_Q60, 60U, 0); /* F bits */
-        if (cam_ceil_div(two_pi_r, dq) > CAM_MAX_BOUNDARY ||
-            2 * cam_ceil_div(r, pitch) > CAM_MAX_LINE_CELLS) {
+        if (int_ceil_div(two_pi_r, dq) > CAM_MAX_BOUNDARY ||
+            2 * int_ceil_div(r, pitch) > CAM_MAX_LINE_CELLS) {
             return CAM_ERR_DISC;
         }
     } else {
         int64_t h1 = cam_half_size(cfg, cfg->z_max, 0U, F);
         int64_t h2 = cam_half_size(cfg, cfg->z_max, 1U, F);
-        if (2 * (cam_ceil_div(2 * h1, dq) + cam_ceil_div(2 * h2, dq)) + 16 > CAM_MAX_BOUNDARY ||
-            cam_ceil_div(2 * h1, pitch) > CAM_MAX_LINE_CELLS ||
-            cam_ceil_div(2 * h2, pitch) > CAM_MAX_LINE_CELLS) {
+        if (2 * (int_ceil_div(2 * h1, dq) + int_ceil_div(2 * h2, dq)) + 16 > CAM_MAX_BOUNDARY ||
+            int_ceil_div(2 * h1, pitch) > CAM_MAX_LINE_CELLS ||
+            int_ceil_div(2 * h2, pitch) > CAM_MAX_LINE_CELLS) {
             return CAM_ERR_DISC;
         }
     }

@@ -6,8 +6,7 @@
  * circle psi is not used and the frame is the East-North frame shifted to
  * c_i, so every transformed coordinate is exact.
  */
-#define COVCTL_CAMERA_INTERNAL
-#include "covctl/camera.h"
+#include "camera_internal.h"
 
 /* Half extent of a field of view's bounding box at height z, Q16.16 m,
  * rounded up (a circle's radius; a rectangle's h1 + h2 >= its extent in
@@ -115,8 +114,8 @@ int cam_frame_setup(cam_ctx_t *ctx, const cam_pose_t *own, const cam_pose_t *nb,
         if (nc) {
             out->flags |= CAM_FLAG_NEIGH_Z_CLAMPED;
         }
-        if (cam_abs64((int64_t)nb[j].c.x - ctx->c.x) > e ||
-            cam_abs64((int64_t)nb[j].c.y - ctx->c.y) > e) {
+        if (int_abs64((int64_t)nb[j].c.x - ctx->c.x) > e ||
+            int_abs64((int64_t)nb[j].c.y - ctx->c.y) > e) {
             out->flags |= CAM_FLAG_NEIGH_IGNORED;
             continue;
         }

@@ -8,8 +8,7 @@
  * every interval below is formed with exact integer floor and ceiling: the
  * membership of each lattice point is decided exactly for its coordinates.
  */
-#define COVCTL_CAMERA_INTERNAL
-#include "covctl/camera.h"
+#include "camera_internal.h"
 
 #define FAR ((int64_t)1 << 40) /* beyond any lattice position (< 2^30) */
 
@@ -35,7 +34,7 @@ int32_t cam_lat_first_geq(const cam_lattice_t *l, int64_t x)
         x = -FAR;
     }
     /* u_k >= x  <=>  k >= (x den / num + n - 1) / 2, up to rounding */
-    est = cam_floor_div(cam_floor_div(x * l->den, l->num) + l->n - 1, 2);
+    est = int_floor_div(int_floor_div(x * l->den, l->num) + l->n - 1, 2);
     if (est < 0) {
         est = 0;
     }
@@ -93,8 +92,8 @@ static void add_crossing(cam_work_t *w, unsigned *nc, int64_t at, int64_t aw, in
         num = -num;
         den = -den;
     }
-    fl = at + cam_floor_div(num, den);
-    ce = at + cam_ceil_div(num, den);
+    fl = at + int_floor_div(num, den);
+    ce = at + int_ceil_div(num, den);
     i = *nc;
     while (i > 0U && w->cr_lo[i - 1U] > fl) {
         w->cr_lo[i] = w->cr_lo[i - 1U];
@@ -164,14 +163,14 @@ static int solve_abs(int64_t a, int64_t b, int64_t h, int64_t *lo, int64_t *hi)
     if (a == 0) {
         *lo = -FAR;
         *hi = FAR;
-        return cam_abs64(b) <= h;
+        return int_abs64(b) <= h;
     }
     if (a > 0) {
-        *lo = cam_ceil_div(-h - b, a);
-        *hi = cam_floor_div(h - b, a);
+        *lo = int_ceil_div(-h - b, a);
+        *hi = int_floor_div(h - b, a);
     } else {
-        *lo = cam_ceil_div(h - b, a);
-        *hi = cam_floor_div(-h - b, a);
+        *lo = int_ceil_div(h - b, a);
+        *hi = int_floor_div(-h - b, a);
     }
     return *lo <= *hi;
 }
@@ -188,7 +187,7 @@ int cam_line_nb(const cam_ctx_t *ctx, unsigned j, int axis, int64_t wv,
         int64_t e = wv - dw;
         int64_t r2 = n->r2 - e * e;
         int64_t half;
-        if (cam_abs64(e) > n->r || r2 < 0) {
+        if (int_abs64(e) > n->r || r2 < 0) {
             return 0;
         }
         /* (t - dt)^2 <= r2 for integer t  <=>  |t - dt| <= floor(sqrt(r2)) */

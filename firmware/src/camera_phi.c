@@ -13,8 +13,7 @@
  * relative).  The products with the peaks split the Q30 shape into two
  * 15-bit halves (cam_mul_pos), exact to a rounding.
  */
-#define COVCTL_CAMERA_INTERNAL
-#include "covctl/camera.h"
+#include "camera_internal.h"
 
 /* exp(-d2 inv2s2) for d2 in Q32 m^2 (0 beyond the support). */
 static fx30_t shape_q32(const cam_gauss_t *gs, int64_t d2, uint32_t *sat)
@@ -42,8 +41,8 @@ int64_t cam_phi_frame(const cam_ctx_t *ctx, int64_t x, int64_t y)
     unsigned j;
     for (j = 0; j < cfg->n_basis; j++) {
         const cam_gauss_t *gs = &cfg->gauss[j];
-        int64_t dx = cam_abs64(x - w->mx[j]);
-        int64_t dy = cam_abs64(y - w->my[j]);
+        int64_t dx = int_abs64(x - w->mx[j]);
+        int64_t dy = int_abs64(y - w->my[j]);
         int64_t cut = gs->cut_lin * ((int64_t)1 << ctx->s);
         int64_t wx;
         int64_t wy;
@@ -67,8 +66,8 @@ int64_t cam_phi_abs(const cam_config_t *cfg, cov_vec_t q, uint32_t *sat)
     unsigned j;
     for (j = 0; j < cfg->n_basis; j++) {
         const cam_gauss_t *gs = &cfg->gauss[j];
-        int64_t dx = cam_abs64((int64_t)q.x - cfg->mu[j].x);
-        int64_t dy = cam_abs64((int64_t)q.y - cfg->mu[j].y);
+        int64_t dx = int_abs64((int64_t)q.x - cfg->mu[j].x);
+        int64_t dy = int_abs64((int64_t)q.y - cfg->mu[j].y);
         if (dx >= gs->cut_lin || dy >= gs->cut_lin) {
             continue;
         }

@@ -10,8 +10,7 @@
  * circle's boundary points mostly see no other camera, so a one-entry memo
  * on S saves almost every division.
  */
-#define COVCTL_CAMERA_INTERNAL
-#include "covctl/camera.h"
+#include "camera_internal.h"
 
 static int in_polygon(const cam_ctx_t *ctx, unsigned p, int64_t x, int64_t y)
 {
@@ -65,7 +64,7 @@ int64_t cam_point_nb_sum(const cam_ctx_t *ctx, int64_t x, int64_t y)
         const cam_nb_frame_t *n = &w->nb[j];
         int64_t dx = x - n->dx;
         int64_t dy = y - n->dy;
-        if (cam_abs64(dx) > n->r || cam_abs64(dy) > n->r) {
+        if (int_abs64(dx) > n->r || int_abs64(dy) > n->r) {
             continue;
         }
         if (dx * dx + dy * dy <= n->r2) {

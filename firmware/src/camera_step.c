@@ -12,20 +12,9 @@
  */
 #include <string.h>
 
-#define COVCTL_CAMERA_INTERNAL
-#include "covctl/camera.h"
+#include "camera_internal.h"
 
 #define NORM_HI ((int64_t)1 << 30)
-
-static int bit_length64(uint64_t v)
-{
-    int b = 0;
-    while (v != 0U) {
-        v >>= 1;
-        b++;
-    }
-    return b;
-}
 
 /* Scales v[0..n-1] by 2^shift (shift > 0: left, exact; < 0: right, rounded)
  * so that the largest magnitude lies in [2^29, 2^30); returns the shift,
@@ -36,13 +25,13 @@ static int32_t normalise(const int64_t *v, unsigned n, int64_t *out)
     int32_t shift;
     unsigned i;
     for (i = 0; i < n; i++) {
-        int64_t a = cam_abs64(v[i]);
+        int64_t a = int_abs64(v[i]);
         m = (a > m) ? a : m;
     }
     if (m == 0) {
         return INT32_MIN;
     }
-    shift = 30 - (int32_t)bit_length64((uint64_t)m);
+    shift = 30 - (int32_t)int_bit_length((uint64_t)m);
     for (i = 0; i < n; i++) {
         out[i] = (shift >= 0) ? v[i] * ((int64_t)1 << (unsigned)shift)
                               : fx_rshift_round(v[i], (unsigned)(-shift));

@@ -1,29 +1,5 @@
-/* Algorithm 2 core: integer helpers, area per pixel, field-of-view sizes. */
-#define COVCTL_CAMERA_INTERNAL
-#include "covctl/camera.h"
-
-int64_t cam_floor_div(int64_t a, int64_t b)
-{
-    int64_t q = a / b;
-    if ((a % b != 0) && ((a < 0) != (b < 0))) {
-        q--;
-    }
-    return q;
-}
-
-int64_t cam_ceil_div(int64_t a, int64_t b)
-{
-    int64_t q = a / b;
-    if ((a % b != 0) && ((a < 0) == (b < 0))) {
-        q++;
-    }
-    return q;
-}
-
-int64_t cam_abs64(int64_t v)
-{
-    return (v < 0) ? -v : v;
-}
+/* Algorithm 2 core: 1/f~ (area per pixel), field-of-view sizes, z clamp. */
+#include "camera_internal.h"
 
 int64_t cam_recip_q32(int64_t f_q32)
 {
