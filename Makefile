@@ -19,9 +19,14 @@ CORE_SRC := $(sort $(wildcard firmware/src/*.c))
 # The public headers and the private ones beside the sources: the objects,
 # and the node programs (mk/node.mk, mk/quad.mk), rebuild when any changes.
 CORE_HDR := $(wildcard firmware/include/covctl/*.h) $(wildcard firmware/src/*.h)
-WARN := -std=c99 -Wall -Wextra -Werror -pedantic -Wshadow -Wconversion \
-        -Wno-sign-conversion -Wstrict-prototypes -Wmissing-prototypes \
-        -Wdouble-promotion -Wfloat-equal -Wvla
+# The warning flags, kept in plain files (whitespace-separated flags, no
+# comments) that the Python builders read too (tools/cflags.py: tools/bench*.py,
+# tests/firmware): mk/warn-base.flags for any C the project compiles (test
+# programs, generated code), plus mk/warn-core.flags for the firmware and the
+# node programs.  `make -s print-warn` prints WARN.
+WARN_FILES := mk/warn-base.flags mk/warn-core.flags
+WARN_BASE := $(strip $(file <mk/warn-base.flags))
+WARN := $(WARN_BASE) $(strip $(file <mk/warn-core.flags))
 INC := -Ifirmware/include
 
 # Host build: -mgeneral-regs-only turns any float or double into a compile
@@ -43,7 +48,7 @@ STAMP_DEPS := $(BUILD)/.deps-stamp
 STAMP_VENV := $(VENV)/.stamp
 
 .PHONY: all firmware host arm deps venv test test-slow demo bench lint clean \
-        check-float sanitizers analysis
+        check-float sanitizers analysis print-warn
 
 all: firmware
 
@@ -74,7 +79,7 @@ firmware: host arm
 
 host: $(BUILD)/host/libcovctl.a $(BUILD)/host/libcovctl.so
 
-$(BUILD)/host/obj/%.o: firmware/src/%.c $(CORE_HDR)
+$(BUILD)/host/obj/%.o: firmware/src/%.c $(CORE_HDR) $(WARN_FILES)
 	@mkdir -p $(dir $@)
 	gcc $(HOST_CFLAGS) -c $< -o $@
 
@@ -84,11 +89,11 @@ $(BUILD)/host/libcovctl.a: $(HOST_OBJ)
 $(BUILD)/host/libcovctl.so: $(HOST_OBJ)
 	gcc -shared -o $@ $^
 
-$(BUILD)/cortex-m3/obj/%.o: firmware/src/%.c $(CORE_HDR) | $(STAMP_DEPS)
+$(BUILD)/cortex-m3/obj/%.o: firmware/src/%.c $(CORE_HDR) $(WARN_FILES) | $(STAMP_DEPS)
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(ARM_COMMON) $(CM3_FLAGS) -c $< -o $@
 
-$(BUILD)/arm7tdmi/obj/%.o: firmware/src/%.c $(CORE_HDR) | $(STAMP_DEPS)
+$(BUILD)/arm7tdmi/obj/%.o: firmware/src/%.c $(CORE_HDR) $(WARN_FILES) | $(STAMP_DEPS)
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(ARM_COMMON) $(ARM7_FLAGS) -c $< -o $@
 
@@ -137,6 +142,9 @@ bench: $(STAMP_DEPS) $(STAMP_VENV) firmware
 
 clean:
 	rm -rf $(BUILD)
+
+print-warn:
+	@echo $(WARN)
 
 # Further rules (protocol generation, node programs, ...) live in mk/*.mk.
 -include $(sort $(wildcard mk/*.mk))

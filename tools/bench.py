@@ -34,6 +34,7 @@ from pathlib import Path
 
 from tools import bench_camera
 from tools.bench_common import BUILD, OUT, REPO, key_values, run
+from tools.cflags import warn_core
 
 BENCH_SRC = REPO / "bench" / "bench_coverage.c"
 ARM_SRC = REPO / "bench" / "arm"
@@ -46,22 +47,8 @@ CM3_OBJ = BUILD / "cortex-m3" / "obj"
 TARGET_INSNS = 40_000  # the budget for one 16-neighbour 0.02 m step
 CLOCK_HZ = 40_000_000  # nominal MCU clock used only for a rough ms figure
 
-# Same warnings as the firmware (Makefile WARN); the benchmark is integer-only.
-WARN: tuple[str, ...] = (
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Werror",
-    "-pedantic",
-    "-Wshadow",
-    "-Wconversion",
-    "-Wno-sign-conversion",
-    "-Wstrict-prototypes",
-    "-Wmissing-prototypes",
-    "-Wdouble-promotion",
-    "-Wfloat-equal",
-    "-Wvla",
-)
+# The firmware's warnings (mk/warn-*.flags); the benchmark is integer-only.
+WARN = warn_core()
 INC = f"-I{REPO / 'firmware' / 'include'}"
 
 NEIGHBOURS = (4, 8, 16)

@@ -27,6 +27,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from tools.bench_common import BUILD, OUT, REPO, key_values, run
+from tools.cflags import warn_core
 
 BENCH_SRC = REPO / "bench" / "bench_camera.c"
 HOST_BIN = OUT / "bench_camera"
@@ -42,21 +43,7 @@ NEIGHBOURS = (1, 3, 9)
 DISCRETISATIONS_MM = ((20, 40), (10, 20), (5, 10))  # (dq, pitch) in mm
 RUN_TIME = (10, 20)
 
-WARN: tuple[str, ...] = (
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Werror",
-    "-pedantic",
-    "-Wshadow",
-    "-Wconversion",
-    "-Wno-sign-conversion",
-    "-Wstrict-prototypes",
-    "-Wmissing-prototypes",
-    "-Wdouble-promotion",
-    "-Wfloat-equal",
-    "-Wvla",
-)
+WARN = warn_core()  # the firmware's warnings (mk/warn-*.flags)
 
 
 

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from tools.cflags import warn_base
+
 REPO = Path(__file__).resolve().parents[2]
 BUILD = REPO / "build"
 BUILD_HOST = BUILD / "host"
@@ -29,16 +31,9 @@ TESTS_FIRMWARE = REPO / "tests" / "firmware"
 HOST_LIB_STATIC = BUILD_HOST / "libcovctl.a"
 HOST_LIB_SHARED = BUILD_HOST / "libcovctl.so"
 
-# Warnings for test programs (host code: double and libm are allowed here).
-TEST_CFLAGS: tuple[str, ...] = (
-    "-std=c99",
-    "-O2",
-    "-g",
-    "-Wall",
-    "-Wextra",
-    "-Werror",
-    "-pedantic",
-)
+# Warnings for test programs (host code: double and libm are allowed here):
+# the base set of mk/warn-base.flags, not the firmware's stricter one.
+TEST_CFLAGS: tuple[str, ...] = (*warn_base(), "-O2", "-g")
 
 
 def in_ci() -> bool:

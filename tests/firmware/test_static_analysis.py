@@ -36,25 +36,13 @@ from tests.firmware.build_helpers import (
     require_tool,
     run,
 )
+from tools.cflags import warn_core
 
 CLANG_TIDY_CONFIG = REPO / ".clang-tidy"
 
-# The Makefile's warning set (without -Werror: the analysers report warnings
-# through their own channels).
-WARN = (
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-pedantic",
-    "-Wshadow",
-    "-Wconversion",
-    "-Wno-sign-conversion",
-    "-Wstrict-prototypes",
-    "-Wmissing-prototypes",
-    "-Wdouble-promotion",
-    "-Wfloat-equal",
-    "-Wvla",
-)
+# The Makefile's warning set, WARN (without -Werror: the analysers report
+# warnings through their own channels).
+WARN = warn_core(werror=False)
 
 SANITIZE = (
     "-fsanitize=address,undefined",
