@@ -6,7 +6,7 @@
 (d) `make check-float`: the ARM objects reference no soft-float helper;
 (e) all of firmware/src plus tests/firmware/sanitize_driver.c built with
     -fsanitize=address,undefined -fno-sanitize-recover=all runs clean;
-and every public header compiles on its own.
+and every public and private header compiles on its own.
 
 The file lists are taken at run time, so modules added later are covered.
 A missing tool skips its test, except under CI (CI set), where it fails.
@@ -310,4 +310,19 @@ def test_public_header_is_self_contained(header: Path) -> None:
         "int header_unit_dummy(void);\n"
     )
     proc = run([gcc, *WARN, "-Werror", f"-I{FIRMWARE_INCLUDE}", "-fsyntax-only", str(unit)])
+    assert proc.returncode == 0, describe(proc)
+
+
+@pytest.mark.parametrize("header", sorted(FIRMWARE_SRC.glob("*.h")), ids=lambda p: p.name)
+def test_private_header_is_self_contained(header: Path) -> None:
+    """The private headers beside the sources (int_util.h, *_internal.h)."""
+    gcc = require_tool("gcc")
+    BUILD_TEST.mkdir(parents=True, exist_ok=True)
+    unit = BUILD_TEST / f"private_header_{header.stem}.c"
+    unit.write_text(
+        f'#include "{header.name}"\n#include "{header.name}"\n'
+        "int header_unit_dummy(void);\n"
+    )
+    proc = run([gcc, *WARN, "-Werror", f"-I{FIRMWARE_INCLUDE}", f"-I{FIRMWARE_SRC}",
+                "-fsyntax-only", str(unit)])
     assert proc.returncode == 0, describe(proc)
