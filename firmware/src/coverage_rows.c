@@ -23,7 +23,6 @@ fx_t cov_lattice_centre(fx_t corner, fx_t h, int64_t k, uint32_t *sat)
     return fx_sat32((int64_t)corner + k * h + h / 2, sat);
 }
 
-
 /* Division by the local pitch without a division per use: h (0 < h <
  * 2^31) with its bit length t and inv = floor((2^(31+t) - 1) / h), which lies
  * in [2^31, 2^32). */
@@ -69,7 +68,6 @@ static fx30_t fraction(int64_t len, const pitch_recip_t *p)
     }
     return (fx30_t)q;
 }
-
 
 /* The sample lines of the cell's rows: row r is read at y0 + r h, clamped
  * into [ymin, ymax] when clamp is set (the strip rule). */
