@@ -406,15 +406,17 @@ _SIZE = re.compile(r"(\d+) bytes \(([^)]*)\)")
 
 
 def load_call_graph(objdir: Path) -> dict[str, Node]:
-    """Nodes and edges of every .ci file, frame sizes from the .su files."""
-    su: dict[str, tuple[int, str]] = {}
-    for path in sorted(objdir.glob("*.su")):
-        for line in path.read_text().splitlines():
+    """Nodes and edges of every .ci file, frame sizes from the .su file of
+    the same object (a static inline function of a header has one source
+    location but a copy, and a frame, per object)."""
+    nodes: dict[str, Node] = {}
+    for path in sorted(objdir.glob("*.ci")):
+        su: dict[str, tuple[int, str]] = {}
+        su_path = path.with_suffix(".su")
+        for line in su_path.read_text().splitlines() if su_path.exists() else []:
             loc_name, size, qual = line.split("\t")
             loc = loc_name.rsplit(":", 1)[0]
             su[loc] = (int(size), qual)
-    nodes: dict[str, Node] = {}
-    for path in sorted(objdir.glob("*.ci")):
         for line in path.read_text().splitlines():
             m = _CI_NODE.match(line)
             if m is not None:
