@@ -34,6 +34,7 @@ from pathlib import Path
 
 from tools import bench_camera
 from tools.bench_common import BUILD, OUT, REPO, key_values, run
+from tools.cflags import warn_core
 
 BENCH_SRC = REPO / "bench" / "bench_coverage.c"
 ARM_SRC = REPO / "bench" / "arm"
@@ -46,22 +47,8 @@ CM3_OBJ = BUILD / "cortex-m3" / "obj"
 TARGET_INSNS = 40_000  # the issue's budget for one 16-neighbour 0.02 m step
 CLOCK_HZ = 40_000_000  # nominal MCU clock used only for a rough ms figure
 
-# Same warnings as the firmware (Makefile WARN); the benchmark is integer-only.
-WARN: tuple[str, ...] = (
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Werror",
-    "-pedantic",
-    "-Wshadow",
-    "-Wconversion",
-    "-Wno-sign-conversion",
-    "-Wstrict-prototypes",
-    "-Wmissing-prototypes",
-    "-Wdouble-promotion",
-    "-Wfloat-equal",
-    "-Wvla",
-)
+# The firmware's warnings (mk/warn-*.flags); the benchmark is integer-only.
+WARN = warn_core()
 INC = f"-I{REPO / 'firmware' / 'include'}"
 
 NEIGHBOURS = (4, 8, 16)
@@ -419,15 +406,17 @@ _SIZE = re.compile(r"(\d+) bytes \(([^)]*)\)")
 
 
 def load_call_graph(objdir: Path) -> dict[str, Node]:
-    """Nodes and edges of every .ci file, frame sizes from the .su files."""
-    su: dict[str, tuple[int, str]] = {}
-    for path in sorted(objdir.glob("*.su")):
-        for line in path.read_text().splitlines():
+    """Nodes and edges of every .ci file, frame sizes from the .su file of
+    the same object (a static inline function of a header has one source
+    location but a copy, and a frame, per object)."""
+    nodes: dict[str, Node] = {}
+    for path in sorted(objdir.glob("*.ci")):
+        su: dict[str, tuple[int, str]] = {}
+        su_path = path.with_suffix(".su")
+        for line in su_path.read_text().splitlines() if su_path.exists() else []:
             loc_name, size, qual = line.split("\t")
             loc = loc_name.rsplit(":", 1)[0]
             su[loc] = (int(size), qual)
-    nodes: dict[str, Node] = {}
-    for path in sorted(objdir.glob("*.ci")):
         for line in path.read_text().splitlines():
             m = _CI_NODE.match(line)
             if m is not None:
