@@ -111,16 +111,16 @@ check-float: $(BUILD)/cortex-m3/libcovctl.a $(BUILD)/arm7tdmi/libcovctl.a
 
 # ---------------------------------------------------------------- tests
 test: $(STAMP_DEPS) $(STAMP_VENV) firmware
-	$(PY) -m ruff check hil ground_station tests tools
-	$(PY) -m mypy hil tools ground_station
+	$(PY) -m ruff check hil ground_station tests tools covwire
+	$(PY) -m mypy hil tools ground_station covwire
 	$(PY) -m pytest -q
 
 test-slow: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m pytest -q -m slow
 
 lint: $(STAMP_VENV)
-	$(PY) -m ruff check hil ground_station tests tools
-	$(PY) -m mypy hil tools ground_station
+	$(PY) -m ruff check hil ground_station tests tools covwire
+	$(PY) -m mypy hil tools ground_station covwire
 
 # ---------------------------------------------------------------- main job
 demo: $(STAMP_DEPS) $(STAMP_VENV) firmware

@@ -18,7 +18,7 @@ class KeyFileError(ValueError):
 
 def read_key(path: Path) -> bytes:
     """The signing key (64 hex digits, owner-only like the nodes demand)."""
-    from hil.protocol import signing
+    from covwire import signing
 
     if not path.is_file():
         raise KeyFileError(f"--key {path}: no such file (expected 64 hex digits, mode 0600)")

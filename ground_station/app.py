@@ -127,7 +127,7 @@ class Console(App[None]):
         yield Footer()
 
     def on_mount(self) -> None:
-        from hil.protocol import mavlink_dialect
+        from covwire import mavlink_dialect
 
         self.mod = mavlink_dialect.load()
         if self.link is not None and not self.link.thread.is_alive() \

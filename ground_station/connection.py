@@ -97,7 +97,7 @@ def _head(p: Path) -> bytes:
 
 def open_endpoint(ep: Endpoint, source_system: int = 255, source_component: int = 190) -> Any:
     """A pymavlink connection (dialect covctl, MAVLink 2) for an endpoint."""
-    from hil.protocol import mavlink_dialect
+    from covwire import mavlink_dialect
 
     os.environ["MAVLINK20"] = "1"
     mavlink_dialect.load()

@@ -8,9 +8,9 @@ import threading
 import time
 from typing import Any
 
+from covwire import signing
 from ground_station.connection import Replay
 from ground_station.model import SwarmModel
-from hil.protocol import signing
 
 
 class ReadOnlyLinkError(RuntimeError):

@@ -2,7 +2,7 @@
 messages, the environment and basis from the nodes' parameters (or a run's
 summary.json), the true sensory parameters when known, and the cost series.
 
-Positions are East-North inside (hil/protocol/ned.py converts at the
+Positions are East-North inside (covwire/ned.py converts at the
 boundary); dialect values are Q16.16."""
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import numpy as np
 import numpy.typing as npt
 from shapely.geometry import Polygon
 
+from covwire import ned
 from ground_station import geometry
-from hil.protocol import ned
 
 FArray = npt.NDArray[np.float64]
 Q16 = 65536.0

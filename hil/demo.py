@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from hil import scenario as scen
-from hil.coverage_figures import metric_figures, trajectories
-from hil.coverage_loop import SwarmRun, SwarmSetup, run_firmware, run_reference
-from hil.coverage_metrics import CoverageMetrics, compute
-from hil.progress import Progress
-from hil.run_record import write_csv, write_summary
+from hil.analysis.coverage_figures import metric_figures, trajectories
+from hil.analysis.coverage_loop import SwarmRun, SwarmSetup, run_firmware, run_reference
+from hil.analysis.coverage_metrics import CoverageMetrics, compute
+from hil.analysis.run_record import write_csv, write_summary
+from hil.lockstep.progress import Progress
+from hil.scenarios import scenario as scen
 
 TRAJECTORY_TOL_M = 5e-3  # firmware vs reference closed-loop trajectories
 

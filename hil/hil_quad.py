@@ -7,16 +7,16 @@ nodes' 33 Hz PID lands on 30/40 ms gaps as on the bench):
 
 1. scheduled faults (kill = the robot is removed, Sec. 6.4; revive;
    signal) take effect;
-2. the CAN buses run one tick (hil/link_can.py): the flight-controller
-   boards (hil/fc_board.py) take the nodes' FC_ATT_CMD frames and answer
+2. the CAN buses run one tick (hil/links/link_can.py): the flight-controller
+   boards (hil/boards/fc_board.py) take the nodes' FC_ATT_CMD frames and answer
    with FC_STATE_ATT / FC_STATE_RATE;
-3. the Vicon poses (50 Hz, ATT_POS_MOCAP in NED, hil/sensor_vicon.py) and
+3. the Vicon poses (50 Hz, ATT_POS_MOCAP in NED, hil/sensors/sensor_vicon.py) and
    the neighbour relay (COVCTL_NB_POSE at ``hil.relay_rate_hz``, lossy with
    a communication range, Sec. 6.5) go to the radios with SYSTEM_TIME; the
    harness waits until every node answered the tick, decodes its
-   telemetry, shadow-checks every COVCTL_CAM_STEP (hil/shadow_camera.py)
+   telemetry, shadow-checks every COVCTL_CAM_STEP (hil/shadow/shadow_camera.py)
    and forwards everything to the UDP MAVLink endpoint;
-4. the bodies move one tick under the held commands (hil/world_quad.py).
+4. the bodies move one tick under the held commands (hil/world/world_quad.py).
 
 Before the first tick each node is configured by PARAM_SET from the
 scenario (step rule, period, hover thrust, environment) and every
@@ -43,14 +43,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from hil import scenario as scen
-from hil import scenario_camera as scam
-from hil.camera_core import CameraProblem, quantise_problem
-from hil.camera_figures import cost_over_time, fields_of_view
-from hil.fc_board import FlightController
-from hil.link_can import EmulatedCanBus
-from hil.link_serial import PtyLink
-from hil.lockstep import (
+from covwire import ned
+from hil.analysis.camera_figures import cost_over_time, fields_of_view
+from hil.analysis.run_record import write_csv, write_summary
+from hil.bindings.camera_core import CameraProblem, quantise_problem
+from hil.boards.fc_board import FlightController
+from hil.links.link_can import EmulatedCanBus
+from hil.links.link_serial import PtyLink
+from hil.lockstep.lockstep import (
     ACK_TIMEOUT_S,
     UDP_DEFAULT,
     Endpoint,
@@ -62,16 +62,16 @@ from hil.lockstep import (
     print_crashes,
     run_options,
 )
-from hil.progress import Progress
-from hil.protocol import ned
-from hil.qformat import FX_ONE
+from hil.lockstep.progress import Progress
+from hil.lockstep.supervisor import REPO
+from hil.problem.qformat import FX_ONE
 from hil.reference.camera import StepRule, cost_grid, covered_fraction
 from hil.reference.camera_model import Environment
-from hil.run_record import write_csv, write_summary
-from hil.sensor_vicon import NeighbourRelay, Vicon, ViconFix
-from hil.shadow_camera import CameraShadow
-from hil.supervisor import REPO
-from hil.world_quad import AttitudeCommand, QuadWorld
+from hil.scenarios import scenario as scen
+from hil.scenarios import scenario_camera as scam
+from hil.sensors.sensor_vicon import NeighbourRelay, Vicon, ViconFix
+from hil.shadow.shadow_camera import CameraShadow
+from hil.world.world_quad import AttitudeCommand, QuadWorld
 
 FArray = npt.NDArray[np.float64]
 QUAD_BINARY = REPO / "build" / "node" / "host" / "quad"
@@ -293,7 +293,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
 
     # ------------------------------------------------------------ console requests
     def request_kill(self, robot: int) -> None:
-        """The console's kill (hil/gcs_bridge.py calls it between ticks): the
+        """The console's kill (hil/lockstep/gcs_bridge.py calls it between ticks): the
         node is killed before this tick's inputs, as a scheduled kill is."""
         self._request(robot, "kill")
 
@@ -384,7 +384,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
                 t_s = t_ms / 1000.0
                 while faults and faults[0].at_s * 1000.0 <= t_ms + 1e-9:
                     self._fault(faults.pop(0))
-                self.gcs_bridge.poll(self)  # ground-station commands (hil/gcs_bridge.py)
+                self.gcs_bridge.poll(self)  # ground-station commands (hil/lockstep/gcs_bridge.py)
                 for r in self.robots:
                     if r.alive:
                         r.bus.tick(t_s, tick / 1000.0)

@@ -9,20 +9,20 @@ overhead camera's 50 Hz):
    with noise) and the light sensor (the simulated phi, noiseless as in
    thesis Sec. 5.3.1) put their frames on each robot's CAN bus at
    ``hil.ir_rate_hz``; the buses run one tick in arbitration order at their
-   bit rate (hil/link_can.py): the node gets what fits, the harness gets the
+   bit rate (hil/links/link_can.py): the node gets what fits, the harness gets the
    node's MOTOR_CMD (answered with MOTOR_ODOM) and IR_AHAT_TX frames (relayed
    by IR as IR_AHAT_RX to the robots in range);
 3. each node's radio pty gets the overhead-camera pose (ATT_POS_MOCAP, with
    noise, latency and dropout) and SYSTEM_TIME; the harness waits until
    every node has answered the tick, decodes its telemetry, runs the shadow
-   check (hil/shadow.py) and forwards everything to the UDP MAVLink endpoint
+   check (hil/shadow/shadow.py) and forwards everything to the UDP MAVLink endpoint
    (udpout 127.0.0.1:14550, one system id per robot);
 4. the unicycle bodies move for one tick under the wheel speeds the motor
-   boards were given (limits and actuator noise, hil/world_unicycle.py).
+   boards were given (limits and actuator noise, hil/world/world_unicycle.py).
 
 Before the first tick (t = 0, before any control step) and whenever a node
 is revived, the harness configures every node from the scenario: each
-parameter of the node's table (hil/node_params.py) by a signed PARAM_SET,
+parameter of the node's table (hil/scenarios/node_params.py) by a signed PARAM_SET,
 confirmed by its PARAM_VALUE echo, in rounds closed by a TIMESYNC marker
 (lockstep: no simulated time passes); a lost PARAM_SET is sent again in the
 next round, at most CONFIG_ROUNDS rounds; a refused or never-confirmed
@@ -54,16 +54,15 @@ import numpy as np
 import numpy.typing as npt
 from shapely.geometry import Polygon
 
-from hil import node_params
-from hil import scenario as scen
-from hil import swarmbot_frames as frames
-from hil.coverage_figures import cost_figure, metric_figures, trajectories
-from hil.coverage_loop import SwarmRun, SwarmSetup
-from hil.coverage_metrics import CoverageMetrics, Truth, compute
-from hil.coverage_params import MAX_ENV_VERTS
-from hil.link_can import EmulatedCanBus
-from hil.link_serial import PtyLink
-from hil.lockstep import (
+from covwire import ned
+from hil.analysis.coverage_figures import cost_figure, metric_figures, trajectories
+from hil.analysis.coverage_loop import SwarmRun, SwarmSetup
+from hil.analysis.coverage_metrics import CoverageMetrics, Truth, compute
+from hil.analysis.run_record import write_csv, write_summary
+from hil.boards import swarmbot_frames as frames
+from hil.links.link_can import EmulatedCanBus
+from hil.links.link_serial import PtyLink
+from hil.lockstep.lockstep import (
     UDP_DEFAULT,
     Endpoint,
     HilResult,
@@ -74,16 +73,17 @@ from hil.lockstep import (
     print_crashes,
     run_options,
 )
-from hil.progress import Progress
-from hil.protocol import ned
+from hil.lockstep.progress import Progress
+from hil.lockstep.supervisor import NODE_BINARY
+from hil.problem.coverage_params import MAX_ENV_VERTS
 from hil.reference import coverage as ref
-from hil.run_record import write_csv, write_summary
-from hil.sensor_camera import OverheadCamera
-from hil.sensor_ir import IrRing
-from hil.sensor_light import LightSensor, TrueField
-from hil.shadow import SHADOW_PARAM_PREFIXES, ShadowCheck, params_from_node
-from hil.supervisor import NODE_BINARY
-from hil.world_unicycle import UnicycleWorld
+from hil.scenarios import node_params
+from hil.scenarios import scenario as scen
+from hil.sensors.sensor_camera import OverheadCamera
+from hil.sensors.sensor_ir import IrRing
+from hil.sensors.sensor_light import LightSensor, TrueField
+from hil.shadow.shadow import SHADOW_PARAM_PREFIXES, ShadowCheck, params_from_node
+from hil.world.world_unicycle import UnicycleWorld
 
 FArray = npt.NDArray[np.float64]
 CONFIG_ROUNDS = 10  # PARAM_SET rounds before a parameter counts as never confirmed
@@ -502,7 +502,7 @@ class HilRun(Lockstep[Robot]):
                 t_s = t_ms / 1000.0
                 while faults and faults[0].at_s * 1000.0 <= t_ms + 1e-9:
                     self._fault(faults.pop(0))
-                self.gcs_bridge.poll(self)  # ground-station commands (hil/gcs_bridge.py)
+                self.gcs_bridge.poll(self)  # ground-station commands (hil/lockstep/gcs_bridge.py)
                 self._apply_requests()
                 self._sensors(t_ms)
                 for r in self.robots:

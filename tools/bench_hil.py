@@ -43,11 +43,11 @@ from typing import Any
 
 import numpy as np
 
-from hil import scenario as scen
-from hil.link_can import EmulatedCanBus
-from hil.link_serial import PtyLink
-from hil.protocol import can_stream, mavlink_dialect, ned
-from hil.supervisor import NODE_BINARY, Supervisor
+from covwire import can_stream, mavlink_dialect, ned
+from hil.links.link_can import EmulatedCanBus
+from hil.links.link_serial import PtyLink
+from hil.lockstep.supervisor import NODE_BINARY, Supervisor
+from hil.scenarios import scenario as scen
 from tools.bench_common import REPO
 
 ID_MOTOR_CMD = 0x100
@@ -150,7 +150,7 @@ def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
     steps handed to it; node start-up, configuration and the run record
     excluded), with the select() waits in the loop summed."""
     from hil import hil_run
-    from hil import shadow as shadow_mod
+    from hil.shadow import shadow as shadow_mod
 
     sc = scaled_sim16(n)
     ticks: list[float] = []
@@ -260,15 +260,15 @@ def rtf_table(robots: Sequence[int], steps16: int, seed: int, work: Path) -> str
 SPLIT_PARTS: tuple[tuple[str, str, str, bool], ...] = (
     # (module, Class.method, label, top level of the loop)
     ("hil.hil_run", "HilRun._sensors", "IR ring and light sensor -> CAN frames", True),
-    ("hil.link_can", "EmulatedCanBus.tick", "CAN buses: arbitration, streams, ASC log", True),
+    ("hil.links.link_can", "EmulatedCanBus.tick", "CAN buses: arbitration, streams, ASC log", True),
     ("hil.hil_run", "HilRun._node_frames", "node frames: motor board, IR relay", True),
     ("hil.hil_run", "HilRun._tick_nodes", "radio tick (the five rows below and the rest)", True),
     ("hil.hil_run", "HilRun._send", "  MAVLink pack + queue (pose, SYSTEM_TIME)", False),
-    ("hil.link_serial", "PtyLink.flush", "  pty writes", False),
+    ("hil.links.link_serial", "PtyLink.flush", "  pty writes", False),
     ("select", "select", "  waiting for the nodes' answers (select)", False),
-    ("hil.link_serial", "PtyLink.read", "  pty reads + MAVLink parsing", False),
-    ("hil.shadow", "ShadowCheck.feed", "  shadow check hand-off to its worker", False),
-    ("hil.world_unicycle", "UnicycleWorld.step", "unicycle world", True),
+    ("hil.links.link_serial", "PtyLink.read", "  pty reads + MAVLink parsing", False),
+    ("hil.shadow.shadow", "ShadowCheck.feed", "  shadow check hand-off to its worker", False),
+    ("hil.world.world_unicycle", "UnicycleWorld.step", "unicycle world", True),
 )
 
 
@@ -502,8 +502,8 @@ def latency_table(samples: int, free_samples: int, work: Path) -> str:
     rows.append(["free-running, 1 node", str(len(free)), *_pct(free)])
     cap = ("Latency (wall ms) from an ATT_POS_MOCAP pose written to a node's radio pty to "
            "that node's next MOTOR_CMD readable on its CAN stream (the host node "
-           "build/node/host/swarmbot driven directly through hil/link_serial.py and "
-           "hil/link_can.py, no world, no shadow check). Lockstep: the pose goes with a "
+           "build/node/host/swarmbot driven directly through hil/links/link_serial.py and "
+           "hil/links/link_can.py, no world, no shadow check). Lockstep: the pose goes with a "
            "SYSTEM_TIME at a motor-task instant (every 100 ms of simulated time), so the "
            "command is computed from that pose at once; with 16 nodes, all 16 ptys are "
            "written and then every node's command awaited (two cores shared). Free-running: "

@@ -28,7 +28,7 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import nearest_points
 
-from hil.coverage_params import (
+from hil.problem.coverage_params import (
     EDGE_EPS_M,
     GRID_MAX,
     SUPPORT_U,

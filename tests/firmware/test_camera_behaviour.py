@@ -1,6 +1,6 @@
 """The thesis's Algorithm 2 behaviour, on the FIXED-POINT core in closed loop.
 
-Every robot runs cam_step (hil.camera_core.simulate_core) with the
+Every robot runs cam_step (hil.bindings.camera_core.simulate_core) with the
 recommended step rule and the run-time discretisation (dq = 1 cm, 2 cm
 squares); the cost H is evaluated independently of the core, exactly on the
 polygonal arrangement (hil.reference.camera.cost_exact), and the
@@ -26,7 +26,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.camera_core import CameraRobot, CoreRun, flag_bit, quantise_problem, simulate_core
+from hil.bindings.camera_core import CameraRobot, CoreRun, flag_bit, quantise_problem, simulate_core
 from hil.reference.camera import (
     Camera,
     Discretisation,

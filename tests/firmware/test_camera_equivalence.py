@@ -4,7 +4,7 @@ Random configurations: 1-10 robots over convex, nonconvex (star-shaped) and
 disconnected environments, circular and rectangular fields of view with
 random half-angles and yaws, a/w from 0.3 to 3, phi constant or a constant
 plus Gaussians, two discretisations, random adaptive-gain memories.  Both
-implementations get identical inputs (hil.camera_core.quantise_problem: the
+implementations get identical inputs (hil.bindings.camera_core.quantise_problem: the
 reference runs on the values the firmware's Q16.16 configuration holds).
 For each robot the reference's gradient (hil.reference.camera.gradient) and
 update (adapt_gain + StepRule.step, what reference.update does) are
@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from shapely.geometry import MultiPoint, Polygon
 
-from hil.camera_core import (
+from hil.bindings.camera_core import (
     MAX_NEIGHBOURS,
     CameraProblem,
     CameraRobot,

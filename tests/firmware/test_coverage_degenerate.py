@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon
 
-from hil.coverage_core import (
+from hil.bindings.coverage_core import (
     Config,
     CoreError,
     CoverageRobot,
@@ -24,8 +24,8 @@ from hil.coverage_core import (
     load_library,
     make_config,
 )
-from hil.coverage_params import CoverageParams, Integration, grid_basis, square
-from hil.qformat import FX_ONE, quantise, to_fx
+from hil.problem.coverage_params import CoverageParams, Integration, grid_basis, square
+from hil.problem.qformat import FX_ONE, quantise, to_fx
 from hil.reference import coverage as ref
 
 SIDE = 2.44

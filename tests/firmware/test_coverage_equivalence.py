@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from hil.coverage_core import CoverageRobot
-from hil.qformat import FX_ONE, quantise, to_fx
+from hil.bindings.coverage_core import CoverageRobot
+from hil.problem.qformat import FX_ONE, quantise, to_fx
 from hil.reference import coverage as ref
 from tests.support.coverage_cases import Case, cases
 from tests.support.reports import MaxRecorder

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from hil.coverage_core import LAMBDA_LEN, CoverageRobot
-from hil.coverage_params import CoverageParams, grid_basis, square
-from hil.qformat import FX_ONE, quantise, to_fx
+from hil.bindings.coverage_core import LAMBDA_LEN, CoverageRobot
+from hil.problem.coverage_params import CoverageParams, grid_basis, square
+from hil.problem.qformat import FX_ONE, quantise, to_fx
 from hil.reference import coverage as ref
 from tests.support.reports import MaxRecorder
 

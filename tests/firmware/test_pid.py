@@ -1,7 +1,7 @@
 """The quad-rotor position PID (covctl/pid.h) on a translational model.
 
 The firmware loop runs at 33 Hz through ctypes and drives
-hil.pid_core.PointMassQuad: a double integrator with linear drag whose
+hil.bindings.pid_core.PointMassQuad: a double integrator with linear drag whose
 acceleration is the thrust vector of the commanded roll, pitch and thrust
 (the flight controller tracks attitude instantly), integrated exactly
 between updates.  Stated bounds (pid.h): a 1 m step settles within 2 cm in
@@ -19,7 +19,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from hil.pid_core import (
+from hil.bindings.pid_core import (
     Command,
     PidError,
     PointMassQuad,
@@ -217,7 +217,7 @@ def test_config_rejects_bad_values(field: str, value: float) -> None:
 def test_uninitialised_config_is_rejected() -> None:
     import ctypes
 
-    from hil.pid_core import Config, Output, Pose, State
+    from hil.bindings.pid_core import Config, Output, Pose, State
 
     lib = load_library()
     cfg = Config()

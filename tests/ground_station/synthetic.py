@@ -12,8 +12,8 @@ import socket
 import time
 from typing import Any
 
-from hil import scenario
-from hil.protocol import mavlink_dialect, ned
+from covwire import mavlink_dialect, ned
+from hil.scenarios import scenario
 
 Q16 = 65536
 SIDE = 2.44

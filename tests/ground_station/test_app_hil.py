@@ -23,13 +23,13 @@ import numpy as np
 import pytest
 from textual.pilot import Pilot
 
+from covwire import signing
 from ground_station import connection, mapview
 from ground_station.__main__ import read_key
 from ground_station.app import HB_STALE_S, RED, Console
 from ground_station.link import Link
 from ground_station.model import SwarmModel
 from ground_station.widgets import RowsView
-from hil.protocol import signing
 from tests.ground_station.conftest import REPO, free_udp_port
 
 REPORT = REPO / "build" / "reports" / "gcs_hil.json"

@@ -1,4 +1,4 @@
-"""hil/gcs_bridge.py against a stand-in run: signatures checked and counted,
+"""hil/lockstep/gcs_bridge.py against a stand-in run: signatures checked and counted,
 harness commands calling the run's request_* methods with their ACKs,
 messages for robots handed to the radio, over a real UDP socket pair."""
 
@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hil.gcs_bridge import HARNESS_SYSID, GcsBridge
-from hil.protocol import mavlink_dialect, signing
+from covwire import mavlink_dialect, signing
+from hil.lockstep.gcs_bridge import HARNESS_SYSID, GcsBridge
 
 MOD = mavlink_dialect.load()
 KEY = bytes(range(32))

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from hil.protocol import signing
+from covwire import signing
 from tests.ground_station.conftest import REPO, free_udp_port
 
 N_ROBOTS = 16  # swarmbot-sim16

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
+from covwire import mavlink_dialect, ned
 from ground_station import connection, geometry, mapview
 from ground_station.commands import CommandCenter, CommandError, plan
 from ground_station.model import SwarmModel
-from hil import scenario
-from hil.protocol import mavlink_dialect, ned
 from hil.reference import coverage as ref
+from hil.scenarios import scenario
 
 MOD = mavlink_dialect.load()
 Q16 = 65536

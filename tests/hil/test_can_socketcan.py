@@ -1,4 +1,4 @@
-"""SocketCAN where present (hil/link_can.py): which vcan the emulator mirrors
+"""SocketCAN where present (hil/links/link_can.py): which vcan the emulator mirrors
 onto (from sysfs or COVCTL_VCAN), the fallback to the emulator alone when
 there is none or it does not open, and the mirror's copy of every frame
 delivered (through python-can's virtual interface here; through a real vcan
@@ -13,8 +13,9 @@ from typing import Any
 import can
 import pytest
 
-from hil import link_can
-from hil.link_can import (
+from covwire import can_stream
+from hil.links import link_can
+from hil.links.link_can import (
     VCAN_ENV,
     EmulatedCanBus,
     SocketCanError,
@@ -22,7 +23,6 @@ from hil.link_can import (
     vcan_channel,
     vcan_present,
 )
-from hil.protocol import can_stream
 
 
 def _iface(root: Path, name: str, kind: int, flags: int) -> None:

@@ -8,7 +8,7 @@ import pytest
 from scipy import integrate
 from shapely.geometry import Point, Polygon
 
-from hil.coverage_params import CoverageParams, Integration, Weighting, grid_basis, square
+from hil.problem.coverage_params import CoverageParams, Integration, Weighting, grid_basis, square
 from hil.reference import coverage as ref
 
 SIDE = 2.44

@@ -18,9 +18,9 @@ import pytest
 from shapely.geometry import Point, Polygon
 from shapely.ops import unary_union
 
-from hil import scenario
-from hil.coverage_loop import SwarmRun, SwarmSetup, run_firmware, run_reference
-from hil.coverage_metrics import CoverageMetrics, compute
+from hil.analysis.coverage_loop import SwarmRun, SwarmSetup, run_firmware, run_reference
+from hil.analysis.coverage_metrics import CoverageMetrics, compute
+from hil.scenarios import scenario
 from tests.support.reports import MaxRecorder
 
 REC = MaxRecorder("coverage_thesis")

@@ -20,19 +20,19 @@ import can
 import numpy as np
 import pytest
 
-from hil import scenario as scen
-from hil import scenario_camera as scam
+from hil.analysis.run_record import validate
+from hil.bindings.pid_core import thrust_acceleration
 from hil.hil_quad import QUAD_BINARY, QuadHilRun
 from hil.hil_run import HilResult, HilSetupError
-from hil.pid_core import thrust_acceleration
 from hil.reference.camera import Discretisation, StepRule
 from hil.reference.camera_model import Environment
 from hil.reference.camera_optimise import minimise_single_camera
 from hil.reference.camera_scenarios import quad3_failures
 from hil.reference.camera_sim import simulate
-from hil.run_record import validate
-from hil.sensor_vicon import NeighbourRelay, Vicon
-from hil.world_quad import HOVER, AttitudeCommand, G, QuadWorld
+from hil.scenarios import scenario as scen
+from hil.scenarios import scenario_camera as scam
+from hil.sensors.sensor_vicon import NeighbourRelay, Vicon
+from hil.world.world_quad import HOVER, AttitudeCommand, G, QuadWorld
 from tests.firmware.build_helpers import describe, make
 from tests.hil.test_hil_swarmbot import _UdpSink
 
@@ -171,7 +171,7 @@ def test_quad3_run_record(quad3: HilResult) -> None:
 
 def test_quad3_tlog_readable_by_pymavlink(quad3: HilResult) -> None:
     code = (
-        "import sys; from hil.protocol import mavlink_dialect as d; d.load(); "
+        "import sys; from covwire import mavlink_dialect as d; d.load(); "
         "from pymavlink import mavutil; "
         "m = mavutil.mavlink_connection(sys.argv[1], dialect='covctl'); n = {}\n"
         "while True:\n"
@@ -265,7 +265,7 @@ def test_kill_revive_and_crash_reported_and_the_rest_continue(tmp_path: Path) ->
 
 
 def test_run_record_contract_for_camera_runs(quad3: HilResult) -> None:
-    from hil.run_record import RecordError
+    from hil.analysis.run_record import RecordError
 
     s = json.loads((quad3.out / "summary.json").read_text())
     bad = json.loads(json.dumps(s))
@@ -490,7 +490,7 @@ def test_vicon_latency_dropout_and_relay_probability() -> None:
 
 
 def test_console_kill_and_revive_requests(tmp_path: Path) -> None:
-    """request_kill / request_revive (what hil/gcs_bridge.py calls for the
+    """request_kill / request_revive (what hil/lockstep/gcs_bridge.py calls for the
     console): applied before that tick's inputs, the revived node configured
     again, a request for a robot that is already down or up refused."""
 

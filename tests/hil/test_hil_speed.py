@@ -15,11 +15,11 @@ import can
 import numpy as np
 import pytest
 
-from hil import scenario as scen
+from covwire import can_stream
 from hil.hil_run import HilResult, HilRun
-from hil.link_can import AscLog, EmulatedCanBus, frame_bits, frame_bits_reference
-from hil.protocol import can_stream
-from hil.shadow import INLINE_ENV, Fields, ShadowCheck, ShadowError
+from hil.links.link_can import AscLog, EmulatedCanBus, frame_bits, frame_bits_reference
+from hil.scenarios import scenario as scen
+from hil.shadow.shadow import INLINE_ENV, Fields, ShadowCheck, ShadowError
 from tests.node.harness import build_node
 
 

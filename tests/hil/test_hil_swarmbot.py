@@ -21,18 +21,18 @@ import pymavlink
 import pytest
 from shapely.geometry import Point, Polygon
 
-from hil import node_params
-from hil import scenario as scen
-from hil import swarmbot_frames as frames
+from covwire import can_db, can_stream
+from hil.analysis.run_record import validate
+from hil.boards import swarmbot_frames as frames
 from hil.hil_run import HilResult, HilRun, HilSetupError
-from hil.link_can import EmulatedCanBus, frame_bits
-from hil.protocol import can_db, can_stream
-from hil.run_record import validate
+from hil.links.link_can import EmulatedCanBus, frame_bits
+from hil.scenarios import node_params
+from hil.scenarios import scenario as scen
 from tests.node.harness import build_node
 
 MAVLOGDUMP = Path(pymavlink.__file__).parent / "tools" / "mavlogdump.py"
 RUN_WITH_DIALECT = (
-    "import sys, runpy; from hil.protocol import mavlink_dialect as d; d.load(); "
+    "import sys, runpy; from covwire import mavlink_dialect as d; d.load(); "
     "sys.argv = ['mavlogdump.py'] + sys.argv[1:]; "
     f"runpy.run_path({str(MAVLOGDUMP)!r}, run_name='__main__')"
 )
@@ -207,9 +207,9 @@ def test_crashed_nodes_reported_with_their_output(tmp_path: Path) -> None:
 
 
 def test_hung_node_killed_and_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import hil.lockstep
+    import hil.lockstep.lockstep
 
-    monkeypatch.setattr(hil.lockstep, "ACK_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(hil.lockstep.lockstep, "ACK_TIMEOUT_S", 1.0)
     faults = (scen.Fault(2, "signal", 1.0, "SIGSTOP"),)
     res = _run(_scenario(3), tmp_path / "hung", 4, faults=faults, udp=None)
     crashes = res.summary["nodes"]["crashes"]
@@ -484,8 +484,8 @@ def test_kill_raises_the_cost_and_the_rest_bring_it_down(tmp_path: Path) -> None
     assert np.all(h[t < kill_s][1:] <= h[t < kill_s][:-1] * 1.05)
     assert (res.out / "cost.png").stat().st_size > 0
     # H is the float reference's: recomputed here from the recorded positions
-    from hil.coverage_metrics import FieldGrid
-    from hil.sensor_light import TrueField
+    from hil.analysis.coverage_metrics import FieldGrid
+    from hil.sensors.sensor_light import TrueField
 
     sc = _scenario()
     assert sc.a_true is not None
@@ -685,7 +685,7 @@ def test_can_emulator_arbitrates_by_identifier_at_its_bit_rate() -> None:
 
 
 def test_emulator_stream_frames_are_can_stream_frames() -> None:
-    from hil.link_can import _stream_frame
+    from hil.links.link_can import _stream_frame
 
     rng = np.random.default_rng(5)
     for k in range(300):
@@ -707,7 +707,7 @@ def _stuff_sequential(bits: str) -> int:
 
 
 def test_crc15_and_stuffing_match_bitwise_definitions() -> None:
-    from hil.link_can import _crc15, _crc15_bitwise, stuff_bits
+    from hil.links.link_can import _crc15, _crc15_bitwise, stuff_bits
 
     rng = np.random.default_rng(11)
     for n in range(1, 130):
@@ -812,7 +812,7 @@ def test_a_gain_changed_mid_run_is_shadow_checked_with_the_new_gain(
     """The node echoes the new COV_GAMMA; its later steps are re-run with it
     (and only its own), so the check still passes.  Without following the
     node's parameters the same run fails: the check can tell."""
-    from hil.shadow import ShadowCheck
+    from hil.shadow.shadow import ShadowCheck
 
     res = _hooked(_scenario(6), tmp_path / "gain", 12, {2000: _gain_change})
     rc = res.summary["reference_check"]

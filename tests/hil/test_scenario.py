@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil import scenario
-from hil.scenario import SCENARIO_DIR, ScenarioError
+from hil.scenarios import scenario
+from hil.scenarios.scenario import SCENARIO_DIR, ScenarioError
 
 COVERAGE = ["swarmbot-sim16", "swarmbot-light16", "sim20-consensus", "sim20-basic"]
 LAMP = {"x": 0.3, "y": 0.6, "height": 0.5, "intensity": 40.0}
@@ -149,7 +149,7 @@ def test_light16_follows_the_thesis_setup() -> None:
 
 
 def test_light_field_falls_off_with_the_inverse_square() -> None:
-    from hil.sensor_light import light_field
+    from hil.sensors.sensor_light import light_field
 
     lamp = scenario.Light(x=1.0, y=1.0, height=0.5, intensity=40.0)
     assert light_field([lamp], [1.0, 1.0])[0] == pytest.approx(40.0 / 0.25)

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hil.protocol import can_db, can_stream, mavlink_dialect, ned
-from hil.protocol.mav_parse import parse_all
+from covwire import can_db, can_stream, mavlink_dialect, ned
+from covwire.mav_parse import parse_all
 from tests.firmware.build_helpers import REPO, describe, make
 
 NODE_SAN = REPO / "build" / "node" / "host-san" / "swarmbot"

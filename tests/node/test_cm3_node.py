@@ -37,8 +37,8 @@ import numpy as np
 import pytest
 from pymavlink.generator.mavcrc import x25crc
 
-from hil.protocol import can_db, can_stream, mavlink_dialect
-from hil.qformat import FX_ONE
+from covwire import can_db, can_stream, mavlink_dialect
+from hil.problem.qformat import FX_ONE
 from hil.reference import coverage as ref
 from tests.firmware.build_helpers import REPO, describe, make, require_tool
 from tests.node.harness import Node

@@ -6,8 +6,8 @@ CAN socket in lockstep (the sanitizer build):
   new environment; a polygon that is not simple is refused with the value in
   force and a STATUSTEXT, and nothing changes; the environment persists
   through MAV_CMD_PREFLIGHT_STORAGE and a restart;
-* MAV_CMD_NAV_LAND flown closed-loop with hil/world_quad.py and the
-  flight-controller board of hil/fc_board.py: bounded descent, x and y
+* MAV_CMD_NAV_LAND flown closed-loop with hil/world/world_quad.py and the
+  flight-controller board of hil/boards/fc_board.py: bounded descent, x and y
   held, disarmed on touchdown, ACCEPTED; refused (DENIED, TEMPORARILY_REJECTED)
   with a reason when disarmed or without a pose.  The SwarmBot node answers
   NAV_LAND UNSUPPORTED.
@@ -22,13 +22,13 @@ import can
 import numpy as np
 import pytest
 
-from hil.camera_core import CameraProblem, quantise_problem
-from hil.fc_board import FlightController
-from hil.qformat import FX_ONE
+from hil.bindings.camera_core import CameraProblem, quantise_problem
+from hil.boards.fc_board import FlightController
+from hil.problem.qformat import FX_ONE
 from hil.reference.camera import Discretisation, StepRule, gradient
 from hil.reference.camera_model import Environment, Importance
 from hil.reference.camera_scenarios import QUAD3_POLYGON, QUAD10_POLYGON, thesis_camera
-from hil.world_quad import AttitudeCommand, QuadWorld
+from hil.world.world_quad import AttitudeCommand, QuadWorld
 from tests.node.harness import Node
 from tests.node.test_quad_node import SYSID, QuadNode, fxq
 

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hil.camera_core import CameraProblem, quantise_problem
-from hil.pid_core import PositionPid
-from hil.protocol import can_db, can_stream, mavlink_dialect, ned, signing
-from hil.qformat import FX_ONE
+from covwire import can_db, can_stream, mavlink_dialect, ned, signing
+from hil.bindings.camera_core import CameraProblem, quantise_problem
+from hil.bindings.pid_core import PositionPid
+from hil.problem.qformat import FX_ONE
 from hil.reference.camera import Discretisation, StepRule, gradient
 from hil.reference.camera_model import Environment, Importance
 from hil.reference.camera_scenarios import QUAD3_POLYGON, thesis_camera
@@ -361,7 +361,7 @@ def test_params_round_trip_and_gain_change() -> None:
         v = node.wait_for("PARAM_VALUE").of("PARAM_VALUE")[-1]
         assert v.param_value == pytest.approx(0.3, abs=1e-4)
         # the new gain is in force: the PID mirror with kp 3 matches
-        from hil.pid_core import default_config
+        from hil.bindings.pid_core import default_config
 
         pid = PositionPid(default_config(kp_xy=3.0))
         node.vicon(*START, YAW)

@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hil.coverage_params import CoverageParams, Weighting, grid_basis, square
-from hil.qformat import FX_ONE
+from hil.problem.coverage_params import CoverageParams, Weighting, grid_basis, square
+from hil.problem.qformat import FX_ONE
 from hil.reference import coverage as ref
 from tests.node.harness import Node
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import random
 import subprocess
 
-from hil.protocol import can_db
+from covwire import can_db
 from tests.firmware.build_helpers import BUILD, REPO, compile_program, describe, make
 
 

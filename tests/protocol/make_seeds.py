@@ -7,7 +7,7 @@ import struct
 import sys
 from pathlib import Path
 
-from hil.protocol import can_db, can_stream, mavlink_dialect, ned, signing
+from covwire import can_db, can_stream, mavlink_dialect, ned, signing
 
 KEY = bytes([0x42]) * 32
 

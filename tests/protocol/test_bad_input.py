@@ -6,8 +6,8 @@ from __future__ import annotations
 import random
 from typing import Any
 
-from hil.protocol import can_stream, ned
-from hil.qformat import FX_ONE
+from covwire import can_stream, ned
+from hil.problem.qformat import FX_ONE
 from tests.node.harness import Node
 
 

@@ -1,4 +1,4 @@
-"""hil.protocol.can_stream.StreamBus: python-can over the can_stream framing.
+"""covwire.can_stream.StreamBus: python-can over the can_stream framing.
 
 Round trips through a socket-pair loopback and through the host SwarmBot
 node (frames the bus sends are used by the node; frames the node sends
@@ -22,9 +22,9 @@ import can
 import numpy as np
 import pytest
 
-from hil.protocol import can_db
-from hil.protocol.can_stream import SYNC, StreamBus, encode
-from hil.qformat import FX_ONE
+from covwire import can_db
+from covwire.can_stream import SYNC, StreamBus, encode
+from hil.problem.qformat import FX_ONE
 from tests.node.harness import Node
 
 FRAMES = [

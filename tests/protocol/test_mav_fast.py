@@ -1,4 +1,4 @@
-"""hil/protocol/mav_fast.py gives exactly what pymavlink's parser gives: the
+"""covwire/mav_fast.py gives exactly what pymavlink's parser gives: the
 same message objects (class, fields, header, CRC, frame bytes) and the same
 BAD_DATA, for every message of the dialect with random contents, through
 garbage, bit errors, truncated and signed frames, in random chunks; its CRC
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from pymavlink.generator import mavcrc
 
-from hil.link_serial import PtyLink
-from hil.protocol import mav_fast, mavlink_dialect, signing
-from hil.protocol.mav_fast import FastParser, x25crc
-from hil.protocol.mav_parse import parse_all
+from covwire import mav_fast, mavlink_dialect, signing
+from covwire.mav_fast import FastParser, x25crc
+from covwire.mav_parse import parse_all
+from hil.links.link_serial import PtyLink
 
 _INT = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-(2**15), 2**15 - 1),
         "uint16_t": (0, 2**16 - 1), "int32_t": (-(2**31), 2**31 - 1), "uint32_t": (0, 2**32 - 1),

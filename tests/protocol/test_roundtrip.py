@@ -9,8 +9,8 @@ from collections.abc import Iterator
 
 import pytest
 
-from hil.protocol import can_db, mavlink_dialect, ned
-from hil.qformat import FX_ONE
+from covwire import can_db, mavlink_dialect, ned
+from hil.problem.qformat import FX_ONE
 from tests.node.harness import Node
 
 

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from hil.protocol import mavlink_dialect, signing
+from covwire import mavlink_dialect, signing
 from tests.node.harness import Node, build_node
 
 KEY = bytes(range(32))

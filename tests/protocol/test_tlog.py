@@ -13,7 +13,7 @@ from tests.node.harness import Node
 
 MAVLOGDUMP = Path(pymavlink.__file__).parent / "tools" / "mavlogdump.py"
 RUN_WITH_DIALECT = (
-    "import sys, runpy; from hil.protocol import mavlink_dialect as d; d.load(); "
+    "import sys, runpy; from covwire import mavlink_dialect as d; d.load(); "
     "sys.argv = ['mavlogdump.py'] + sys.argv[1:]; "
     f"runpy.run_path({str(MAVLOGDUMP)!r}, run_name='__main__')"
 )

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from shapely.geometry import Point, Polygon
 
-from hil.coverage_params import CoverageParams, Integration, Weighting
-from hil.qformat import quantise
+from hil.problem.coverage_params import CoverageParams, Integration, Weighting
+from hil.problem.qformat import quantise
 
 FArray = npt.NDArray[np.float64]
 ARENA = 2.44  # m, the SwarmBot arena of Sec. 5.3

@@ -1,0 +1,95 @@
+"""Parameters of Algorithm 1 shared by the firmware binding and the reference."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import IntEnum
+
+import numpy as np
+import numpy.typing as npt
+
+from hil.problem.qformat import FX_ONE, quantise, to_fx
+
+# Limits compiled into the firmware (firmware/include/covctl/coverage.h).
+MAX_BASIS = 16
+MAX_NEIGHBOURS = 32
+MAX_ENV_VERTS = 16
+GRID_MAX = 256
+EDGE_EPS_M = 66 / FX_ONE
+SUPPORT_U = 22.0  # basis shape is 0 where |q - mu|^2 / (2 sigma^2) >= 22
+
+
+class Integration(IntEnum):
+    """How cell sums treat the squares on the cell's boundary (coverage.h)."""
+
+    STRIPS = 0  # row strips with fractional end squares: continuous in positions
+    CENTRES = 1  # whole squares whose centres lie in the cell (thesis Algorithm 1)
+
+
+class Weighting(IntEnum):
+    """Consensus weighting over Voronoi neighbours."""
+
+    BINARY = 0  # w_ij = 1 (thesis Remark 4.4, used in Sec. 5.2)
+    EDGE_LENGTH = 1  # w_ij = shared edge length (thesis eq. 4.23)
+
+
+@dataclass(frozen=True)
+class CoverageParams:
+    """Everything robots share in Algorithm 1 (thesis Sec. 5.2).
+
+    ``env`` is a convex polygon (n x 2, metres, either orientation); the basis
+    is ``K_j(q) = exp(-|q - mu_j|^2 / (2 sigma_j^2)) / (2 pi sigma_j^2)``.
+    """
+
+    env: npt.NDArray[np.float64]
+    mu: npt.NDArray[np.float64]
+    sigma: npt.NDArray[np.float64]
+    gamma: float
+    zeta: float
+    a_min: float
+    pitch: float
+    weighting: Weighting = Weighting.BINARY
+    forget_shift: int = 12
+    integration: Integration = Integration.STRIPS
+
+    @property
+    def m(self) -> int:
+        return int(self.mu.shape[0])
+
+    def quantised(self) -> CoverageParams:
+        """The parameters exactly as the firmware represents them.
+
+        Every real number goes through Q16.16, and the pitch is rounded down to
+        an even number of LSBs (as ``cov_config_init`` does), so the reference
+        fed these values sees the same grid as the firmware.
+        """
+        pitch_fx = to_fx(self.pitch) & ~1
+        return replace(
+            self,
+            env=quantise(self.env),
+            mu=quantise(self.mu),
+            sigma=quantise(self.sigma),
+            gamma=float(quantise(self.gamma)),
+            zeta=float(quantise(self.zeta)),
+            a_min=float(quantise(self.a_min)),
+            pitch=pitch_fx / FX_ONE,
+        )
+
+
+def grid_basis(env_size: float, per_side: int, sigma: float) -> tuple[
+    npt.NDArray[np.float64], npt.NDArray[np.float64]
+]:
+    """Centres of a ``per_side`` x ``per_side`` basis grid over a square of side
+    ``env_size`` with its corner at the origin: one Gaussian at the middle of each
+    grid square (thesis Secs. 4.8 and 5.3.1).  Ordered row by row from the bottom
+    left, so index 0 is lower left and index ``per_side**2 - 1`` upper right."""
+    step = env_size / per_side
+    c = (np.arange(per_side) + 0.5) * step
+    xx, yy = np.meshgrid(c, c)
+    mu = np.column_stack([xx.ravel(), yy.ravel()])
+    return mu, np.full(per_side * per_side, sigma)
+
+
+def square(size: float) -> npt.NDArray[np.float64]:
+    """Counter-clockwise square [0, size]^2."""
+    return np.array([[0.0, 0.0], [size, 0.0], [size, size], [0.0, size]])

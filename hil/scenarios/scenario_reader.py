@@ -1,0 +1,153 @@
+"""Reading scenario files: the file lookup, TOML parsing and the typed,
+range-checked field reader that the Algorithm 1 (hil/scenarios/scenario.py) and
+Algorithm 2 (hil/scenarios/scenario_camera.py) loaders share.
+
+Every problem raises :class:`ScenarioError` naming the file, the field and
+what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+SCENARIO_DIR = Path(__file__).resolve().parent  # the TOML files beside this module
+FArray = npt.NDArray[np.float64]
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed; the message names file, field and expectation."""
+
+    def __init__(self, path: Path | str, fieldname: str, expected: str) -> None:
+        super().__init__(f"{path}: field '{fieldname}': expected {expected}")
+        self.path = str(path)
+        self.field = fieldname
+        self.expected = expected
+
+
+def read_file(name_or_path: str | Path) -> tuple[Path, dict[str, Any]]:
+    """The scenario ``name`` (a file of hil/scenarios/) or a path, parsed."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = SCENARIO_DIR / f"{name_or_path}.toml"
+    if not path.exists():
+        known = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+        raise ScenarioError(path, "(file)", f"an existing scenario file; known: {known}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(path, "(syntax)", f"valid TOML ({e})") from None
+    return path, data
+
+
+class Reader:
+    """Typed access to one parsed file whose tables may hold only the keys
+    ``sections`` names."""
+
+    def __init__(self, path: Path, data: dict[str, Any], sections: dict[str, set[str]]) -> None:
+        self.path = path
+        self.data = data
+        self.sections = sections
+
+    def err(self, name: str, expected: str) -> ScenarioError:
+        return ScenarioError(self.path, name, expected)
+
+    def section(self, name: str, required: bool = True) -> dict[str, Any]:
+        sec = self.data.get(name)
+        if sec is None:
+            if required:
+                raise self.err(name, f"a [{name}] table (missing)")
+            return {}
+        if not isinstance(sec, dict):
+            raise self.err(name, "a table")
+        unknown = set(sec) - self.sections[name]
+        if unknown:
+            raise self.err(f"{name}.{sorted(unknown)[0]}",
+                           f"one of {sorted(self.sections[name])} (unknown key)")
+        return sec
+
+    def number(self, sec: dict[str, Any], secname: str, key: str, *, default: float | None = None,
+               lo: float | None = None, lo_open: bool = False, hi: float | None = None,
+               hi_open: bool = False) -> float:
+        name = f"{secname}.{key}" if secname else key
+        if key not in sec:
+            if default is None:
+                raise self.err(name, "a number (missing)")
+            return default
+        v = sec[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.err(name, f"a finite number, got {v!r}")
+        if lo is not None and (v < lo or (lo_open and v <= lo)):
+            raise self.err(name, f"a number {'>' if lo_open else '>='} {lo}, got {v}")
+        if hi is not None and (v > hi or (hi_open and v >= hi)):
+            raise self.err(name, f"a number {'<' if hi_open else '<='} {hi}, got {v}")
+        return float(v)
+
+    def integer(self, sec: dict[str, Any], secname: str, key: str, *, default: int | None = None,
+                lo: int | None = None, hi: int | None = None) -> int:
+        name = f"{secname}.{key}" if secname else key
+        if key not in sec:
+            if default is None:
+                raise self.err(name, "an integer (missing)")
+            return default
+        v = sec[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.err(name, f"an integer, got {v!r}")
+        if lo is not None and v < lo:
+            raise self.err(name, f"an integer >= {lo}, got {v}")
+        if hi is not None and v > hi:
+            raise self.err(name, f"an integer <= {hi}, got {v}")
+        return v
+
+    def array(self, v: Any, name: str, width: int, min_len: int = 1) -> FArray:
+        """A list of at least ``min_len`` finite points of ``width`` coordinates."""
+        what = "[x, y]" if width == 2 else "[x, y, z]"
+        try:
+            a = np.asarray(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise self.err(name, f"a list of {what} lists") from None
+        if a.ndim != 2 or a.shape[1] != width or a.shape[0] < min_len \
+                or not np.isfinite(a).all():
+            raise self.err(name, f"a list of at least {min_len} finite {what} lists")
+        return a
+
+    def points(self, v: Any, name: str, min_len: int = 1) -> FArray:
+        return self.array(v, name, 2, min_len)
+
+
+def override_table(config: Any, items: Sequence[str], source: str) -> dict[str, Any]:
+    """A scenario's [hil] table as the file would hold it (``config``, a
+    dataclass; faults as tables, infinite values left out) with the
+    ``NAME=VALUE`` items of the command line (``--inject radio_loss=0.05``)
+    put in, for the loader to validate as it validates the file.  Raises
+    :class:`ScenarioError` for an item that is not NAME=VALUE, a name that is
+    not a field of the table (faults are given by --fault) or a value that
+    is not TOML."""
+    table: dict[str, Any] = {}
+    names = [f.name for f in dataclasses.fields(config) if f.name != "faults"]
+    for f in dataclasses.fields(config):
+        v = getattr(config, f.name)
+        if f.name == "faults":
+            table["faults"] = [{"robot": x.robot, "action": x.action, "at_s": x.at_s,
+                                **({"signal": x.signal} if x.signal else {})} for x in v]
+        elif not (isinstance(v, float) and math.isinf(v)):
+            table[f.name] = v
+    for item in items:
+        name, eq, text = item.partition("=")
+        name = name.strip()
+        if not eq or not name:
+            raise ScenarioError(source, item, "NAME=VALUE, e.g. radio_loss=0.05")
+        if name not in names:
+            raise ScenarioError(source, name, f"one of {sorted(names)} (unknown name)")
+        try:
+            table[name] = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise ScenarioError(source, f"hil.{name}", f"a number, got {text!r}") from None
+    return table

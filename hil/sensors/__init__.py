@@ -1,0 +1,3 @@
+"""Sensors of the emulated world: overhead camera, Vicon and neighbour relay,
+IR ring, light sensor.
+"""

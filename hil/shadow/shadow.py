@@ -1,0 +1,437 @@
+"""The shadow check of a HIL run: for every control step of every node, the
+float64 reference (hil/reference/coverage.py) re-runs the step on exactly
+the inputs that node decoded, as its telemetry reports them (COVCTL_STEP:
+position, phi; COVCTL_STEP_NB: the neighbour positions as it computed them
+from range and bearing; COVCTL_NB_AHAT: the neighbour a-hats it used), from
+the node's own prior a-hat (COVCTL_AHAT), with the coverage parameters the
+node reported (PARAM_VALUE).  Per-step deviations are recorded; the run
+fails when one exceeds 1 mm (centroid), 0.1 % (a-hat, with a 1e-3 absolute
+floor) or 0.1 % (cell area).
+
+The reference steps are the harness's largest cost, and nothing in the run
+depends on their outcome until the run record is written, so by default
+they run in a worker process (``python -m hil.shadow.shadow --worker``, started
+with no inherited descriptors) fed one batch per tick over a pipe: the
+worker runs exactly the in-process code on the same decoded fields in the
+same order, so the results are identical (tests/hil/test_hil_speed.py).
+``COVCTL_SHADOW_INLINE=1`` or ``ShadowCheck(background=False)`` keeps it
+in-process."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from hil.problem.coverage_params import EDGE_EPS_M, CoverageParams, Integration, Weighting
+from hil.problem.qformat import FX_ONE
+from hil.reference import coverage as ref
+
+FArray = npt.NDArray[np.float64]
+
+CENTROID_TOL_M = 1e-3
+A_HAT_REL_TOL = 1e-3
+A_HAT_ABS_TOL = 1e-3
+AREA_REL_TOL = 1e-3
+NB_VORONOI = 2
+NB_AHAT_USED = 1
+
+
+def _fx(v: float) -> float:
+    """A PARAM_VALUE of a Q16.16 quantity back to its exact value."""
+    return round(float(v) * FX_ONE) / FX_ONE
+
+
+def params_from_node(values: dict[str, float]) -> CoverageParams:
+    """The coverage parameters in force on a node, from its PARAM_VALUEs
+    (REAL32 holds every Q16.16 value of these ranges exactly)."""
+    n_env = int(values["ENV_N"])
+    m = int(values["BAS_M"])
+    env = np.array([[_fx(values[f"ENV_X{k}"]), _fx(values[f"ENV_Y{k}"])] for k in range(n_env)])
+    mu = np.array([[_fx(values[f"BAS_X{k}"]), _fx(values[f"BAS_Y{k}"])] for k in range(m)])
+    sigma = np.array([_fx(values[f"BAS_S{k}"]) for k in range(m)])
+    return CoverageParams(
+        env=env, mu=mu, sigma=sigma, gamma=_fx(values["COV_GAMMA"]),
+        zeta=_fx(values["COV_ZETA"]), a_min=_fx(values["COV_AMIN"]),
+        pitch=_fx(values["COV_PITCH"]),
+        weighting=Weighting(int(values["COV_WEIGHTING"])),
+        forget_shift=int(values["COV_FORGET"]),
+        integration=Integration(int(values["COV_INTEGRATION"])),
+    )
+
+
+#: PARAM_VALUE names whose change changes what the shadow check computes
+SHADOW_PARAM_PREFIXES = ("COV_", "ENV_", "BAS_")
+
+
+def same_params(p: CoverageParams, q: CoverageParams) -> bool:
+    """Field-wise equality (the arrays exactly)."""
+    return (p.env.shape == q.env.shape and bool(np.array_equal(p.env, q.env))
+            and p.mu.shape == q.mu.shape and bool(np.array_equal(p.mu, q.mu))
+            and bool(np.array_equal(p.sigma, q.sigma)) and p.gamma == q.gamma
+            and p.zeta == q.zeta and p.a_min == q.a_min and p.pitch == q.pitch
+            and p.weighting == q.weighting and p.forget_shift == q.forget_shift
+            and p.integration == q.integration)
+
+
+@dataclass
+class Deviation:
+    robot: int
+    step: int
+    t_s: float
+    centroid_m: float
+    a_hat_rel: float
+    a_hat_abs: float
+    area_rel: float
+    n_nb: int
+    passed: bool
+
+
+@dataclass
+class StepRecord:
+    """What one node step reported, for the run's time series."""
+
+    robot: int
+    step: int
+    t_s: float
+    pos: FArray
+    waypoint: FArray
+    centroid: FArray
+    a_hat: FArray
+    voronoi_ids: list[int]
+    n_nb: int
+    flags: int
+    sat_total: int
+
+
+STEP_TYPES = frozenset({"COVCTL_STEP", "COVCTL_STEP_NB", "COVCTL_NB_AHAT", "COVCTL_AHAT"})
+INLINE_ENV = "COVCTL_SHADOW_INLINE"
+REPO = Path(__file__).resolve().parents[2]
+
+
+class Fields:
+    """A decoded message's type and fields, without pymavlink's object (what
+    the shadow check reads of a message; picklable, for the worker)."""
+
+    def __init__(self, mtype: str, fields: dict[str, Any]) -> None:
+        self.mtype = mtype
+        self.__dict__.update(fields)
+
+    def get_type(self) -> str:
+        return self.mtype
+
+    @classmethod
+    def of(cls, m: Any) -> Fields:
+        if isinstance(m, Fields):
+            return m
+        return cls(m.get_type(), {k: getattr(m, k) for k in m.get_fieldnames()})
+
+
+class ShadowError(RuntimeError):
+    """The shadow check's worker process failed."""
+
+
+_RESULT_FIELDS = ("states", "last_step", "deviations", "records", "skipped_rc", "ambiguous",
+                  "incomplete", "restarts", "failures")
+_STATE_FIELDS = ("states", "last_step", "robot_params")
+
+
+class ShadowCheck:
+    """The shadow check of every node of a run."""
+
+    def __init__(self, params: CoverageParams | None = None,
+                 background: bool | None = None) -> None:
+        self._params = params
+        # a node whose parameters differ from the run's (an operator's
+        # PARAM_SET of a gain, say): the ones that node echoed
+        self.robot_params: dict[int, CoverageParams] = {}
+        self.param_changes = 0  # times a node's parameters in force changed mid-run
+        self.states: dict[int, ref.RobotState] = {}
+        self.last_step: dict[int, int] = {}
+        self._deviations: list[Deviation] = []
+        self._records: list[StepRecord] = []
+        self.skipped_rc = 0  # steps the node reported as failed (rc != 0)
+        self.ambiguous = 0  # a ~EDGE_EPS edge decided differently: not compared
+        self.incomplete = 0  # telemetry of a step missing a part
+        self.restarts = 0
+        self.failures = 0
+        self.background = (os.environ.get(INLINE_ENV, "") in ("", "0")
+                           if background is None else background)
+        self._worker: subprocess.Popen[bytes] | None = None
+        self._batch: list[tuple[int, list[Fields], float]] = []
+
+    # ------------------------------------------------------------ state
+    @property
+    def params(self) -> CoverageParams | None:
+        return self._params
+
+    @params.setter
+    def params(self, p: CoverageParams | None) -> None:
+        self._sync()
+        self._params = p
+
+    def node_params(self, robot: int, p: CoverageParams) -> None:
+        """The parameters now in force on one node (from its PARAM_VALUE
+        echoes): its later steps are checked with them.  Takes effect in
+        order with the steps fed so far."""
+        now = self.robot_params.get(robot, self._params)
+        if now is not None and same_params(now, p):
+            return
+        self.param_changes += 1
+        if self._params is not None and same_params(self._params, p):
+            self.robot_params.pop(robot, None)
+        else:
+            self.robot_params[robot] = p
+        self.flush()
+        if self._worker is not None:
+            self._send(("params", robot, self.robot_params.get(robot)))
+
+    @property
+    def deviations(self) -> list[Deviation]:
+        self._sync()
+        return self._deviations
+
+    @property
+    def records(self) -> list[StepRecord]:
+        self._sync()
+        return self._records
+
+    def state(self, robot: int) -> ref.RobotState:
+        p = self.robot_params.get(robot, self._params)
+        assert p is not None
+        if robot not in self.states:
+            self.states[robot] = ref.RobotState.initial(p)
+        return self.states[robot]
+
+    # ------------------------------------------------------------ input
+    def feed(self, robot: int, msgs: list[Any], t_s: float) -> None:
+        """One tick's messages from one node."""
+        if not any(m.get_type() == "COVCTL_STEP" for m in msgs):
+            return
+        if self._params is None:
+            raise RuntimeError("shadow check: the node's parameters are not known")
+        if not self.background:
+            self._feed_now(robot, msgs, t_s)
+            return
+        self._batch.append((robot, [Fields.of(m) for m in msgs
+                                    if m.get_type() in STEP_TYPES], t_s))
+        self.flush()
+
+    def _feed_now(self, robot: int, msgs: list[Any], t_s: float) -> None:
+        for st in msgs:
+            if st.get_type() == "COVCTL_STEP":
+                self._step(robot, st, msgs, t_s)
+
+    # ------------------------------------------------------------ worker
+    def flush(self) -> None:
+        """Hands the batch so far to the worker (started on first use)."""
+        if not self._batch:
+            return
+        if self._worker is None:
+            self._worker = subprocess.Popen(
+                [sys.executable, "-m", "hil.shadow.shadow", "--worker"], stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE, close_fds=True, cwd=REPO)
+            self._send(("start", self._params, {k: getattr(self, k) for k in _STATE_FIELDS}))
+        self._send(("feed", self._batch))
+        self._batch = []
+
+    def _send(self, obj: object) -> None:
+        assert self._worker is not None and self._worker.stdin is not None
+        try:
+            pickle.dump(obj, self._worker.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            self._worker.stdin.flush()
+        except BrokenPipeError as e:
+            raise ShadowError(f"shadow check worker (pid {self._worker.pid}) "
+                              f"exited early with status {self._worker.wait()}") from e
+
+    def _sync(self) -> None:
+        """Waits for the worker's results and takes them over (the check then
+        goes on in-process until the next batch starts a new worker)."""
+        self.flush()
+        w = self._worker
+        if w is None:
+            return
+        self._worker = None
+        assert w.stdout is not None
+        self._send_to(w, ("done",))
+        try:
+            kind, res = pickle.load(w.stdout)
+        except EOFError as e:
+            raise ShadowError(f"shadow check worker (pid {w.pid}) exited with status "
+                              f"{w.wait()} without its results") from e
+        w.wait()
+        if kind != "ok":
+            raise ShadowError(f"shadow check worker failed:\n{res}")
+        self.states, self.last_step = res["states"], res["last_step"]
+        self._deviations += res["deviations"]
+        self._records += res["records"]
+        for k in ("skipped_rc", "ambiguous", "incomplete", "restarts", "failures"):
+            setattr(self, k, getattr(self, k) + res[k])
+
+    @staticmethod
+    def _send_to(w: subprocess.Popen[bytes], obj: object) -> None:
+        assert w.stdin is not None
+        try:
+            pickle.dump(obj, w.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            w.stdin.close()
+        except BrokenPipeError:
+            pass  # reported by the missing results
+
+    def close(self) -> None:
+        """Ends a worker whose results are no longer wanted."""
+        w, self._worker = self._worker, None
+        if w is not None:
+            w.kill()
+            w.wait()
+
+    def _step(self, robot: int, st: Any, msgs: list[Any], t_s: float) -> None:
+        p = self.robot_params.get(robot, self._params)
+        assert p is not None
+        k = int(st.step)
+        if k <= self.last_step.get(robot, 0):
+            # the node restarted: its learning state began again
+            self.states[robot] = ref.RobotState.initial(p)
+            self.restarts += 1
+        self.last_step[robot] = k
+        if st.rc != 0:
+            self.skipped_rc += 1
+            return
+        nbs = sorted((m for m in msgs if m.get_type() == "COVCTL_STEP_NB" and m.step == k),
+                     key=lambda m: m.first)
+        ahs = {m.id: m for m in msgs if m.get_type() == "COVCTL_NB_AHAT" and m.step == k}
+        own = [m for m in msgs if m.get_type() == "COVCTL_AHAT" and m.step == k]
+        ids: list[int] = []
+        nb_pos: list[list[float]] = []
+        nb_ah: list[FArray | None] = []
+        vor: list[bool] = []
+        missing = 0
+        for msg in nbs:
+            for i in range(msg.count):
+                ids.append(int(msg.id[i]))
+                nb_pos.append([msg.x[i] / FX_ONE, msg.y[i] / FX_ONE])
+                vor.append(bool(msg.flags[i] & NB_VORONOI))
+                a = ahs.get(msg.id[i]) if msg.flags[i] & NB_AHAT_USED else None
+                missing += int(bool(msg.flags[i] & NB_AHAT_USED) and a is None)
+                nb_ah.append(None if a is None else np.array(a.a_hat[: p.m]) / FX_ONE)
+        if len(ids) != st.n_nb or not own or missing:
+            self.incomplete += 1
+            return
+        fw_a = np.array(own[0].a_hat[: p.m]) / FX_ONE
+        pos = np.array([st.pos_x, st.pos_y]) / FX_ONE
+        rs = self.state(robot)
+        r = ref.step(p, rs, pos, st.phi / FX_ONE, np.array(nb_pos).reshape(-1, 2), nb_ah)
+        centroid = np.array([st.centroid_x, st.centroid_y]) / FX_ONE
+        self._records.append(StepRecord(
+            robot, k, t_s, pos, np.array([st.waypoint_x, st.waypoint_y]) / FX_ONE, centroid,
+            fw_a.copy(), [j for j, v in zip(ids, vor, strict=True) if v], len(ids),
+            int(st.cov_flags), int(st.sat_total)))
+        rs.a_hat = fw_a.copy()  # continue from the node's own state
+        if not np.array_equal(np.array(vor, dtype=bool), r.cell.voronoi):
+            amb = np.abs(r.cell.edge_len - EDGE_EPS_M) < 1e-4
+            if np.any((np.array(vor, dtype=bool) != r.cell.voronoi) & ~amb):
+                self.failures += 1
+                self._deviations.append(Deviation(robot, k, t_s, float("nan"), float("nan"),
+                                                 float("nan"), float("nan"), len(ids), False))
+            else:
+                self.ambiguous += 1
+            return
+        dc = float(np.hypot(*(centroid - r.sums.centroid)))
+        err = np.abs(fw_a - r.a_hat)
+        rel = err / np.maximum(np.abs(r.a_hat), 1e-300)
+        area = st.cell_area / 2.0**32
+        da = abs(area - r.area) / r.area if r.area > 0 else 0.0
+        a_bad = bool(np.any((rel > A_HAT_REL_TOL) & (err > A_HAT_ABS_TOL)))
+        ok = dc <= CENTROID_TOL_M and not a_bad and da <= AREA_REL_TOL
+        if not ok:
+            self.failures += 1
+        self._deviations.append(Deviation(robot, k, t_s, dc, float(rel.max()), float(err.max()),
+                                         da, len(ids), ok))
+
+    @property
+    def steps_compared(self) -> int:
+        return sum(1 for d in self.deviations if np.isfinite(d.centroid_m))
+
+    @property
+    def passed(self) -> bool:
+        self._sync()
+        return self.failures == 0 and self.incomplete == 0 and self.steps_compared > 0
+
+    def summary(self) -> dict[str, Any]:
+        self._sync()
+        ok = [d for d in self.deviations if np.isfinite(d.centroid_m)]
+
+        def worst(attr: str) -> dict[str, Any]:
+            if not ok:
+                return {"value": None}
+            d = max(ok, key=lambda x: getattr(x, attr))
+            return {"value": getattr(d, attr), "robot": d.robot, "step": d.step}
+
+        return {
+            "steps_compared": self.steps_compared,
+            "nodes_compared": len({d.robot for d in ok}),
+            "max_centroid_dev_m": worst("centroid_m"),
+            "max_a_hat_rel": worst("a_hat_rel"),
+            "max_a_hat_abs": worst("a_hat_abs"),
+            "max_area_rel": worst("area_rel"),
+            "failures": self.failures,
+            "ambiguous_voronoi_steps": self.ambiguous,
+            "incomplete_telemetry_steps": self.incomplete,
+            "failed_steps_rc": self.skipped_rc,
+            "restarts_seen": self.restarts,
+            "node_param_changes": self.param_changes,
+            "tolerances": {"centroid_m": CENTROID_TOL_M, "a_hat_rel": A_HAT_REL_TOL,
+                           "a_hat_abs": A_HAT_ABS_TOL, "area_rel": AREA_REL_TOL},
+            "passed": self.passed,
+        }
+
+
+def _worker(inp: IO[bytes], out: IO[bytes]) -> int:
+    """The worker's loop: ("start", params, state), ("feed", batch)...,
+    ("done",); answers ("ok", results) or ("error", traceback)."""
+    import traceback
+
+    sc = ShadowCheck(background=False)
+    try:
+        while True:
+            try:
+                msg = pickle.load(inp)
+            except EOFError:
+                return 1  # the harness went away without asking for the results
+            if msg[0] == "start":
+                sc._params = msg[1]
+                for k in _STATE_FIELDS:
+                    setattr(sc, k, msg[2][k])
+            elif msg[0] == "params":
+                if msg[2] is None:
+                    sc.robot_params.pop(msg[1], None)
+                else:
+                    sc.robot_params[msg[1]] = msg[2]
+            elif msg[0] == "feed":
+                for robot, msgs, t_s in msg[1]:
+                    sc._feed_now(robot, msgs, t_s)
+            else:
+                res = {k: getattr(sc, "_" + k if k in ("deviations", "records") else k)
+                       for k in _RESULT_FIELDS}
+                pickle.dump(("ok", res), out, protocol=pickle.HIGHEST_PROTOCOL)
+                out.flush()
+                return 0
+    except Exception:
+        pickle.dump(("error", traceback.format_exc()), out)
+        out.flush()
+        return 1
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--worker"]:
+        sys.exit("usage: python -m hil.shadow.shadow --worker (started by the HIL harness)")
+    # the classes of the results must be hil.shadow.shadow's, not __main__'s
+    from hil.shadow import shadow
+
+    sys.exit(shadow._worker(sys.stdin.buffer, sys.stdout.buffer))

@@ -1,0 +1,144 @@
+"""Per-step shadow check of the quad-rotor nodes: every COVCTL_CAM_STEP a
+node sends is recomputed by the float reference (hil/reference/camera.py)
+on exactly the inputs the node reports it used (its own pose and its
+neighbours' poses as decoded, Q16.16), with the problem as the node holds
+it (hil.bindings.camera_core.quantise_problem of the environment and step rule the
+node reports by PARAM_VALUE).
+
+Tolerances are those of Algorithm 2's equivalence tests
+(tests/firmware/test_camera_equivalence.py, tests/node/test_quad_node.py):
+gradient direction cosine deficit <= 1e-3, magnitude within 1 %, waypoint
+(the reference's StepRule.step with the gain the node used) within 1 mm.
+Steps the reference cannot evaluate (a camera at or below its lens height
+b, e.g. a robot on the ground) are counted apart, as are steps the node
+reports failed (rc != 0).  A reference gradient below GRAD_ZERO (the field of view misses Q, Proof
+6.2) must be matched by a firmware gradient below GRAD_ZERO_FW.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hil.bindings.camera_core import CameraProblem
+from hil.problem.qformat import FX_ONE
+from hil.reference.camera import gradient
+
+Q32 = float(1 << 32)
+COSINE_DEFICIT_TOL = 1e-3
+MAGNITUDE_REL_TOL = 0.01
+WAYPOINT_TOL_M = 1e-3
+GRAD_ZERO = 1e-9
+GRAD_ZERO_FW = 1e-6
+
+
+@dataclass(frozen=True)
+class CamStepRecord:
+    robot: int
+    step: int
+    t_s: float
+    pose: tuple[float, float, float, float]  # as given to cam_step
+    waypoint: tuple[float, float, float, float]
+    n_nb: int
+    nb_ids: tuple[int, ...]
+    gain_used: float
+    rc: int
+
+
+@dataclass(frozen=True)
+class CamDeviation:
+    robot: int
+    step: int
+    t_s: float
+    cosine_deficit: float
+    magnitude_rel: float
+    waypoint_m: float
+    grad_norm: float
+    n_nb: int
+    passed: bool
+
+
+@dataclass
+class CameraShadow:
+    problem: CameraProblem | None = None
+    records: list[CamStepRecord] = field(default_factory=list)
+    deviations: list[CamDeviation] = field(default_factory=list)
+    failures: int = 0
+    skipped_rc: int = 0
+    out_of_domain: int = 0  # steps the reference cannot evaluate (a camera at z <= b)
+
+    def feed(self, robot: int, st: Any, t_s: float) -> CamDeviation | None:
+        """One COVCTL_CAM_STEP from ``robot``."""
+        pose = tuple(float(v) / FX_ONE for v in st.pose)
+        wp = tuple(float(v) / FX_ONE for v in st.waypoint)
+        n = int(st.n_nb)
+        rec = CamStepRecord(robot, int(st.step), t_s, (pose[0], pose[1], pose[2], pose[3]),
+                            (wp[0], wp[1], wp[2], wp[3]), n, tuple(int(v) for v in st.nb_id[:n]),
+                            float(st.gain_used) / FX_ONE, int(st.rc))
+        self.records.append(rec)
+        if st.rc != 0:
+            self.skipped_rc += 1
+            return None
+        p = self.problem
+        assert p is not None, "the shadow check needs the nodes' problem first"
+        own = np.array(pose[:3])
+        others = np.array([[st.nb_x[k], st.nb_y[k], st.nb_z[k]] for k in range(n)],
+                          dtype=np.float64).reshape(-1, 3) / FX_ONE
+        # as the core does (covctl/camera.h, "Heights"): a height outside
+        # [z_min, z_max], own or a neighbour's (a quad on the ground after it
+        # lost its Vicon pose), is used at the clamped height
+        own[2] = min(max(own[2], p.rule.z_min), p.rule.z_max)
+        others[:, 2] = np.clip(others[:, 2], p.rule.z_min, p.rule.z_max)
+        try:
+            g_ref = gradient(own, others, p.env, p.camera, p.phi, p.disc)
+        except ValueError:  # a camera at or below its lens height b: no reference
+            self.out_of_domain += 1
+            return None
+        g = np.array(st.grad[:3], dtype=np.float64) / Q32
+        n_ref = float(np.linalg.norm(g_ref))
+        n_fw = float(np.linalg.norm(g))
+        if n_ref < GRAD_ZERO:
+            cos_def = 0.0 if n_fw < GRAD_ZERO_FW else 1.0
+            mag = 0.0 if n_fw < GRAD_ZERO_FW else float("inf")
+        else:
+            cos_def = 1.0 - float(g @ g_ref) / (n_ref * n_fw) if n_fw > 0 else 1.0
+            mag = abs(n_fw / n_ref - 1.0)
+        wp_ref = p.rule.step(own, g_ref, gain=rec.gain_used)
+        wdev = float(np.linalg.norm(np.array(wp[:3]) - wp_ref[:3]))
+        ok = cos_def <= COSINE_DEFICIT_TOL and mag <= MAGNITUDE_REL_TOL and wdev <= WAYPOINT_TOL_M
+        dev = CamDeviation(robot, rec.step, t_s, cos_def, mag, wdev, n_ref, n, ok)
+        self.deviations.append(dev)
+        if not ok:
+            self.failures += 1
+        return dev
+
+    @property
+    def steps_compared(self) -> int:
+        return len(self.deviations)
+
+    @property
+    def passed(self) -> bool:
+        return self.failures == 0 and self.steps_compared > 0
+
+    def summary(self) -> dict[str, Any]:
+        def worst(attr: str) -> dict[str, Any]:
+            if not self.deviations:
+                return {"value": None}
+            d = max(self.deviations, key=lambda x: getattr(x, attr))
+            return {"value": getattr(d, attr), "robot": d.robot, "step": d.step}
+
+        return {
+            "steps_compared": self.steps_compared,
+            "nodes_compared": len({d.robot for d in self.deviations}),
+            "max_cosine_deficit": worst("cosine_deficit"),
+            "max_magnitude_rel": worst("magnitude_rel"),
+            "max_waypoint_dev_m": worst("waypoint_m"),
+            "failures": self.failures,
+            "failed_steps_rc": self.skipped_rc,
+            "out_of_domain_steps": self.out_of_domain,
+            "tolerances": {"cosine_deficit": COSINE_DEFICIT_TOL,
+                           "magnitude_rel": MAGNITUDE_REL_TOL, "waypoint_m": WAYPOINT_TOL_M},
+            "passed": self.passed,
+        }
