@@ -18,28 +18,17 @@ import numpy.typing as npt
 from shapely.geometry import Point, Polygon
 
 from hil.problem.coverage_params import MAX_BASIS, MAX_ENV_VERTS, CoverageParams, Weighting
+from hil.scenarios.scenario_reader import FAULT_ACTIONS as FAULT_ACTIONS
 from hil.scenarios.scenario_reader import SCENARIO_DIR as SCENARIO_DIR
+from hil.scenarios.scenario_reader import Fault as Fault
 from hil.scenarios.scenario_reader import Reader, ScenarioError, override_table, read_file
+from hil.scenarios.scenario_reader import read_faults as read_faults
+from hil.sensors.sensor_light import Light as Light
 
 if TYPE_CHECKING:
     from hil.scenarios.scenario_camera import CameraScenario
 
 FArray = npt.NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class Fault:
-    """One scheduled fault of the HIL run: ``kill`` stops a robot's node
-    (SIGKILL) at ``at_s``; ``revive`` starts it again; ``signal`` sends it a
-    signal (e.g. SIGSEGV), an unscheduled-crash drill."""
-
-    robot: int  # robot id, 1..count
-    action: str  # "kill" | "revive" | "signal"
-    at_s: float
-    signal: str = ""
-
-
-FAULT_ACTIONS = ("kill", "revive", "signal")
 
 
 @dataclass(frozen=True)
@@ -79,18 +68,6 @@ class HilConfig:
     node_nb_to_ms: int = 1500  # neighbour sightings older than this are dropped (NODE_NB_TO_MS)
     node_telem: int = 1  # step telemetry on (NODE_TELEM)
     faults: tuple[Fault, ...] = ()
-
-
-@dataclass(frozen=True)
-class Light:
-    """One point light source of a measured sensory function (thesis Sec.
-    5.3.2): at (x, y), ``height`` m above the floor; the light sensor reads
-    ``intensity / (d^2 + height^2)`` from it at floor distance d."""
-
-    x: float
-    y: float
-    height: float
-    intensity: float
 
 
 @dataclass(frozen=True)
@@ -149,7 +126,6 @@ _SECTIONS: dict[str, set[str]] = {
             "ctl_deadzone", "ctl_base", "node_period_ms", "node_motor_ms", "node_pose_to_ms",
             "node_phi_to_ms", "node_nb_to_ms", "node_telem", "faults"},
 }
-_FAULT_KEYS = {"robot", "action", "at_s", "signal"}
 _LIGHT_KEYS = {"x", "y", "height", "intensity"}
 
 
@@ -333,38 +309,6 @@ def _lights(r: _Reader, sec: dict[str, Any], env: Polygon) -> tuple[Light, ...]:
                         f"({lt.x}, {lt.y})")
         out.append(lt)
     return tuple(out)
-
-
-def read_faults(r: Reader, h: dict[str, Any], n_robots: int) -> tuple[Fault, ...]:
-    """The ``faults`` list of a [hil] table ``h`` (both scenario kinds), in
-    time order."""
-    faults: list[Fault] = []
-    raw = h.get("faults", [])
-    if not isinstance(raw, list):
-        raise r.err("hil.faults", "a list of {robot, action, at_s} tables")
-    for k, f in enumerate(raw):
-        name = f"hil.faults[{k}]"
-        if not isinstance(f, dict):
-            raise r.err(name, "a table {robot, action, at_s}")
-        unknown = set(f) - _FAULT_KEYS
-        if unknown:
-            raise r.err(f"{name}.{sorted(unknown)[0]}",
-                        f"one of {sorted(_FAULT_KEYS)} (unknown key)")
-        action = f.get("action")
-        if action not in FAULT_ACTIONS:
-            raise r.err(f"{name}.action", f"one of {list(FAULT_ACTIONS)}, got {action!r}")
-        sig = f.get("signal", "")
-        if action == "signal":
-            import signal as _signal
-
-            if not isinstance(sig, str) or not hasattr(_signal, sig) or not sig.startswith("SIG"):
-                raise r.err(f"{name}.signal", f"a signal name such as 'SIGSEGV', got {sig!r}")
-        elif "signal" in f:
-            raise r.err(f"{name}.signal", "no signal unless action = 'signal'")
-        faults.append(Fault(robot=r.integer(f, name, "robot", lo=1, hi=n_robots),
-                            action=str(action), at_s=r.number(f, name, "at_s", lo=0.0),
-                            signal=str(sig)))
-    return tuple(sorted(faults, key=lambda x: (x.at_s, x.robot)))
 
 
 def _hil(r: _Reader, n_robots: int, default_period_ms: int = 500) -> HilConfig:

@@ -34,8 +34,7 @@ from shapely.ops import unary_union
 
 from hil.reference.camera import Discretisation, StepRule
 from hil.reference.camera_model import Camera, CircularFov, Environment, Importance
-from hil.scenarios.scenario import Fault, read_faults
-from hil.scenarios.scenario_reader import Reader, override_table, read_file
+from hil.scenarios.scenario_reader import Fault, Reader, override_table, read_faults, read_file
 
 FArray = npt.NDArray[np.float64]
 MAX_POLYS = 4

@@ -1,6 +1,7 @@
-"""Reading scenario files: the file lookup, TOML parsing and the typed,
-range-checked field reader that the Algorithm 1 (hil/scenarios/scenario.py) and
-Algorithm 2 (hil/scenarios/scenario_camera.py) loaders share.
+"""Reading scenario files: the file lookup, TOML parsing, the typed,
+range-checked field reader and the [hil] faults list that the Algorithm 1
+(hil/scenarios/scenario.py) and Algorithm 2 (hil/scenarios/scenario_camera.py)
+loaders share.
 
 Every problem raises :class:`ScenarioError` naming the file, the field and
 what was expected.
@@ -12,6 +13,7 @@ import dataclasses
 import math
 import tomllib
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -151,3 +153,51 @@ def override_table(config: Any, items: Sequence[str], source: str) -> dict[str, 
         except tomllib.TOMLDecodeError:
             raise ScenarioError(source, f"hil.{name}", f"a number, got {text!r}") from None
     return table
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One scheduled fault of the HIL run: ``kill`` stops a robot's node
+    (SIGKILL) at ``at_s``; ``revive`` starts it again; ``signal`` sends it a
+    signal (e.g. SIGSEGV), an unscheduled-crash drill."""
+
+    robot: int  # robot id, 1..count
+    action: str  # "kill" | "revive" | "signal"
+    at_s: float
+    signal: str = ""
+
+
+FAULT_ACTIONS = ("kill", "revive", "signal")
+_FAULT_KEYS = {"robot", "action", "at_s", "signal"}
+
+
+def read_faults(r: Reader, h: dict[str, Any], n_robots: int) -> tuple[Fault, ...]:
+    """The ``faults`` list of a [hil] table ``h`` (both scenario kinds), in
+    time order."""
+    faults: list[Fault] = []
+    raw = h.get("faults", [])
+    if not isinstance(raw, list):
+        raise r.err("hil.faults", "a list of {robot, action, at_s} tables")
+    for k, f in enumerate(raw):
+        name = f"hil.faults[{k}]"
+        if not isinstance(f, dict):
+            raise r.err(name, "a table {robot, action, at_s}")
+        unknown = set(f) - _FAULT_KEYS
+        if unknown:
+            raise r.err(f"{name}.{sorted(unknown)[0]}",
+                        f"one of {sorted(_FAULT_KEYS)} (unknown key)")
+        action = f.get("action")
+        if action not in FAULT_ACTIONS:
+            raise r.err(f"{name}.action", f"one of {list(FAULT_ACTIONS)}, got {action!r}")
+        sig = f.get("signal", "")
+        if action == "signal":
+            import signal as _signal
+
+            if not isinstance(sig, str) or not hasattr(_signal, sig) or not sig.startswith("SIG"):
+                raise r.err(f"{name}.signal", f"a signal name such as 'SIGSEGV', got {sig!r}")
+        elif "signal" in f:
+            raise r.err(f"{name}.signal", "no signal unless action = 'signal'")
+        faults.append(Fault(robot=r.integer(f, name, "robot", lo=1, hi=n_robots),
+                            action=str(action), at_s=r.number(f, name, "at_s", lo=0.0),
+                            signal=str(sig)))
+    return tuple(sorted(faults, key=lambda x: (x.at_s, x.robot)))

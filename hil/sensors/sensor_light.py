@@ -20,9 +20,20 @@ import numpy.typing as npt
 
 from hil.problem.coverage_params import CoverageParams
 from hil.reference import coverage as ref
-from hil.scenarios.scenario import Light
 
 FArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Light:
+    """One point light source of a measured sensory function (thesis Sec.
+    5.3.2): at (x, y), ``height`` m above the floor; the light sensor reads
+    ``intensity / (d^2 + height^2)`` from it at floor distance d."""
+
+    x: float
+    y: float
+    height: float
+    intensity: float
 
 
 def light_field(lights: Sequence[Light], q: npt.ArrayLike) -> FArray:
