@@ -1,18 +1,15 @@
-"""ctypes binding of the quad-rotor position PID (covctl/pid.h), and the
-translational model it is tested on.
+"""ctypes binding of the quad-rotor position PID (covctl/pid.h).
 
 The controller turns a waypoint and the Vicon pose into roll, pitch, yaw
-rate and normalised thrust for a stabilised flight controller.
-:class:`PointMassQuad` is the vehicle as the position loop sees it: the
-attitude is tracked instantly by the flight controller, so the translation
-is a double integrator driven by the thrust vector, with linear drag.
+rate and thrust normalised to the hover thrust (1 = m g) for a stabilised
+flight controller.  The vehicle it is designed on is the harness's
+quad-rotor model, hil/world/world_quad.py.
 """
 
 from __future__ import annotations
 
 import ctypes as C  # noqa: N812  (C.Structure reads like the C it mirrors)
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -206,85 +203,3 @@ class PositionPid:
             flags={n for b, n in FLAG_NAMES.items() if o.flags & b},
             sat_step=int(o.sat_step),
         )
-
-
-# ---------------------------------------------------------------- the vehicle
-
-
-def thrust_acceleration(
-    roll: float, pitch: float, thrust: float, yaw: float, g: float = 9.80665
-) -> npt.NDArray[np.float64]:
-    """World acceleration (East, North, Up) of normalised thrust ``thrust``
-    (1 = m g) along the body axis of Z-Y-X Euler angles (aerospace signs:
-    roll right-side-down, pitch nose-up positive), gravity included."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    a_fwd = -thrust * g * sp * cr
-    a_right = thrust * g * sr
-    a_up = thrust * g * cp * cr - g
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    # forward = (cos yaw, sin yaw), right = (sin yaw, -cos yaw) in East-North
-    return np.array([a_fwd * cy + a_right * sy, a_fwd * sy - a_right * cy, a_up])
-
-
-@dataclass
-class PointMassQuad:
-    """Translational model: p' = v, v' = a(roll, pitch, thrust, yaw) - drag v,
-    yaw' = yaw rate, the attitude commands held over each PID period and
-    tracked instantly.  Integrated exactly for the linear drag."""
-
-    pos: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
-    vel: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
-    yaw: float = 0.0
-    drag: float = 0.3
-    g: float = 9.80665
-
-    def advance(self, cmd: Command, dt: float) -> None:
-        a = thrust_acceleration(cmd.roll, cmd.pitch, cmd.thrust, self.yaw, self.g)
-        c = self.drag
-        e = math.exp(-c * dt)
-        # v(t) = a/c + (v0 - a/c) e^{-ct};  p(t) = p0 + a t / c + (v0 - a/c)(1 - e^{-ct}) / c
-        v_inf = a / c
-        self.pos = self.pos + v_inf * dt + (self.vel - v_inf) * (1.0 - e) / c
-        self.vel = v_inf + (self.vel - v_inf) * e
-        self.yaw = math.remainder(self.yaw + cmd.yaw_rate * dt, 2.0 * math.pi)
-
-    @property
-    def pose(self) -> npt.NDArray[np.float64]:
-        return np.array([*self.pos, self.yaw])
-
-
-@dataclass(frozen=True)
-class StepResponse:
-    """A closed-loop run: times, positions (T, 3) and the commands."""
-
-    t: npt.NDArray[np.float64]
-    pos: npt.NDArray[np.float64]
-    yaw: npt.NDArray[np.float64]
-    commands: list[Command]
-
-
-def run_closed_loop(
-    pid: PositionPid,
-    quad: PointMassQuad,
-    target: npt.ArrayLike,
-    duration: float,
-    *,
-    frozen: bool = False,
-) -> StepResponse:
-    """Drive ``quad`` to ``target`` ([x, y, z, yaw]) for ``duration`` seconds
-    at the PID's rate. ``frozen`` holds the vehicle in place (a tether:
-    the commands are computed but do not move it)."""
-    dt = pid.dt
-    n = round(duration / dt)
-    ts, ps, ys = [0.0], [quad.pos.copy()], [quad.yaw]
-    cmds: list[Command] = []
-    for k in range(1, n + 1):
-        cmd = pid.update(target, quad.pose)
-        cmds.append(cmd)
-        if not frozen:
-            quad.advance(cmd, dt)
-        ts.append(k * dt)
-        ps.append(quad.pos.copy())
-        ys.append(quad.yaw)
-    return StepResponse(np.array(ts), np.array(ps), np.array(ys), cmds)

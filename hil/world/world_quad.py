@@ -1,6 +1,7 @@
 """Quad-rotor bodies: translational dynamics under the flight controller's
 commands (FC_ATT_CMD: roll, pitch, yaw rate, collective thrust), the model
-the position PID is designed on (hil/bindings/pid_core.py, covctl/pid.h):
+the position PID (covctl/pid.h, hil/bindings/pid_core.py) is designed and
+tested on (tests/firmware/test_pid.py):
 
     p' = v + n,   v' = T g R(roll, pitch, yaw) e3 - g e3 - drag v,
     yaw' = yaw_rate,
@@ -27,12 +28,26 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from hil.bindings.pid_core import thrust_acceleration
-
 FArray = npt.NDArray[np.float64]
-G = 9.80665  # m/s^2, as covctl/pid.h (FX_RATIO(980665, 100000)) and pid_core
+G = 9.80665  # m/s^2, as covctl/pid.h (FX_RATIO(980665, 100000))
 HOVER = 0.5  # hover thrust as a fraction of full thrust (quad.c FC_HOVER default)
-DRAG = 0.3  # 1/s, the drag pid_core.PointMassQuad and tests/firmware/test_pid.py use
+DRAG = 0.3  # 1/s, the drag the PID is designed for (tests/firmware/test_pid.py)
+
+
+def thrust_acceleration(
+    roll: float, pitch: float, thrust: float, yaw: float, g: float = G
+) -> FArray:
+    """World acceleration (East, North, Up) of normalised thrust ``thrust``
+    (1 = m g) along the body axis of Z-Y-X Euler angles (aerospace signs:
+    roll right-side-down, pitch nose-up positive), gravity included."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    a_fwd = -thrust * g * sp * cr
+    a_right = thrust * g * sr
+    a_up = thrust * g * cp * cr - g
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    # forward = (cos yaw, sin yaw), right = (sin yaw, -cos yaw) in East-North
+    return np.array([a_fwd * cy + a_right * sy, a_fwd * sy - a_right * cy, a_up])
 
 
 @dataclass

@@ -1,11 +1,12 @@
 """The quad-rotor position PID (covctl/pid.h) on a translational model.
 
-The firmware loop runs at 33 Hz through ctypes and drives
-hil.bindings.pid_core.PointMassQuad: a double integrator with linear drag whose
-acceleration is the thrust vector of the commanded roll, pitch and thrust
-(the flight controller tracks attitude instantly), integrated exactly
-between updates.  Stated bounds (pid.h): a 1 m step settles within 2 cm in
-under 3.5 s horizontally and 3.0 s vertically, with under 5 % overshoot.
+The firmware loop runs at 33 Hz through ctypes and drives one body of the
+harness's quad-rotor model (hil.world.world_quad.QuadWorld): a double
+integrator with linear drag whose acceleration is the thrust vector of the
+commanded roll, pitch and thrust (the flight controller tracks attitude
+instantly), integrated exactly between updates.  Stated bounds (pid.h): a
+1 m step settles within 2 cm in under 3.5 s horizontally and 3.0 s
+vertically, with under 5 % overshoot.
 Also: the attitude/thrust command is the exact inverse of the model's
 thrust vector, the integrator removes a constant bias, anti-windup and
 output limits.
@@ -15,21 +16,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from hil.bindings.pid_core import (
     Command,
     PidError,
-    PointMassQuad,
     PositionPid,
-    StepResponse,
     default_config,
     load_library,
-    run_closed_loop,
-    thrust_acceleration,
 )
+from hil.world.world_quad import AttitudeCommand, QuadWorld, thrust_acceleration
 from tests.support.reports import MaxRecorder
 
 REC = MaxRecorder("pid_step_response")
@@ -44,6 +44,53 @@ OVERSHOOT_MAX = 0.05
 def _report() -> Iterator[None]:
     yield
     REC.write()
+
+
+def _quad(pos: list[float], yaw: float = 0.0) -> QuadWorld:
+    """One quad-rotor body at ``pos`` (x, y, z), at rest."""
+    return QuadWorld(pos=np.array([pos]), yaw=np.array([yaw]))
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    """A closed-loop run: times, positions (T, 3), yaws and the commands."""
+
+    t: npt.NDArray[np.float64]
+    pos: npt.NDArray[np.float64]
+    yaw: npt.NDArray[np.float64]
+    commands: list[Command]
+
+
+def run_closed_loop(
+    pid: PositionPid,
+    quad: QuadWorld,
+    target: npt.ArrayLike,
+    duration: float,
+    *,
+    frozen: bool = False,
+) -> StepResponse:
+    """Drive body 0 of ``quad`` to ``target`` ([x, y, z, yaw]) for
+    ``duration`` seconds at the PID's rate, each command held over one PID
+    period (thrust 1 = m g becomes the hover fraction of full thrust, as the
+    node sends it). ``frozen`` holds the vehicle in place (a tether: the
+    commands are computed but do not move it)."""
+    dt = pid.dt
+    n = round(duration / dt)
+    ts, ps, ys = [0.0], [quad.pos[0].copy()], [float(quad.yaw[0])]
+    cmds: list[Command] = []
+    for k in range(1, n + 1):
+        cmd = pid.update(target, quad.poses[0])
+        cmds.append(cmd)
+        if not frozen:
+            t_s = (k - 1) * dt
+            quad.command(0, AttitudeCommand(roll=cmd.roll, pitch=cmd.pitch,
+                                            yaw_rate=cmd.yaw_rate, thrust=cmd.thrust * quad.hover,
+                                            armed=True, t_s=t_s))
+            quad.step(dt, t_s)
+        ts.append(k * dt)
+        ps.append(quad.pos[0].copy())
+        ys.append(float(quad.yaw[0]))
+    return StepResponse(np.array(ts), np.array(ps), np.array(ys), cmds)
 
 
 def _settle(r: StepResponse, axis: int, start: float, step: float) -> tuple[float, float]:
@@ -61,7 +108,7 @@ def _settle(r: StepResponse, axis: int, start: float, step: float) -> tuple[floa
 )
 def test_horizontal_step_response(axis: int, yaw: float) -> None:
     pid = PositionPid()
-    quad = PointMassQuad(pos=np.array([0.0, 0.0, 1.0]), yaw=yaw)
+    quad = _quad([0.0, 0.0, 1.0], yaw)
     target = np.array([0.0, 0.0, 1.0, yaw])
     target[axis] = 1.0
     r = run_closed_loop(pid, quad, target, 8.0)
@@ -78,7 +125,7 @@ def test_horizontal_step_response(axis: int, yaw: float) -> None:
 
 def test_vertical_step_response() -> None:
     pid = PositionPid()
-    quad = PointMassQuad(pos=np.array([0.5, -0.5, 1.0]))
+    quad = _quad([0.5, -0.5, 1.0])
     r = run_closed_loop(pid, quad, [0.5, -0.5, 2.0, 0.0], 8.0)
     over, settle = _settle(r, 2, 1.0, 1.0)
     REC.record("z_overshoot", over)
@@ -90,7 +137,7 @@ def test_vertical_step_response() -> None:
 
 def test_down_step_and_yaw() -> None:
     pid = PositionPid()
-    quad = PointMassQuad(pos=np.array([0.0, 0.0, 2.0]), yaw=0.0)
+    quad = _quad([0.0, 0.0, 2.0], 0.0)
     r = run_closed_loop(pid, quad, [0.0, 0.0, 1.0, 1.0], 8.0)
     over, settle = _settle(r, 2, 2.0, -1.0)
     assert over < OVERSHOOT_MAX and settle < SETTLE_Z_S, (over, settle)
@@ -100,13 +147,13 @@ def test_down_step_and_yaw() -> None:
 def test_waypoints_at_1hz_are_tracked() -> None:
     """The Algorithm 2 use: a new waypoint every second, 0.1 m apart."""
     pid = PositionPid()
-    quad = PointMassQuad(pos=np.array([0.0, 0.0, 1.0]))
+    quad = _quad([0.0, 0.0, 1.0])
     target = np.array([0.0, 0.0, 1.0, 0.0])
     for _ in range(10):
         target[:3] += [0.06, -0.06, 0.05]
         run_closed_loop(pid, quad, target, 1.0)
     run_closed_loop(pid, quad, target, 3.0)
-    assert float(np.linalg.norm(quad.pos - target[:3])) < 0.01
+    assert float(np.linalg.norm(quad.pos[0] - target[:3])) < 0.01
 
 
 def test_command_is_the_exact_inverse_of_the_thrust_vector() -> None:
@@ -127,16 +174,16 @@ def test_command_is_the_exact_inverse_of_the_thrust_vector() -> None:
 def test_integrator_removes_a_constant_bias() -> None:
     """A 0.3 m/s^2 wind and a 4 % thrust deficit: zero steady error."""
 
-    class Biased(PointMassQuad):
-        def advance(self, cmd: Command, dt: float) -> None:
-            cmd.thrust *= 0.96
-            super().advance(cmd, dt)
-            self.vel = self.vel + np.array([0.3, -0.2, 0.0]) * dt
+    class Biased(QuadWorld):
+        def step(self, dt: float, t_s: float) -> None:
+            self.cmds[0].thrust *= 0.96
+            super().step(dt, t_s)
+            self.vel[0] = self.vel[0] + np.array([0.3, -0.2, 0.0]) * dt
 
     pid = PositionPid()
-    quad = Biased(pos=np.array([0.0, 0.0, 1.0]))
+    quad = Biased(pos=np.array([[0.0, 0.0, 1.0]]), yaw=np.zeros(1))
     run_closed_loop(pid, quad, [0.0, 0.0, 1.0, 0.0], 30.0)
-    assert float(np.linalg.norm(quad.pos - [0.0, 0.0, 1.0])) < 5e-3
+    assert float(np.linalg.norm(quad.pos[0] - [0.0, 0.0, 1.0])) < 5e-3
     assert abs(pid.integrators[2]) > 0.3  # it is the integrator that holds the height
 
 
@@ -152,13 +199,13 @@ def test_anti_windup_while_saturated() -> None:
     cfg = default_config(a_xy_max=0.2)
     target = [0.15, 0.0, 1.0, 0.0]
     pid = PositionPid(cfg)
-    quad = PointMassQuad(pos=np.array([0.0, 0.0, 1.0]))
+    quad = _quad([0.0, 0.0, 1.0])
     held = run_closed_loop(pid, quad, target, 15.0, frozen=True)
     assert all("xy_limited" in c.flags for c in held.commands)
     assert all("i_frozen" in c.flags for c in held.commands[1:])
     assert abs(pid.integrators[0]) < 1e-6
     released = run_closed_loop(pid, quad, target, 10.0)
-    fresh = run_closed_loop(PositionPid(cfg), PointMassQuad(pos=np.array([0.0, 0.0, 1.0])),
+    fresh = run_closed_loop(PositionPid(cfg), _quad([0.0, 0.0, 1.0]),
                             target, 10.0)
     assert np.abs(released.pos - fresh.pos).max() < 1e-4
 
@@ -167,7 +214,7 @@ def test_integrator_bounded_by_i_max() -> None:
     """Unsaturated but held away: the integral stops at i_max."""
     cfg = default_config(i_zone_xy=1.0)
     pid = PositionPid(cfg)
-    quad = PointMassQuad(pos=np.array([0.0, 0.0, 1.0]))
+    quad = _quad([0.0, 0.0, 1.0])
     held = run_closed_loop(pid, quad, [0.15, 0.0, 1.0, 0.0], 30.0, frozen=True)
     assert pid.integrators[0] == pytest.approx(0.5, abs=1e-9)
     assert "i_clamped" in held.commands[-1].flags

@@ -21,7 +21,6 @@ import numpy as np
 import pytest
 
 from hil.analysis.run_record import validate
-from hil.bindings.pid_core import thrust_acceleration
 from hil.hil_quad import QUAD_BINARY, QuadHilRun
 from hil.hil_run import HilResult, HilSetupError
 from hil.reference.camera import Discretisation, StepRule
@@ -32,7 +31,7 @@ from hil.reference.camera_sim import simulate
 from hil.scenarios import scenario as scen
 from hil.scenarios import scenario_camera as scam
 from hil.sensors.sensor_vicon import NeighbourRelay, Vicon
-from hil.world.world_quad import HOVER, AttitudeCommand, G, QuadWorld
+from hil.world.world_quad import HOVER, AttitudeCommand, G, QuadWorld, thrust_acceleration
 from tests.firmware.build_helpers import describe, make
 from tests.hil.test_hil_swarmbot import _UdpSink
 
