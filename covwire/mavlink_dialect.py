@@ -3,7 +3,10 @@
 ``make protocol`` generates it from protocol/covctl.xml into
 build/gen/mavlink/python/covctl.py (mavgen, --wire-protocol=2.0); this module
 loads it and registers it as ``pymavlink.dialects.v20.covctl`` so that
-``mavutil.mavlink_connection(..., dialect="covctl")`` and mavlogdump find it.
+``mavutil.mavlink_connection(..., dialect="covctl")`` finds the build's own
+copy in this process.  ``make venv`` also installs it into the venv's
+pymavlink (mk/protocol.mk, ``protocol-install``) for programs that do not
+import this module: mavlogdump.py, MAVExplorer.py, mavproxy.py.
 """
 
 from __future__ import annotations

@@ -6,6 +6,15 @@
 #   build/gen/mavlink/python/covctl.py     the same dialect for pymavlink
 #   build/gen/can/<db>.{c,h}               CAN pack/unpack (cantools, integers only)
 #
+# The Python dialect and its XML are also installed into the venv's pymavlink
+# (pymavlink/dialects/v20/covctl.{py,xml}), where mavutil looks for a dialect
+# by name, so that pymavlink's and MAVProxy's own programs decode the covctl
+# messages of a run record without a shim:
+#   .venv/bin/mavlogdump.py --dialect covctl runs/hil-swarmbot-sim16/mavlink.tlog
+#   MAVLINK_DIALECT=covctl .venv/bin/MAVExplorer.py runs/hil-swarmbot-sim16/mavlink.tlog
+#   .venv/bin/mavproxy.py --dialect covctl --master udpin:0.0.0.0:14550
+# `make venv` and `make firmware` do it (again after pip reinstalls pymavlink).
+#
 # mavgen resolves <include> next to the including file, so the dialect and
 # the pymavlink-shipped definitions it includes (common, standard, minimal)
 # are staged together under build/gen/mavlink/xml/.
@@ -21,9 +30,13 @@ CAN_DBC := $(sort $(wildcard protocol/*.dbc))
 CAN_GEN_C := $(patsubst protocol/%.dbc,$(GEN)/can/%.c,$(CAN_DBC))
 CAN_GEN_H := $(patsubst protocol/%.dbc,$(GEN)/can/%.h,$(CAN_DBC))
 
-.PHONY: protocol protocol-mavlink protocol-can
+MAV_INSTALLED := $(VENV)/.stamp-covctl-dialect
+
+.PHONY: protocol protocol-mavlink protocol-can protocol-install
 
 protocol: protocol-mavlink protocol-can
+protocol-install: $(MAV_INSTALLED)
+venv firmware: $(MAV_INSTALLED)
 protocol-mavlink: $(MAV_C_STAMP) $(MAV_PY)
 protocol-can: $(CAN_GEN_C) $(CAN_GEN_H)
 
@@ -40,6 +53,13 @@ $(MAV_C_STAMP): $(MAV_STAGE)/covctl.xml
 $(MAV_PY): $(MAV_STAGE)/covctl.xml
 	@mkdir -p $(dir $@)
 	$(PY) -m pymavlink.tools.mavgen --lang=Python3 --wire-protocol=2.0 -o $@ $< >/dev/null
+
+# STAMP_VENV is newer than this stamp whenever pip has run, which may have
+# replaced pymavlink (and with it the dialects folder).
+$(MAV_INSTALLED): $(MAV_PY) $(MAV_XML) $(STAMP_VENV)
+	cp $(MAV_PY) $(PYMAVLINK_DEFS)/covctl.py
+	cp $(MAV_XML) $(PYMAVLINK_DEFS)/covctl.xml
+	@touch $@
 
 $(GEN)/can/%.c $(GEN)/can/%.h: protocol/%.dbc | $(STAMP_VENV)
 	@mkdir -p $(GEN)/can

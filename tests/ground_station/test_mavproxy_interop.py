@@ -29,7 +29,8 @@ def test_mavproxy_sees_each_robot_and_the_harness_as_its_own_vehicle(tmp_path: P
     port = free_udp_port()
     env = {**os.environ, "MAVLINK20": "1"}
     out = (tmp_path / "mavproxy.txt").open("w")
-    mp = subprocess.Popen([str(exe), "--master", f"udpin:127.0.0.1:{port}", "--non-interactive",
+    mp = subprocess.Popen([str(exe), "--dialect", "covctl",  # installed by `make venv`
+                           "--master", f"udpin:127.0.0.1:{port}", "--non-interactive",
                            "--state-basedir", str(tmp_path), "--default-modules", "link",
                            "--logfile", str(tmp_path / "mavproxy.tlog")],
                           cwd=tmp_path, stdout=out, stderr=subprocess.STDOUT, env=env,

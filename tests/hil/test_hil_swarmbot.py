@@ -8,8 +8,6 @@ from __future__ import annotations
 import json
 import socket
 import struct
-import subprocess
-import sys
 import threading
 from dataclasses import replace
 from pathlib import Path
@@ -17,7 +15,6 @@ from typing import Any
 
 import can
 import numpy as np
-import pymavlink
 import pytest
 from shapely.geometry import Point, Polygon
 
@@ -29,13 +26,8 @@ from hil.links.link_can import EmulatedCanBus, frame_bits
 from hil.scenarios import node_params
 from hil.scenarios import scenario as scen
 from tests.node.harness import build_node
+from tests.support.mavlogdump import check_installed, mavlogdump
 
-MAVLOGDUMP = Path(pymavlink.__file__).parent / "tools" / "mavlogdump.py"
-RUN_WITH_DIALECT = (
-    "import sys, runpy; from covwire import mavlink_dialect as d; d.load(); "
-    "sys.argv = ['mavlogdump.py'] + sys.argv[1:]; "
-    f"runpy.run_path({str(MAVLOGDUMP)!r}, run_name='__main__')"
-)
 REPO = Path(__file__).resolve().parents[2]
 STEPS = 24
 
@@ -152,11 +144,9 @@ def test_sim16_udp_endpoint_carries_every_robot(sim16: tuple[HilResult, _UdpSink
 
 def test_sim16_tlog_readable_by_mavlogdump(sim16: tuple[HilResult, _UdpSink]) -> None:
     res, _ = sim16
-    env = {"MAVLINK20": "1", "PYTHONPATH": str(REPO)}
-    out = subprocess.run([sys.executable, "-c", RUN_WITH_DIALECT, "--dialect", "covctl",
-                          "--types", "COVCTL_STEP,ATT_POS_MOCAP",
-                          str(res.out / "mavlink.tlog")],
-                         capture_output=True, text=True, timeout=120, env=env, check=False)
+    check_installed()
+    out = mavlogdump("--dialect", "covctl", "--types", "COVCTL_STEP,ATT_POS_MOCAP",
+                     str(res.out / "mavlink.tlog"))
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert not any("BAD_DATA" in ln for ln in lines)

@@ -1,22 +1,14 @@
-"""A node session recorded as a .tlog is readable by pymavlink's mavlogdump,
-with the covctl dialect and (standard messages only) without it."""
+"""A node session recorded as a .tlog is readable by pymavlink's own
+mavlogdump.py (the venv's script, nothing of the repository on its path),
+with the covctl dialect installed into pymavlink and (standard messages
+only) without it."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
-import pymavlink
-
 from tests.node.harness import Node
-
-MAVLOGDUMP = Path(pymavlink.__file__).parent / "tools" / "mavlogdump.py"
-RUN_WITH_DIALECT = (
-    "import sys, runpy; from covwire import mavlink_dialect as d; d.load(); "
-    "sys.argv = ['mavlogdump.py'] + sys.argv[1:]; "
-    f"runpy.run_path({str(MAVLOGDUMP)!r}, run_name='__main__')"
-)
+from tests.support.mavlogdump import check_installed, mavlogdump
 
 
 def test_tlog_readable_by_mavlogdump(tmp_path: Path) -> None:
@@ -28,14 +20,10 @@ def test_tlog_readable_by_mavlogdump(tmp_path: Path) -> None:
         n.tick(500)
         tlog = tmp_path / "node2.tlog"
         n.write_tlog(tlog)
-    env = {"MAVLINK20": "1", "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
-    out = subprocess.run([sys.executable, "-c", RUN_WITH_DIALECT, "--dialect", "covctl",
-                          str(tlog)], capture_output=True, text=True, timeout=60, env=env,
-                         check=False)
+    check_installed()
+    out = mavlogdump("--dialect", "covctl", str(tlog), timeout=60)
     assert out.returncode == 0, out.stderr
     for name in ("ATT_POS_MOCAP", "SYSTEM_TIME", "COVCTL_STEP", "COVCTL_AHAT", "HEARTBEAT"):
         assert name in out.stdout, name
-    plain = subprocess.run([sys.executable, str(MAVLOGDUMP), "--types", "HEARTBEAT,ATT_POS_MOCAP",
-                            str(tlog)], capture_output=True, text=True, timeout=60,
-                           env=env, check=False)
+    plain = mavlogdump("--types", "HEARTBEAT,ATT_POS_MOCAP", str(tlog), timeout=60)
     assert plain.returncode == 0 and "ATT_POS_MOCAP" in plain.stdout, plain.stderr
