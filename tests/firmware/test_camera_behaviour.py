@@ -47,7 +47,7 @@ from hil.reference.camera_scenarios import (
 
 STAGE = 200
 
-#: The conservative step rule (as in tests/hil/test_camera_scenarios.py): the
+#: The conservative step rule (as in tests/hil/reference/test_camera_scenarios.py): the
 #: adaptive rule with its gain capped at its initial value 0.1.
 CONSERVATIVE = StepRule(gain=0.1, gain_max=0.1)
 
