@@ -1,7 +1,7 @@
 """The quad-rotor node process in lockstep over a pty and a CAN socket: fed
 Vicon poses (ATT_POS_MOCAP, 50 Hz) and relayed neighbour poses
 (COVCTL_NB_POSE), its 33 Hz FC_ATT_CMD frames are checked against the PID
-(hil/pid_core.PositionPid) fed the same inputs, and every COVCTL_CAM_STEP
+(hil/bindings/pid_core.py, PositionPid) fed the same inputs, and every COVCTL_CAM_STEP
 against the float reference (hil/reference/camera.py) on exactly the inputs
 the node reported.  Bad frames are counted and never acted on."""
 
