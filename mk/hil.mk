@@ -31,7 +31,7 @@ HIL_FLAGS = $(HIL_INJECT) $(if $(PACE),--pace $(PACE))
 # quad-rotor HIL (hil/hil_quad.py: INJECT, no PACE).
 hil: $(STAMP_DEPS) $(STAMP_VENV) $(BUILD)/node/host/swarmbot $(BUILD)/node/host/quad $(MAV_PY)
 	@test -f $(HIL_TOML) || { echo "error: SCENARIO=$(SCENARIO): no scenario file $(HIL_TOML)" \
-		"(known: $$(ls hil/scenarios | sed 's/\.toml//' | tr '\n' ' '))" >&2; exit 2; }
+		"(known: $$(cd hil/scenarios && ls *.toml | sed 's/\.toml//' | tr '\n' ' '))" >&2; exit 2; }
 	@if grep -qE '^algorithm *= *"camera"' $(HIL_TOML); then \
 		echo "$(PY) -m hil.hil_quad $(HIL_COMMON) $(HIL_INJECT)"; \
 		$(PY) -m hil.hil_quad $(HIL_COMMON) $(HIL_INJECT); \
