@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from hil.protocol import signing
+from covwire import signing
 from tests.ground_station.conftest import REPO, free_udp_port
 
 N_ROBOTS = 16  # swarmbot-sim16
@@ -29,7 +29,8 @@ def test_mavproxy_sees_each_robot_and_the_harness_as_its_own_vehicle(tmp_path: P
     port = free_udp_port()
     env = {**os.environ, "MAVLINK20": "1"}
     out = (tmp_path / "mavproxy.txt").open("w")
-    mp = subprocess.Popen([str(exe), "--master", f"udpin:127.0.0.1:{port}", "--non-interactive",
+    mp = subprocess.Popen([str(exe), "--dialect", "covctl",  # installed by `make venv`
+                           "--master", f"udpin:127.0.0.1:{port}", "--non-interactive",
                            "--state-basedir", str(tmp_path), "--default-modules", "link",
                            "--logfile", str(tmp_path / "mavproxy.tlog")],
                           cwd=tmp_path, stdout=out, stderr=subprocess.STDOUT, env=env,
