@@ -1,5 +1,5 @@
 /* Struct sizes of the Algorithm 2 and PID cores for foreign-function
- * bindings (hil/camera_core.py and hil/pid_core.py check their ctypes
+ * bindings (hil/bindings/camera_core.py and hil/bindings/pid_core.py check their ctypes
  * mirrors against these at load time). */
 #include "covctl/abi_camera.h"
 

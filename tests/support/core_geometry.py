@@ -8,7 +8,7 @@ from __future__ import annotations
 import ctypes as C  # noqa: N812  (C.Structure reads like the C it mirrors)
 from functools import cache
 
-from hil.coverage_core import GEO_MAX_VERTS, Basis, Poly, Vec, load_library
+from hil.bindings.coverage_core import GEO_MAX_VERTS, Basis, Poly, Vec, load_library
 
 FX_ONE = 1 << 16  # Q16.16
 Q30_ONE = 1 << 30

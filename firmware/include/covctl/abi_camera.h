@@ -1,6 +1,6 @@
 /*
  * covctl/abi_camera.h - sizes of the Algorithm 2 and PID structs, so that a
- * binding in another language (hil/camera_core.py, hil/pid_core.py) can
+ * binding in another language (hil/bindings/camera_core.py, hil/bindings/pid_core.py) can
  * check its mirror of them (covctl/abi.h does the same for Algorithm 1).
  */
 #ifndef COVCTL_ABI_CAMERA_H

@@ -51,7 +51,7 @@
  * vertically, is integrated out at rest, while steps and the lag behind
  * moving waypoints are not integrated); |a_xy| <= 3 m/s^2, tilt <= 0.35 rad.
  * Checked by tests/firmware/test_pid.py on a double integrator with drag
- * 0.3 /s driven by this loop at 33 Hz (hil/pid_core.py): a 1 m horizontal
+ * 0.3 /s driven by this loop at 33 Hz (hil/world/world_quad.py, the binding hil/bindings/pid_core.py): a 1 m horizontal
  * step settles within 2 cm in under 3.5 s with under 5 % overshoot
  * (measured 2.82 s, 0.09 %), a 1 m vertical step in under 3.0 s with under
  * 5 % (2.45 s, 0.05 %); 0.1 m waypoints at 1 Hz are followed to within 1 cm
