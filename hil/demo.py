@@ -19,7 +19,7 @@ import numpy as np
 
 from hil.analysis.coverage_figures import metric_figures, trajectories
 from hil.analysis.coverage_loop import SwarmRun, SwarmSetup, run_firmware, run_reference
-from hil.analysis.coverage_metrics import CoverageMetrics, compute
+from hil.analysis.coverage_metrics import CoverageMetrics, compute, summary_block
 from hil.analysis.run_record import write_csv, write_summary
 from hil.lockstep.progress import Progress
 from hil.scenarios import scenario as scen
@@ -39,22 +39,6 @@ def _setup(sc: scen.CoverageScenario, seed: int, steps: int) -> SwarmSetup:
         max_step=sc.max_step,
         sensing_range=sc.sensing_range,
     )
-
-
-def _metric_block(m: CoverageMetrics) -> dict[str, float]:
-    k = int(np.argmax(m.disagreement))
-    return {
-        "true_centroid_dist_initial_m": float(m.true_centroid_dist[0]),
-        "true_centroid_dist_final_m": float(m.true_centroid_dist[-1]),
-        "est_centroid_dist_initial_m": float(m.est_centroid_dist[0]),
-        "est_centroid_dist_final_m": float(m.est_centroid_dist[-1]),
-        "param_error_initial": float(m.param_error[0]),
-        "param_error_final": float(m.param_error[-1]),
-        "disagreement_initial": float(m.disagreement[0]),
-        "disagreement_max": float(m.disagreement[k]),
-        "disagreement_max_step": int(m.t[k]),
-        "disagreement_final": float(m.disagreement[-1]),
-    }
 
 
 def build_summary(sc: scen.CoverageScenario, setup: SwarmSetup, seed: int, fw: SwarmRun,
@@ -89,8 +73,8 @@ def build_summary(sc: scen.CoverageScenario, setup: SwarmSetup, seed: int, fw: S
             for i in range(setup.n)
         ],
         "metrics": {
-            "firmware": _metric_block(m_fw),
-            **({"reference": _metric_block(m_rf)} if m_rf is not None else {}),
+            "firmware": summary_block(m_fw),
+            **({"reference": summary_block(m_rf)} if m_rf is not None else {}),
             "saturations_total": int(fw.saturations.sum()),
             "wall_time_s": wall_s,
         },
@@ -111,6 +95,7 @@ def write_series(out: Path, setup: SwarmSetup, fw: SwarmRun, rf: SwarmRun | None
         "fw_true_centroid_dist_m": m_fw.true_centroid_dist,
         "fw_est_centroid_dist_m": m_fw.est_centroid_dist,
         "fw_param_error": m_fw.param_error,
+        "fw_param_error_rel": m_fw.param_error_rel,
         "fw_disagreement": m_fw.disagreement,
     }
     if m_rf is not None:
@@ -118,6 +103,7 @@ def write_series(out: Path, setup: SwarmSetup, fw: SwarmRun, rf: SwarmRun | None
             "ref_true_centroid_dist_m": m_rf.true_centroid_dist,
             "ref_est_centroid_dist_m": m_rf.est_centroid_dist,
             "ref_param_error": m_rf.param_error,
+            "ref_param_error_rel": m_rf.param_error_rel,
             "ref_disagreement": m_rf.disagreement,
         })
     write_csv(out / "timeseries.csv", cols)
@@ -143,7 +129,8 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  distance to est. centroid   {fw['est_centroid_dist_initial_m']:.4f} -> "
           f"{fw['est_centroid_dist_final_m']:.4f} m")
     print(f"  parameter error             {fw['param_error_initial']:.2f} -> "
-          f"{fw['param_error_final']:.2f}")
+          f"{fw['param_error_final']:.2f} (relative {fw['param_error_rel_initial']:.4f} -> "
+          f"{fw['param_error_rel_final']:.4f})")
     print(f"  disagreement                {fw['disagreement_initial']:.1f} -> max "
           f"{fw['disagreement_max']:.1f} (step {fw['disagreement_max_step']}) -> "
           f"{fw['disagreement_final']:.1f}")

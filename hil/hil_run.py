@@ -57,7 +57,7 @@ from shapely.geometry import Polygon
 from covwire import ned
 from hil.analysis.coverage_figures import cost_figure, metric_figures, trajectories
 from hil.analysis.coverage_loop import SwarmRun, SwarmSetup
-from hil.analysis.coverage_metrics import CoverageMetrics, Truth, compute
+from hil.analysis.coverage_metrics import CoverageMetrics, Truth, compute, summary_block
 from hil.analysis.run_record import write_csv, write_summary
 from hil.boards import swarmbot_frames as frames
 from hil.links.link_can import EmulatedCanBus
@@ -645,7 +645,7 @@ class HilRun(Lockstep[Robot]):
         sim_time = self.tick_times[-1] if self.tick_times else 0.0
         setup, run, traj, alive = self._swarm_run()
         metrics = compute(setup, run, self.metric_stride, truth=self.truth, alive=alive)
-        m_block = _metric_block(metrics)
+        m_block = summary_block(metrics)
         if self.field.a is None:
             m_block["param_error_note"] = (
                 "not defined: the true phi is a light field (sensory.lights, inverse-square "
@@ -749,6 +749,7 @@ class HilRun(Lockstep[Robot]):
             "step": m.t, "t_s": (m.t + 1) * self.period_ms / 1000.0,
             "true_centroid_dist_m": m.true_centroid_dist,
             "est_centroid_dist_m": m.est_centroid_dist, "param_error": m.param_error,
+            "param_error_rel": m.param_error_rel,
             "disagreement": m.disagreement}
         if m.cost is not None:
             cols["cost_H"] = m.cost
@@ -772,24 +773,6 @@ class HilRun(Lockstep[Robot]):
                             cost_H=m.cost if m.cost is not None else np.zeros(0))
 
 
-def _metric_block(m: CoverageMetrics) -> dict[str, Any]:
-    k = int(np.argmax(m.disagreement))
-    cost = {} if m.cost is None else {
-        "cost_initial": float(m.cost[0]), "cost_final": float(m.cost[-1]),
-        "cost_max": float(np.nanmax(m.cost))}
-    return {
-        **cost,
-        "true_centroid_dist_initial_m": float(m.true_centroid_dist[0]),
-        "true_centroid_dist_final_m": float(m.true_centroid_dist[-1]),
-        "est_centroid_dist_initial_m": float(m.est_centroid_dist[0]),
-        "est_centroid_dist_final_m": float(m.est_centroid_dist[-1]),
-        "param_error_initial": float(m.param_error[0]),
-        "param_error_final": float(m.param_error[-1]),
-        "disagreement_max": float(m.disagreement[k]),
-        "disagreement_final": float(m.disagreement[-1]),
-    }
-
-
 def print_summary(s: dict[str, Any], out: Path) -> None:
     mt = s["metrics"]
     rc = s["reference_check"]
@@ -810,7 +793,8 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
         print("  parameter error       not defined (the true phi is a light field)")
     else:
         print(f"  parameter error       {mt['param_error_initial']:.2f} -> "
-              f"{mt['param_error_final']:.2f}")
+              f"{mt['param_error_final']:.2f} (relative {mt['param_error_rel_initial']:.4f} -> "
+              f"{mt['param_error_rel_final']:.4f})")
     if "cost_initial" in mt:
         print(f"  coverage cost H       {mt['cost_initial']:.4g} -> {mt['cost_final']:.4g}")
     cf = s["configuration"]

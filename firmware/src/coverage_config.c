@@ -104,7 +104,7 @@ int cov_config_init(cov_config_t *cfg)
         b->line_h = cfg->pitch;
     }
     cov_seeds_init(cfg, xmin, xmax, ymin, ymax);
-    if (cfg->gamma < 0 || cfg->zeta < 0) {
+    if (cfg->gamma < 0 || cfg->gamma > FX_ONE || cfg->zeta < 0) {
         return COV_ERR_GAIN;
     }
     if (cfg->a_min <= 0) {

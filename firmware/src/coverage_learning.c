@@ -1,5 +1,5 @@
 /* Algorithm 1 core: the learning law (covctl/coverage.h): data weighting,
- * Lambda and lambda, the gain normalisation, the a-hat update with the
+ * Lambda and lambda, the gains bounded by the data and by the graph, the a-hat update with the
  * consensus term and the projection onto a_min; and the initial state.
  * The rest of the core calls it through cov_learn and cov_state_init only
  * (coverage_internal.h). */
@@ -73,8 +73,11 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
     int64_t b[COV_MAX_BASIS];
     int64_t tr = 0;
     int64_t wsum = 0;
-    int64_t s;
-    int64_t nu;
+    int64_t c2max = 0;
+    int64_t den;
+    int64_t inv;
+    unsigned sh;
+    int64_t zeta_i;
 
     for (j = 0; j < m; j++) {
         g[j] = basis_shape(&cfg->basis[j], pos, sat);
@@ -94,24 +97,36 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
         }
         st->lambda[j] += fx_rshift_round((int64_t)g[j] * phi, 30U);
     }
-    /* s = gamma tr(Lambda) + zeta sum w, Q16 */
+    /* den = c0 + tr(Lambda) in thesis units, Q32, with c0 = max_j c_j^2 / 2^10
+     * (tr and c0 span many decades with sigma, hence Q32 and the normalised
+     * reciprocal below) */
     for (j = 0; j < m; j++) {
         int64_t c2 = cfg->basis[j].c2; /* c^2, Q32 */
-        tr += fx_mul64_shift(c2, st->Lambda[lam_index(m, j, j)], 46U, sat); /* Q16 */
+        tr += mul_pos_shr30(c2, st->Lambda[lam_index(m, j, j)], sat); /* Q32 * Q30 -> Q32 */
+        if (c2 > c2max) {
+            c2max = c2;
+        }
     }
+    den = tr + cov_shr_round_pos(c2max, 10U);
+    if (den < 1) {
+        den = 1;
+    }
+    /* 1 / den = inv 2^-(30 + sh) with inv of >= 31 significant bits */
+    sh = int_bit_length((uint64_t)den) > 31 ? (unsigned)(int_bit_length((uint64_t)den) - 31) : 0U;
+    inv = fx_div64((int64_t)1 << 62, cov_shr_round_pos(den, sh), sat);
+    out->nu = (fx_t)fx_mul64_shift(tr, inv, 46U + sh, sat); /* tr / den, Q16 */
+    /* consensus gain: zeta, capped so that zeta_i sum_j w_ij <= 1/2 */
     for (k = 0; k < n_nb; k++) {
         if (out->voronoi[k] && nb[k].has_ahat) {
             wsum += out->weight[k];
         }
     }
-    s = fx_mul64_shift(cfg->gamma, tr, 16U, sat) + fx_mul64_shift(cfg->zeta, wsum, 16U, sat);
-    if (s > FX_ONE) {
-        nu = fx_div64((int64_t)1 << 46, s, sat); /* Q30 */
+    if (fx_mul64_shift(cfg->zeta, wsum, 16U, sat) > FX_ONE / 2) {
+        zeta_i = fx_div64((int64_t)1 << 45, wsum, sat); /* Q30: 1 / (2 wsum) */
         out->flags |= COV_FLAG_NORMALISED;
     } else {
-        nu = (int64_t)1 << 30;
+        zeta_i = (int64_t)cfg->zeta << 14; /* Q30 */
     }
-    out->nu = (fx_t)fx_rshift_round(nu, 14U);
     for (j = 0; j < m; j++) {
         b[j] = cov_peak(cfg, st->a_hat, j, sat);
     }
@@ -130,17 +145,17 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
                 e -= fx_mul64_shift(st->Lambda[idx], b[k], 30U, sat);
             }
         }
-        /* gamma c_j in Q32 (Q16 would cost up to 1e-3 relative for small gains) */
-        learn_j = fx_mul64_shift(fx_mul64_shift(cfg->gamma, cfg->basis[j].c, 16U, sat), e, 40U,
-                                 sat); /* Q32 * Q24 -> Q16 */
+        /* alpha (K e)_j = gamma c_j e_j / den: c_j e_j in Q32, over den in Q32 */
+        learn_j = fx_mul64_shift(cfg->basis[j].c, e, 24U, sat);      /* Q32 * Q24 -> Q32 */
+        learn_j = fx_mul64_shift(learn_j, inv, 30U + sh, sat);       /* / den, Q32 */
+        learn_j = fx_mul64_shift(learn_j, cfg->gamma, 32U, sat);     /* gamma, Q16 */
         for (k = 0; k < n_nb; k++) {
             if (out->voronoi[k] && nb[k].has_ahat) {
                 cons += mul_shift(out->weight[k], (int64_t)nb[k].a_hat[j] - st->a_hat[j], 16U,
                                   sat);
             }
         }
-        delta = fx_mul64_shift(nu, learn_j + fx_mul64_shift(cfg->zeta, cons, 16U, sat), 30U,
-                               sat);
+        delta = learn_j + fx_mul64_shift(zeta_i, cons, 30U, sat);
         st->a_hat[j] = fx_sat32((int64_t)st->a_hat[j] + delta, sat);
         if (st->a_hat[j] < cfg->a_min) {
             st->a_hat[j] = cfg->a_min;

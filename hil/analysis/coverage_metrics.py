@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -29,6 +30,7 @@ class CoverageMetrics:
     true_centroid_dist: FArray  # mean |C_i - p_i| (true phi, true Voronoi cells)
     param_error: FArray  # mean |a_hat_i - a|; NaN where the truth has no a (lights)
     disagreement: FArray  # sum_i a_i^T sum_{j in N_i} (a_i - a_j)
+    param_error_rel: FArray  # mean |a_hat_i - a| / |a|; NaN as param_error
     cost: FArray | None = None  # H = sum_i int_{V_i} 1/2 |q - p_i|^2 phi(q) dq, live robots
 
 
@@ -115,6 +117,7 @@ def compute(setup: SwarmSetup, run: SwarmRun, stride: int = 1,
     est = np.zeros(ts.size)
     true = np.zeros(ts.size)
     perr = np.zeros(ts.size)
+    perr_rel = np.zeros(ts.size)
     dis = np.zeros(ts.size)
     cost = np.zeros(ts.size)
     segs = list(truth) if truth else [Truth(0, TrueField(setup.params, a=setup.a_true))]
@@ -136,6 +139,7 @@ def compute(setup: SwarmSetup, run: SwarmRun, stride: int = 1,
         a = run.a_hat[t]
         perr[k] = (np.linalg.norm(a - f.a[None, :], axis=1).mean() if f.a is not None
                    else float("nan"))
+        perr_rel[k] = perr[k] / np.linalg.norm(f.a) if f.a is not None else float("nan")
         live = alive[t] if alive is not None else np.ones(p.shape[0], dtype=bool)
         cost[k] = g.cost(p[live])
         total = 0.0
@@ -143,4 +147,30 @@ def compute(setup: SwarmSetup, run: SwarmRun, stride: int = 1,
             for j in nbrs:
                 total += float(a[i] @ (a[i] - a[j]))
         dis[k] = total
-    return CoverageMetrics(ts, est, true, perr, dis, cost)
+    return CoverageMetrics(ts, est, true, perr, dis, perr_rel, cost)
+
+
+def summary_block(m: CoverageMetrics) -> dict[str, Any]:
+    """The run record's metrics of a coverage run (summary.json ``metrics``):
+    first and last values of each series, the parameter error both absolute
+    (mean |a_hat_i - a|) and relative (divided by |a|), the disagreement's
+    peak, and the cost H where it was computed."""
+    k = int(np.argmax(m.disagreement))
+    cost = {} if m.cost is None else {
+        "cost_initial": float(m.cost[0]), "cost_final": float(m.cost[-1]),
+        "cost_max": float(np.nanmax(m.cost))}
+    return {
+        **cost,
+        "true_centroid_dist_initial_m": float(m.true_centroid_dist[0]),
+        "true_centroid_dist_final_m": float(m.true_centroid_dist[-1]),
+        "est_centroid_dist_initial_m": float(m.est_centroid_dist[0]),
+        "est_centroid_dist_final_m": float(m.est_centroid_dist[-1]),
+        "param_error_initial": float(m.param_error[0]),
+        "param_error_final": float(m.param_error[-1]),
+        "param_error_rel_initial": float(m.param_error_rel[0]),
+        "param_error_rel_final": float(m.param_error_rel[-1]),
+        "disagreement_initial": float(m.disagreement[0]),
+        "disagreement_max": float(m.disagreement[k]),
+        "disagreement_max_step": int(m.t[k]),
+        "disagreement_final": float(m.disagreement[-1]),
+    }

@@ -51,7 +51,7 @@ ERROR_NAMES = {
     5: "number of basis functions must be 1..16",
     6: "a sigma is outside [0.002, 1000] m",
     7: "pitch must be > 0 and no larger than the environment",
-    8: "gamma and zeta must be >= 0",
+    8: "gamma must be in [0, 1] and zeta >= 0",
     9: "a_min must be > 0",
     10: "forget_shift must be 1..20",
     11: "unknown weighting",

@@ -10,8 +10,9 @@ with numpy, and Lambda, lambda are kept in thesis units.
 The step for robot i (identical maths to the firmware):
 
     Lambda <- beta Lambda + K(p) K(p)^T,   lambda <- beta lambda + K(p) phi
-    s  = gamma tr(Lambda) + zeta sum_j w_ij,   nu = 1 / max(1, s)
-    a  <- max(a + nu [gamma (lambda - Lambda a) + zeta sum_j w_ij (a_j - a)], a_min)
+    alpha = gamma / (c0 + tr(Lambda)),  c0 = max_j c_j^2 / 2^10 (c_j the peak of K_j)
+    zeta_i = min(zeta, 1 / (2 sum_j w_ij))
+    a  <- max(a + alpha (lambda - Lambda a) + zeta_i sum_j w_ij (a_j - a), a_min)
     C  = sum_q f_q q phi_hat(q) / sum_q f_q phi_hat(q) over lattice squares q in
          V_i, with weights f_q from the integration rule (params.integration)
 
@@ -254,8 +255,9 @@ def learn(
     phi: float,
     weight: FArray,
     nb_ahat: list[FArray | None],
-) -> float:
-    """The a-hat update (in place); returns the normalisation factor nu."""
+) -> tuple[float, bool]:
+    """The a-hat update (in place); returns (nu, capped): nu = alpha tr(Lambda)
+    / gamma = tr / (c0 + tr), and whether the consensus gain was capped."""
     k = basis(params, pos)[0]
     if st.steps >= (1 << params.forget_shift):
         beta = 1.0 - 2.0 ** (-params.forget_shift)
@@ -269,12 +271,15 @@ def learn(
         if ah is not None and weight[j] > 0.0:
             cons += weight[j] * (ah - st.a_hat)
             wsum += weight[j]
-    s = params.gamma * float(np.trace(st.Lambda)) + params.zeta * wsum
-    nu = 1.0 / max(1.0, s)
-    pre = st.a_hat + nu * (params.gamma * (st.lam - st.Lambda @ st.a_hat) + params.zeta * cons)
+    tr = float(np.trace(st.Lambda))
+    c0 = float(np.max(1.0 / (2.0 * np.pi * params.sigma**2)) ** 2) / 1024.0
+    alpha = params.gamma / (c0 + tr)
+    capped = params.zeta * wsum > 0.5
+    zeta_i = 0.5 / wsum if capped else params.zeta
+    pre = st.a_hat + alpha * (st.lam - st.Lambda @ st.a_hat) + zeta_i * cons
     st.a_hat = np.maximum(pre, params.a_min)
     st.steps += 1
-    return nu
+    return tr / (c0 + tr), capped
 
 
 def step(
@@ -294,7 +299,7 @@ def step(
         weight = np.where(cell.voronoi, cell.edge_len, 0.0)
     else:
         weight = cell.voronoi.astype(np.float64)
-    nu = learn(params, st, p, phi, weight, ahs)
+    nu, capped = learn(params, st, p, phi, weight, ahs)
     sums = cell_sums(params, cell.polygon, p, st.a_hat)
     flags = set(sums.flags)
     env = Polygon(params.env)
@@ -306,7 +311,7 @@ def step(
         flags.add("outside_env")
     if any(not env.covers(Point(q)) for q in nb):
         flags.add("neighbour_outside")
-    if nu < 1.0:
+    if capped:
         flags.add("normalised")
     return StepResult(
         cell=cell,

@@ -194,7 +194,7 @@ def test_uninitialised_state_is_rejected() -> None:
 
 
 def test_a_hat_never_drops_below_a_min() -> None:
-    p = params(gamma=5.0)
+    p = params(gamma=1.0)
     r = CoverageRobot(p)
     # phi far below what a_min predicts pushes a-hat down: projection holds it
     for _ in range(20):

@@ -3,8 +3,9 @@
 The literal discrete law a + gamma (lambda - Lambda a), with Lambda summing
 K K^T for ever, diverges once gamma * lambda_max(Lambda) passes 2 and its sums
 overflow any fixed format.  The firmware bounds the data weight (uniform for
-N_w = 2^forget_shift steps, then forgetting) and normalises the gain; this
-test shows both that the remedy is needed and that it works.
+N_w = 2^forget_shift steps, then forgetting) and bounds the learning gain by
+the data, gamma / (c0 + tr Lambda), and the consensus gain by the graph; this
+test shows both that a remedy is needed and that this one works.
 """
 
 from __future__ import annotations
@@ -21,9 +22,13 @@ STEPS = 100_000
 SIDE = 2.44
 
 
+# the literal law's gain in the divergence test (the old swarmbot-sim16 value)
+GAMMA_LITERAL = 0.05
+
+
 def sim16_params(forget_shift: int = 12) -> CoverageParams:
     mu, sig = grid_basis(SIDE, 3, 0.37)
-    return CoverageParams(env=square(SIDE), mu=mu, sigma=sig, gamma=0.05, zeta=0.1, a_min=1.0,
+    return CoverageParams(env=square(SIDE), mu=mu, sigma=sig, gamma=1.0, zeta=0.1, a_min=1.0,
                           pitch=0.02, forget_shift=forget_shift).quantised()
 
 
@@ -52,12 +57,12 @@ def test_literal_update_diverges_without_the_remedy() -> None:
         k = ks[t]
         Lam += np.outer(k, k)
         lam += k * float(k @ a)
-        ah = ah + p.gamma * (lam - Lam @ ah)
+        ah = ah + GAMMA_LITERAL * (lam - Lam @ ah)
         if np.abs(ah).max() > 1e6:
             diverged_at = t
             break
     assert diverged_at is not None, "the literal law was expected to diverge"
-    assert p.gamma * np.linalg.eigvalsh(Lam).max() > 2.0
+    assert GAMMA_LITERAL * np.linalg.eigvalsh(Lam).max() > 2.0
     # with the projection of (5.7)
     Lam[:] = 0.0
     lam[:] = 0.0
@@ -66,7 +71,7 @@ def test_literal_update_diverges_without_the_remedy() -> None:
         k = ks[t]
         Lam += np.outer(k, k)
         lam += k * float(k @ a)
-        ah = np.maximum(ah + p.gamma * (lam - Lam @ ah), p.a_min)
+        ah = np.maximum(ah + GAMMA_LITERAL * (lam - Lam @ ah), p.a_min)
     assert ah.max() > 5.0 * a.max()
 
 
@@ -81,7 +86,6 @@ def test_hundred_thousand_steps_no_overflow_no_saturation_bounded() -> None:
     lam_bound = n_w * (1 << 30)  # Lambda entries: N_w steps of g g^T <= 1, in Q30
     phi_max = float(ref.phi_hat(p, a, p.mu).max()) * 1.1
     a_max_seen = 0.0
-    normalised = 0
     for t in range(STEPS):
         if t % 5000 == 4999:
             # a disturbance (robots pushed) keeps the data changing
@@ -93,7 +97,6 @@ def test_hundred_thousand_steps_no_overflow_no_saturation_bounded() -> None:
             phi = float(ref.phi_hat(p, a, pos[i])[0]) * (1.0 + 0.05 * rng.standard_normal())
             out = r.step(pos[i], to_fx(max(phi, 0.0)) / FX_ONE, pos[others],
                          [shared[j] for j in others])
-            normalised += "normalised" in out.flags
             assert out.sat_step == 0, f"step {t} robot {i} saturated: {out.flags}"
             d = out.waypoint - pos[i]
             nxt[i] = pos[i] + 0.5 * d
@@ -106,9 +109,9 @@ def test_hundred_thousand_steps_no_overflow_no_saturation_bounded() -> None:
         assert all(0 <= st.lambda_[k] <= n_w * phi_max * FX_ONE for k in range(9))
         assert st.steps == STEPS
         assert np.all(r.a_hat >= p.a_min)
-    # bounded: no estimate beyond a small multiple of the largest true parameter
-    assert a_max_seen < 3.0 * a.max()
-    assert normalised > 0.9 * STEPS * n  # the normalisation is what keeps it stable
+    # bounded: with 5 % noise on phi no estimate passes the largest true
+    # parameter by more than 1 % (measured: 200.39 of 200)
+    assert a_max_seen < 1.01 * a.max()
     rec = MaxRecorder("coverage_longrun")
     rec.record("steps", STEPS)
     rec.record("a_hat_max", a_max_seen)

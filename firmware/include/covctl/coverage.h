@@ -12,10 +12,11 @@
  *   k      = K(p)                           basis vector at the robot
  *   Lambda = beta Lambda + k k^T            (5.5), with data weighting below
  *   lambda = beta lambda + k phi            (5.4)
- *   s      = gamma tr(Lambda) + zeta sum_j w_ij
- *   nu     = 1 / max(1, s)                  gain normalisation (below)
- *   a_pre  = a + nu [gamma (lambda - Lambda a) + zeta sum_j w_ij (a_j - a)]
+ *   alpha  = gamma / (c0 + tr(Lambda))      learning gain bounded by the data
+ *   zeta_i = min(zeta, 1 / (2 sum_j w_ij))  consensus gain bounded by the graph
+ *   a_pre  = a + alpha (lambda - Lambda a) + zeta_i sum_j w_ij (a_j - a)
  *   a      = max(a_pre, a_min)              projection (5.7)
+ * with c0 = max_j c_j^2 / 2^10 (c_j the peak of K_j) and 0 <= gamma <= 1.
  *   V_i    = Q clipped by the bisector half-planes of all given neighbours
  *   M, L   = sums over the grid squares of pitch h in V_i (see
  *            cov_integration for which squares, with what weight) of
@@ -42,10 +43,13 @@
  *      exponential forgetting with beta = 1 - 2^-forget_shift, so the total
  *      data weight never exceeds N_w = 2^forget_shift and Lambda, lambda stay
  *      bounded by N_w max|k|^2 and N_w max|k phi|.
- *   2. Gain normalisation: s bounds the spectral radius of the linear part
- *      of the a update (lambda_max(Lambda) <= tr(Lambda), Gershgorin for the
- *      consensus term); when s > 1 both gains are scaled by 1/s, which keeps
- *      every step a contraction.  While s <= 1 the step is the thesis's.
+ *   2. Gains bounded separately (firmware/docs/learning.md has the proof):
+ *      alpha lambda_max(Lambda) <= alpha tr(Lambda) < gamma <= 1 bounds the
+ *      learning term, zeta_i sum_j w_ij <= 1/2 the consensus term, and
+ *      together they make the step non-expansive in the swarm's largest
+ *      parameter error max_i |a_i - a| (noise-free data).  The consensus
+ *      gain is not scaled down as data accumulate, so what one robot has
+ *      learned keeps reaching the others (Theorem 4.2, Fig. 4-7).
  *
  * Internally the basis is split as K_j = c_j g_j with g_j in [0, 1] (see
  * covctl/basis.h); Lambda and lambda are kept for g (Q2.30 and Q16.16 sums in
@@ -134,7 +138,7 @@ enum cov_error {
     COV_ERR_BASIS_COUNT = 5,     /* m outside 1..COV_MAX_BASIS */
     COV_ERR_SIGMA = 6,           /* a sigma outside basis.h's range */
     COV_ERR_PITCH = 7,           /* pitch <= 0 or larger than Q */
-    COV_ERR_GAIN = 8,            /* gamma or zeta < 0 */
+    COV_ERR_GAIN = 8,            /* gamma outside [0, 1], or zeta < 0 */
     COV_ERR_AMIN = 9,            /* a_min <= 0 */
     COV_ERR_FORGET = 10,         /* forget_shift outside 1..20 */
     COV_ERR_WEIGHTING = 11,      /* unknown weighting */
@@ -153,7 +157,7 @@ enum cov_error {
 #define COV_FLAG_EMPTY_CELL       (1U << 4)  /* V_i is empty: waypoint = closest point of Q */
 #define COV_FLAG_ZERO_MASS        (1U << 5)  /* no grid mass: waypoint = area centroid of V_i */
 #define COV_FLAG_GRID_COARSENED   (1U << 6)  /* cell summed at a multiple of the pitch */
-#define COV_FLAG_NORMALISED       (1U << 7)  /* s > 1: gains were scaled */
+#define COV_FLAG_NORMALISED       (1U << 7)  /* zeta sum w > 1/2: consensus gain capped */
 #define COV_FLAG_SATURATED        (1U << 8)  /* a saturation occurred in this step */
 #define COV_FLAG_POLY_OVERFLOW    (1U << 9)  /* cell exceeded GEO_MAX_VERTS (cannot
                                                happen with the default limits) */
@@ -251,7 +255,7 @@ typedef struct {
     uint8_t voronoi[COV_MAX_NEIGHBOURS]; /* 1 when input j is a Voronoi neighbour */
     fx_t weight[COV_MAX_NEIGHBOURS];  /* w_ij used for input j, Q16.16 */
     fx_t edge_len[COV_MAX_NEIGHBOURS]; /* shared edge length with input j, Q16.16 m */
-    fx_t nu;                          /* gain normalisation factor, Q16.16 (<= 1) */
+    fx_t nu;                          /* tr/(c0 + tr) = alpha tr(Lambda) / gamma, Q16.16 (< 1) */
     uint32_t sat_step;                /* saturations in this step */
 } cov_output_t;
 
