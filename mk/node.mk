@@ -19,15 +19,23 @@ NODE_DEFS := -DCOV_GRID_MAX=128 -DCOV_MAX_BASIS=9 -DCOV_MAX_NEIGHBOURS=16 -DCOV_
     -DGEO_MAX_VERTS=32
 # (mk/protocol.mk is read after this file: name the generated files here.)
 GEN ?= $(BUILD)/gen
-NODE_GEN_HDR := $(GEN)/mavlink/c/covctl/mavlink.h $(GEN)/can/swarmbot_ir.h $(GEN)/can/swarmbot_light.h $(GEN)/can/swarmbot_motor.h
-NODE_INC := -Ifirmware/include -Ifirmware/node -isystem $(GEN)/mavlink/c -isystem $(GEN)/can
-NODE_COMMON_SRC := $(addprefix firmware/node/,can_stream.c f32.c ned.c node_link.c node_store.c unicycle.c)
+NODE_GEN_HDR := $(GEN)/mavlink/c/covctl/mavlink.h $(GEN)/can/swarmbot_ir.h $(GEN)/can/swarmbot_light.h $(GEN)/can/swarmbot_motor.h \
+    $(GEN)/params/swarmbot_params.h
+NODE_INC := -Ifirmware/include -Ifirmware/node -isystem $(GEN)/mavlink/c -isystem $(GEN)/can \
+    -isystem $(GEN)/params
+# Every node program: the runtime (node_runtime.c: link, parameters,
+# commands, time) and its one event loop (node_main.c) around the program's
+# own file, which defines node_program and its hooks.
+NODE_RUNTIME_SRC := $(addprefix firmware/node/,can_stream.c f32.c ned.c node_link.c node_store.c node_runtime.c)
+NODE_MAIN_SRC := firmware/node/node_main.c
+NODE_COMMON_SRC := $(NODE_RUNTIME_SRC) firmware/node/unicycle.c
 SWARMBOT_SRC := $(NODE_COMMON_SRC) firmware/node/swarmbot.c
-SWARMBOT_GEN := $(GEN)/can/swarmbot_ir.c $(GEN)/can/swarmbot_light.c $(GEN)/can/swarmbot_motor.c
+SWARMBOT_GEN := $(GEN)/can/swarmbot_ir.c $(GEN)/can/swarmbot_light.c $(GEN)/can/swarmbot_motor.c \
+    $(GEN)/params/swarmbot_params.c
 NODE_HDR := $(wildcard firmware/node/*.h) $(CORE_HDR) $(NODE_GEN_HDR)
 # The Algorithm 1 core (the camera core is not part of the SwarmBot).
 COV_CORE_SRC := $(addprefix firmware/src/,fixed_basic.c fixed_div.c fixed_exp.c fixed_sqrt.c fixed_trig.c fixed_wide.c geometry.c basis.c coverage.c)
-NODE_ALL_SRC = $(COV_CORE_SRC) $(SWARMBOT_SRC) $(SWARMBOT_GEN) firmware/node/swarmbot_main.c
+NODE_ALL_SRC = $(COV_CORE_SRC) $(SWARMBOT_SRC) $(SWARMBOT_GEN) $(NODE_MAIN_SRC)
 
 # cantools 45.1.0 emits *_is_in_phys_range(double) even with
 # --no-floating-point-numbers; the node never calls them, and section GC drops

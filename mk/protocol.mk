@@ -5,6 +5,8 @@
 #   build/gen/mavlink/c/covctl/mavlink.h   MAVLink 2 C headers (mavgen, --lang=C)
 #   build/gen/mavlink/python/covctl.py     the same dialect for pymavlink
 #   build/gen/can/<db>.{c,h}               CAN pack/unpack (cantools, integers only)
+#   build/gen/params/<robot>_params.{c,h}  node parameter tables (tools/gen_params.py,
+#                                          from protocol/params/<robot>.toml)
 #
 # mavgen resolves <include> next to the including file, so the dialect and
 # the pymavlink-shipped definitions it includes (common, standard, minimal)
@@ -21,9 +23,13 @@ CAN_DBC := $(sort $(wildcard protocol/*.dbc))
 CAN_GEN_C := $(patsubst protocol/%.dbc,$(GEN)/can/%.c,$(CAN_DBC))
 CAN_GEN_H := $(patsubst protocol/%.dbc,$(GEN)/can/%.h,$(CAN_DBC))
 
-.PHONY: protocol protocol-mavlink protocol-can
+PARAM_SPECS := $(sort $(wildcard protocol/params/*.toml))
+PARAM_GEN := $(foreach r,$(patsubst protocol/params/%.toml,%,$(PARAM_SPECS)),$(GEN)/params/$(r)_params.c $(GEN)/params/$(r)_params.h)
 
-protocol: protocol-mavlink protocol-can
+.PHONY: protocol protocol-mavlink protocol-can protocol-params
+
+protocol: protocol-mavlink protocol-can protocol-params
+protocol-params: $(PARAM_GEN)
 protocol-mavlink: $(MAV_C_STAMP) $(MAV_PY)
 protocol-can: $(CAN_GEN_C) $(CAN_GEN_H)
 
@@ -44,3 +50,7 @@ $(MAV_PY): $(MAV_STAGE)/covctl.xml
 $(GEN)/can/%.c $(GEN)/can/%.h: protocol/%.dbc | $(STAMP_VENV)
 	@mkdir -p $(GEN)/can
 	$(VENV)/bin/cantools generate_c_source --no-floating-point-numbers -o $(GEN)/can $< >/dev/null
+
+$(GEN)/params/%_params.c $(GEN)/params/%_params.h: protocol/params/%.toml tools/gen_params.py covwire/params.py | $(STAMP_VENV)
+	@mkdir -p $(GEN)/params
+	$(PY) -m tools.gen_params --spec $< --out $(GEN)/params

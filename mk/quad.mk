@@ -18,11 +18,11 @@
 QUAD_DEFS := -DCAM_MAX_POLYS=1 -DCAM_MAX_POLY_VERTS=16 -DCAM_MAX_NEIGHBOURS=8 -DCAM_MAX_BASIS=2
 QUAD_CORE_SRC := $(addprefix firmware/src/,fixed_basic.c fixed_div.c fixed_exp.c fixed_sqrt.c \
     fixed_trig.c fixed_wide.c geometry.c pid.c) $(sort $(wildcard firmware/src/camera_*.c))
-QUAD_SRC := $(addprefix firmware/node/,can_stream.c f32.c ned.c node_link.c node_store.c quad.c)
-QUAD_GEN := $(GEN)/can/quadrotor_fc.c
-QUAD_GEN_HDR := $(GEN)/mavlink/c/covctl/mavlink.h $(GEN)/can/quadrotor_fc.h
+QUAD_SRC := $(NODE_RUNTIME_SRC) firmware/node/quad.c
+QUAD_GEN := $(GEN)/can/quadrotor_fc.c $(GEN)/params/quad_params.c
+QUAD_GEN_HDR := $(GEN)/mavlink/c/covctl/mavlink.h $(GEN)/can/quadrotor_fc.h $(GEN)/params/quad_params.h
 QUAD_HDR := $(wildcard firmware/node/*.h) $(CORE_HDR) $(QUAD_GEN_HDR)
-QUAD_ALL_SRC = $(QUAD_CORE_SRC) $(QUAD_SRC) $(QUAD_GEN) firmware/node/quad_main.c
+QUAD_ALL_SRC = $(QUAD_CORE_SRC) $(QUAD_SRC) $(QUAD_GEN) $(NODE_MAIN_SRC)
 
 QUAD_HOST_CFLAGS := $(WARN) $(NODE_INC) $(QUAD_DEFS) -O2 -g -mgeneral-regs-only $(NODE_GC)
 QUAD_SAN_CFLAGS := $(WARN) $(NODE_INC) $(QUAD_DEFS) -O1 -g -mgeneral-regs-only $(NODE_GC) \

@@ -160,12 +160,15 @@ int nl_authorise(nl_link_t *l, const mavlink_message_t *msg)
     return 1;
 }
 
-void nl_send(nl_link_t *l, uint32_t msgid, const void *payload, uint8_t len,
-             uint8_t min_len, uint8_t crc_extra)
+void *nl_tx_begin(nl_link_t *l)
+{
+    memset(_MAV_PAYLOAD_NON_CONST(&l->txmsg), 0, MAVLINK_MAX_PAYLOAD_LEN);
+    return _MAV_PAYLOAD_NON_CONST(&l->txmsg);
+}
+
+void nl_tx_end(nl_link_t *l, uint32_t msgid, uint8_t len, uint8_t min_len, uint8_t crc_extra)
 {
     uint16_t n;
-    memset(_MAV_PAYLOAD_NON_CONST(&l->txmsg), 0, MAVLINK_MAX_PAYLOAD_LEN);
-    memcpy(_MAV_PAYLOAD_NON_CONST(&l->txmsg), payload, len);
     l->txmsg.msgid = msgid & 0xFFFFFFU;
     n = mavlink_finalize_message_buffer(&l->txmsg, l->sysid, l->compid, &l->txst, min_len,
                                           len, crc_extra);
@@ -174,4 +177,11 @@ void nl_send(nl_link_t *l, uint32_t msgid, const void *payload, uint8_t len,
     if (l->write(l->write_ctx, (const uint8_t *)&l->txmsg.magic, n) != n) {
         l->cnt.tx_dropped++;
     }
+}
+
+void nl_send(nl_link_t *l, uint32_t msgid, const void *payload, uint8_t len,
+             uint8_t min_len, uint8_t crc_extra)
+{
+    memcpy(nl_tx_begin(l), payload, len);
+    nl_tx_end(l, msgid, len, min_len, crc_extra);
 }

@@ -90,6 +90,17 @@ int nl_authorise(nl_link_t *l, const mavlink_message_t *msg);
 void nl_send(nl_link_t *l, uint32_t msgid, const void *payload, uint8_t len,
              uint8_t min_len, uint8_t crc_extra);
 
+/* Building a message in place, in the link's transmit buffer (no copy of
+ * the payload on the caller's stack): nl_tx_begin returns the payload area,
+ * zeroed, to fill as the generated struct; NL_SEND_BUILT sends it.  Nothing
+ * else may be sent in between. */
+void *nl_tx_begin(nl_link_t *l);
+void nl_tx_end(nl_link_t *l, uint32_t msgid, uint8_t len, uint8_t min_len, uint8_t crc_extra);
+
+#define NL_SEND_BUILT(link, NAME)                                                    \
+    nl_tx_end((link), MAVLINK_MSG_ID_##NAME, MAVLINK_MSG_ID_##NAME##_LEN,            \
+              MAVLINK_MSG_ID_##NAME##_MIN_LEN, MAVLINK_MSG_ID_##NAME##_CRC)
+
 #define NL_SEND(link, NAME, structp)                                                 \
     nl_send((link), MAVLINK_MSG_ID_##NAME, (structp), MAVLINK_MSG_ID_##NAME##_LEN,   \
             MAVLINK_MSG_ID_##NAME##_MIN_LEN, MAVLINK_MSG_ID_##NAME##_CRC)

@@ -15,10 +15,10 @@
  *   CAN (on board)     in:  FC_STATE_ATT, FC_STATE_RATE
  *                      out: FC_ATT_CMD (every PID update)
  *
- * The logic owns no I/O: it writes through qd_io_t (the same shape as the
- * SwarmBot's sb_io_t), so the event loop (quad_main.c over hal.h) and tests
- * drive it alike.  Time works as in swarmbot.h: free-running on the HAL
- * clock, or lockstep on the harness's SYSTEM_TIME.
+ * It is a program of the node runtime (node_runtime.h: the link, PARAM_*
+ * over the table generated from protocol/params/quad.toml, commands, time,
+ * heartbeat, the event loop node_main.c).  Time works as there:
+ * free-running on the HAL clock, or lockstep on the harness's SYSTEM_TIME.
  *
  * Scheduling (node time t, us): the coverage step at multiples of
  * period_ms; the PID at t_k = ceil(k 10^6 / 33) us (k = 0, 1, ...), the
@@ -47,7 +47,7 @@
 #include "can_frame.h"
 #include "covctl/camera.h"
 #include "covctl/pid.h"
-#include "node_link.h"
+#include "node_runtime.h"
 
 /*
  * The environment Q is a parameter set (default: the Sec. 6.4 skewed
@@ -74,16 +74,7 @@
 
 /* Neighbours tracked and given to cam_step (COVCTL_CAM_STEP carries 8). */
 #define QD_MAX_NB 8U
-#define QD_COMPID 1U /* MAV_COMP_ID_AUTOPILOT1 */
 #define QD_FC_STATUS_NONE 255U
-
-typedef struct {
-    size_t (*radio_write)(void *ctx, const uint8_t *buf, size_t len);
-    int (*can_send)(void *ctx, const can_frame_t *f);
-    int (*store_read)(void *ctx, uint32_t off, void *buf, uint32_t len);
-    int (*store_write)(void *ctx, uint32_t off, const void *buf, uint32_t len);
-    void *ctx;
-} qd_io_t;
 
 typedef struct {
     uint32_t n_polys;                 /* ENV_NP */
@@ -119,36 +110,18 @@ typedef struct {
     uint64_t time;           /* node time of reception */
 } qd_nb_t;
 
+/* The program's state (node_program.node): the node first. */
 typedef struct {
-    uint32_t can_rx;
-    uint32_t can_bad_frame;  /* reported by the transport (HAL) */
-    uint32_t can_bad_field;
-    uint32_t can_unknown;
-    uint32_t can_tx_dropped;
-    uint32_t storage_errors;
-} qd_can_counters_t;
-
-typedef struct {
-    qd_io_t io;
-    nl_link_t link;
-    uint8_t sysid;
-    uint8_t lockstep;
-    uint8_t armed;
-    uint8_t tick_pending;
-    uint8_t time_valid;
+    node_t base;
     uint8_t have_pose;
     uint8_t have_wp;
     uint8_t pid_running;
     uint8_t cmd_seq;
-    uint8_t node_flags;
     uint8_t fc_status;
     uint8_t n_in;            /* neighbours given to the last step */
     uint8_t landing;         /* MAV_CMD_NAV_LAND in progress */
-    uint64_t boot_mono;
-    uint64_t now;
     uint64_t next_step;
     uint64_t next_pid;
-    uint64_t next_hb;
     uint64_t pose_time;
     uint64_t fc_time;
     cam_pose_t pose;         /* latest Vicon pose, East-North-Up */
@@ -158,7 +131,6 @@ typedef struct {
     uint16_t fc_battery;     /* FC_STATE_RATE battery (raw, mV) */
     uint32_t sat;
     qd_settings_t set;
-    qd_can_counters_t can;
     pid_config_t pid_cfg;
     pid_state_t pid_st;
     pid_output_t pid_out;
@@ -178,14 +150,5 @@ void qd_default_settings(qd_settings_t *s);
 /* The Sec. 6.4 camera problem with the step rule of s (cam_config_init's
  * result). */
 int qd_camera_config(cam_config_t *c, const qd_settings_t *s);
-
-void qd_init(qd_node_t *n, const qd_io_t *io, uint8_t sysid, int lockstep, int armed,
-             int insecure, const uint8_t *key, uint64_t mono_us);
-size_t qd_radio_bytes(qd_node_t *n, const uint8_t *buf, size_t len, uint64_t mono_us);
-void qd_radio_idle(qd_node_t *n, uint64_t mono_us);
-void qd_can_frame(qd_node_t *n, const can_frame_t *f);
-void qd_can_transport_errors(qd_node_t *n, uint32_t errors);
-void qd_run(qd_node_t *n, uint64_t mono_us);
-uint32_t qd_idle_us(const qd_node_t *n, uint64_t mono_us);
 
 #endif /* COVCTL_NODE_QUAD_H */

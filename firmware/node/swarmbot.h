@@ -15,16 +15,12 @@
  *   CAN (on board)     in:  MOTOR_ODOM, IR_RANGE_BEARING, IR_AHAT_RX, LIGHT_PHI
  *                      out: MOTOR_CMD, IR_AHAT_TX
  *
- * The logic owns no I/O: it writes through sb_io_t, so the event loop
- * (swarmbot_main.c over hal.h), the fuzzers and tests drive it alike.
- *
- * Time.  Free-running: node time is the HAL's monotonic clock.  Lockstep:
- * node time is the harness's SYSTEM_TIME.time_boot_ms; a SYSTEM_TIME stops
- * sb_radio_bytes so the loop can drain the CAN bus before sb_run acts on the
- * new time, and sb_run answers with a SYSTEM_TIME of its own when every
- * output of that tick has been written.  A control step runs when node time
- * reaches a multiple of the control period, the motor command at multiples
- * of the motor period.
+ * It is a program of the node runtime (node_runtime.h: the link, PARAM_*
+ * over the table generated from protocol/params/swarmbot.toml, commands,
+ * time, heartbeat, the event loop node_main.c), which the fuzzers and tests
+ * drive as the HAL does.  A control step runs when node time reaches a
+ * multiple of the control period, the motor command at multiples of the
+ * motor period.
  */
 #ifndef COVCTL_NODE_SWARMBOT_H
 #define COVCTL_NODE_SWARMBOT_H
@@ -35,20 +31,11 @@
 #include "can_frame.h"
 #include "covctl/coverage.h"
 #include "covctl/fixed_trig.h"
-#include "node_link.h"
+#include "node_runtime.h"
 #include "unicycle.h"
 
 /* Neighbours tracked; the nearest COV_MAX_NEIGHBOURS fresh ones are used. */
 #define SB_MAX_NB (COV_MAX_NEIGHBOURS + 2)
-#define SB_COMPID 1U /* MAV_COMP_ID_AUTOPILOT1 */
-
-typedef struct {
-    size_t (*radio_write)(void *ctx, const uint8_t *buf, size_t len);
-    int (*can_send)(void *ctx, const can_frame_t *f);
-    int (*store_read)(void *ctx, uint32_t off, void *buf, uint32_t len);
-    int (*store_write)(void *ctx, uint32_t off, const void *buf, uint32_t len);
-    void *ctx;
-} sb_io_t;
 
 /* Everything PARAM_* edits and storage keeps. */
 typedef struct {
@@ -88,35 +75,17 @@ typedef struct {
     fx_t a_hat[COV_MAX_BASIS];
 } sb_nb_t;
 
+/* The program's state (node_program.node): the node first. */
 typedef struct {
-    uint32_t can_rx;
-    uint32_t can_bad_frame;   /* reported by the transport (HAL) */
-    uint32_t can_bad_field;
-    uint32_t can_unknown;
-    uint32_t can_tx_dropped;
-    uint32_t storage_errors;
-} sb_can_counters_t;
-
-typedef struct {
-    sb_io_t io;
-    nl_link_t link;
-    uint8_t sysid;
-    uint8_t lockstep;
-    uint8_t armed;
-    uint8_t tick_pending;
-    uint8_t time_valid;
+    node_t base;
     uint8_t have_pose;
     uint8_t have_phi;
     uint8_t have_wp;
     uint8_t override;
     uint8_t cfg_pending_bad;  /* settings edited into an invalid config */
     uint8_t motor_seq;
-    uint8_t node_flags;       /* COVCTL_NODE_FLAGS of the last step */
-    uint64_t boot_mono;
-    uint64_t now;             /* node time, us */
     uint64_t next_step;
     uint64_t next_motor;
-    uint64_t next_hb;
     cov_vec_t pos;
     fx_angle_t heading;
     uint64_t pose_time;
@@ -130,7 +99,6 @@ typedef struct {
     uni_output_t uni;
     uint32_t sat;             /* saturations outside the core (controller, geometry) */
     sb_settings_t set;        /* as edited; the coverage fields in force are cfg's */
-    sb_can_counters_t can;
     cov_config_t cfg;
     cov_state_t st;
     cov_work_t work;
@@ -143,32 +111,5 @@ typedef struct {
 /* Defaults: the Sec. 5.3.1 set-up (2.44 m square, 3 x 3 basis, sigma
  * 0.37 m, gamma 0.05, zeta 0.1, a_min 1, pitch 0.02 m, 2 Hz steps). */
 void sb_default_settings(sb_settings_t *s);
-
-/* Boots the node: settings and signing timestamp from storage, a STATUSTEXT.
- * key may be NULL (no key).  mono_us: the HAL clock now. */
-void sb_init(sb_node_t *n, const sb_io_t *io, uint8_t sysid, int lockstep, int armed,
-             int insecure, const uint8_t *key, uint64_t mono_us);
-
-/* Received radio bytes (mono_us: the HAL clock); returns how many were
- * consumed (stops after a lockstep SYSTEM_TIME: call sb_run, then feed the
- * rest). */
-size_t sb_radio_bytes(sb_node_t *n, const uint8_t *buf, size_t len, uint64_t mono_us);
-
-/* Call when no radio bytes are waiting: abandons a frame left incomplete
- * too long (node_link.h) and rescans it. */
-void sb_radio_idle(sb_node_t *n, uint64_t mono_us);
-
-/* One received CAN frame. */
-void sb_can_frame(sb_node_t *n, const can_frame_t *f);
-
-/* The transport's count of rejected CAN frames (HAL). */
-void sb_can_transport_errors(sb_node_t *n, uint32_t errors);
-
-/* Runs whatever is due at the node time (mono_us: the HAL clock, used in
- * free-running mode). */
-void sb_run(sb_node_t *n, uint64_t mono_us);
-
-/* Microseconds until sb_run has something to do (free-running). */
-uint32_t sb_idle_us(const sb_node_t *n, uint64_t mono_us);
 
 #endif /* COVCTL_NODE_SWARMBOT_H */

@@ -11,7 +11,7 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
-static qd_node_t fz_node;
+static qd_node_t *fz_node; /* node_program.node */
 static uint8_t fz_store[1024];
 
 static size_t fz_write(void *ctx, const uint8_t *buf, size_t len)
@@ -50,7 +50,7 @@ static int fz_wr(void *ctx, uint32_t off, const void *buf, uint32_t len)
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    qd_io_t io;
+    node_io_t io;
     size_t off = 1;
     if (size < 1) {
         return 0;
@@ -61,15 +61,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     io.store_write = fz_wr;
     io.ctx = NULL;
     memset(fz_store, 0, sizeof fz_store);
-    qd_init(&fz_node, &io, 2U, 1, 1, 1, NULL, 0U);
+    node_init(&io, 2U, 1, 1, 1, NULL, 0U);
+    fz_node = (qd_node_t *)(void *)node_program.node;
     if ((data[0] & 1U) == 0U) {
         unsigned guard = 0;
         while (off < size && guard++ < 100000U) {
-            off += qd_radio_bytes(&fz_node, data + off, size - off, (uint64_t)off);
-            qd_run(&fz_node, 0U);
+            off += node_radio_bytes(&fz_node->base, data + off, size - off, (uint64_t)off);
+            node_run(&fz_node->base, 0U);
         }
-        qd_radio_idle(&fz_node, (uint64_t)size + 1000000U);
-        qd_run(&fz_node, 0U);
+        node_radio_idle(&fz_node->base, (uint64_t)size + 1000000U);
+        node_run(&fz_node->base, 0U);
         return 0;
     }
     while (off + 11U <= size) {
@@ -78,11 +79,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         f.id = (uint32_t)data[off] | ((uint32_t)(data[off + 1] & 7U) << 8);
         f.dlc = (uint8_t)(data[off + 2] % 9U);
         memcpy(f.data, &data[off + 3], f.dlc);
-        qd_can_frame(&fz_node, &f);
+        node_can_frame(&fz_node->base, &f);
         off += 11U;
     }
-    fz_node.now = 1000U;
-    fz_node.time_valid = 1U;
-    qd_run(&fz_node, 0U);
+    fz_node->base.now = 1000U;
+    fz_node->base.time_valid = 1U;
+    node_run(&fz_node->base, 0U);
     return 0;
 }

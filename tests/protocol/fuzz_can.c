@@ -10,7 +10,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     size_t off;
     unsigned rec = 0;
     fz_boot();
-    fz_node.time_valid = 1U;
+    fz_node->base.time_valid = 1U;
     for (off = 0; off + 11U <= size; off += 11U) {
         can_frame_t f;
         memset(&f, 0, sizeof f);
@@ -18,12 +18,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         f.ext = (uint8_t)(data[off + 1] >> 7);
         f.dlc = data[off + 2];
         memcpy(f.data, &data[off + 3], 8);
-        sb_can_frame(&fz_node, &f);
+        node_can_frame(&fz_node->base, &f);
         if ((++rec & 15U) == 0U) {
-            fz_node.now += 100000U;
-            fz_node.have_pose = 1U;
-            fz_node.pose_time = fz_node.now;
-            sb_run(&fz_node, 0U);
+            fz_node->base.now += 100000U;
+            fz_node->have_pose = 1U;
+            fz_node->pose_time = fz_node->base.now;
+            node_run(&fz_node->base, 0U);
         }
     }
     return 0;

@@ -31,7 +31,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             if (len != 8U + out[i].dlc) {
                 abort(); /* a decoded frame must re-encode */
             }
-            sb_can_frame(&fz_node, &out[i]);
+            node_can_frame(&fz_node->base, &out[i]);
         }
         if (used > take) {
             abort();

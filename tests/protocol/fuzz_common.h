@@ -1,5 +1,5 @@
 /*
- * fuzz_common.h - a SwarmBot node with stub I/O for the libFuzzer targets
+ * fuzz_common.h - the SwarmBot node program (node_program) with stub I/O for the libFuzzer targets
  * (tests/protocol/test_fuzz.py builds them with
  * clang -fsanitize=fuzzer,address,undefined).
  */
@@ -11,7 +11,7 @@
 
 #include "swarmbot.h"
 
-static sb_node_t fz_node;
+static sb_node_t *fz_node; /* node_program.node */
 static uint8_t fz_store[1024];
 static size_t fz_out;
 
@@ -58,14 +58,15 @@ static void fz_boot(void)
         0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42,
         0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42,
         0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42};
-    sb_io_t io;
+    node_io_t io;
     io.radio_write = fz_write;
     io.can_send = fz_can;
     io.store_read = fz_rd;
     io.store_write = fz_wr;
     io.ctx = NULL;
     memset(fz_store, 0, sizeof fz_store);
-    sb_init(&fz_node, &io, 1U, 1, 1, 0, key, 0U);
+    node_init(&io, 1U, 1, 1, 0, key, 0U);
+    fz_node = (sb_node_t *)(void *)node_program.node;
 }
 
 #endif

@@ -11,10 +11,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     unsigned guard = 0;
     fz_boot();
     while (off < size && guard++ < 100000U) {
-        off += sb_radio_bytes(&fz_node, data + off, size - off, (uint64_t)off);
-        sb_run(&fz_node, 0U);
+        off += node_radio_bytes(&fz_node->base, data + off, size - off, (uint64_t)off);
+        node_run(&fz_node->base, 0U);
     }
-    sb_radio_idle(&fz_node, (uint64_t)size + 1000000U); /* the frame timeout */
-    sb_run(&fz_node, 0U);
+    node_radio_idle(&fz_node->base, (uint64_t)size + 1000000U); /* the frame timeout */
+    node_run(&fz_node->base, 0U);
     return 0;
 }
