@@ -71,7 +71,7 @@ $(BUILD)/node/host-san/swarmbot: $(NODE_ALL_SRC) firmware/targets/host/hal_host.
 	gcc $(NODE_SAN_CFLAGS) $(NODE_ALL_SRC) firmware/targets/host/hal_host.c -o $@
 
 $(BUILD)/node/cortex-m3/swarmbot.elf: $(NODE_ALL_SRC) $(CM3_HAL_SRC) firmware/targets/cortex-m3/mps2_an385.ld $(NODE_HDR) | $(STAMP_DEPS)
-	@mkdir -p $(BUILD)/node/cortex-m3/obj
+	@rm -rf $(BUILD)/node/cortex-m3/obj && mkdir -p $(BUILD)/node/cortex-m3/obj
 	cd $(BUILD)/node/cortex-m3/obj && $(ARM_CC) $(subst -Ifirmware,-I$(CURDIR)/firmware,$(subst $(GEN),$(CURDIR)/$(GEN),$(NODE_CM3_CFLAGS))) \
 	    -c $(addprefix $(CURDIR)/,$(NODE_ALL_SRC) $(CM3_HAL_SRC))
 	$(ARM_CC) $(CM3_FLAGS) -mfloat-abi=soft $(NODE_CM3_LDFLAGS) $(BUILD)/node/cortex-m3/obj/*.o -o $@

@@ -42,18 +42,27 @@ static int io_store_write(void *ctx, uint32_t off, const void *buf, uint32_t len
 
 static const node_io_t io = {io_radio_write, io_can_send, io_store_read, io_store_write, NULL};
 
-int main(int argc, char **argv)
+/* The board, then the node (its own frame: not on the loop's). */
+NODE_NOINLINE static int boot_node(int argc, char **argv)
 {
     static hal_boot_t boot;
+    if (hal_init(argc, argv, &boot) != 0) {
+        return -1;
+    }
+    node_init(&io, boot.sysid, boot.lockstep, boot.armed, boot.insecure,
+              boot.have_key ? boot.key : NULL, hal_clock_us());
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
     static can_frame_t f;
     node_t *node = node_program.node;
     size_t rx_len = 0;
     size_t rx_off = 0;
-    if (hal_init(argc, argv, &boot) != 0) {
+    if (boot_node(argc, argv) != 0) {
         return 2;
     }
-    node_init(&io, boot.sysid, boot.lockstep, boot.armed, boot.insecure,
-              boot.have_key ? boot.key : NULL, hal_clock_us());
     while (!hal_should_exit()) {
         if (rx_off == rx_len) {
             rx_len = hal_serial_read(HAL_LINK_RADIO, rx, sizeof rx);

@@ -19,6 +19,20 @@ int node_fresh(const node_t *n, uint64_t t, uint32_t timeout_ms)
     return n->now >= t && n->now - t <= (uint64_t)timeout_ms * NODE_US_PER_MS;
 }
 
+int node_periodic_due(const node_t *n, uint64_t *next, uint32_t period_ms)
+{
+    if (n->now < *next) {
+        return 0;
+    }
+    *next = node_next_multiple(n->now, (uint64_t)period_ms * NODE_US_PER_MS);
+    return 1;
+}
+
+int node_pose_fresh(const node_t *n, uint32_t timeout_ms)
+{
+    return n->have_pose && node_fresh(n, n->pose_time, timeout_ms);
+}
+
 uint64_t node_next_multiple(uint64_t now, uint64_t period)
 {
     return (now / period + 1U) * period;
@@ -109,9 +123,13 @@ void node_send_param(node_t *n, unsigned idx)
     NL_SEND_BUILT(&n->link, PARAM_VALUE);
 }
 
-int node_mocap_pose(node_t *n, const mavlink_message_t *msg, cov_vec_t *en, fx_angle_t *heading,
-                    int64_t *z_ned)
+/* ATT_POS_MOCAP: NED x, y to East-North, heading from the quaternion, z
+ * (Q16.16, NED) checked to +-NODE_POS_LIMIT_FX. */
+static void handle_pose(node_t *n, const mavlink_message_t *msg)
 {
+    cov_vec_t en;
+    fx_angle_t heading;
+    int64_t z_ned;
     mavlink_att_pos_mocap_t p;
     uint32_t q[4];
     uint32_t bx;
@@ -125,13 +143,15 @@ int node_mocap_pose(node_t *n, const mavlink_message_t *msg, cov_vec_t *en, fx_a
     MAV_GET_F32(&p.x, &bx);
     MAV_GET_F32(&p.y, &by);
     MAV_GET_F32(&p.z, &bz);
-    if (ned_xy_to_en(bx, by, en) != 0 || ned_heading_from_quat(q, heading) != 0 ||
-        f32_to_fixed(bz, 16U, -(int64_t)NODE_POS_LIMIT_FX, (int64_t)NODE_POS_LIMIT_FX, z_ned) !=
+    if (ned_xy_to_en(bx, by, &en) != 0 || ned_heading_from_quat(q, &heading) != 0 ||
+        f32_to_fixed(bz, 16U, -(int64_t)NODE_POS_LIMIT_FX, (int64_t)NODE_POS_LIMIT_FX, &z_ned) !=
             0) {
         n->link.cnt.bad_field++;
-        return -1;
+        return;
     }
-    return 0;
+    prog_pose(n, en, heading, z_ned);
+    n->pose_time = n->now;
+    n->have_pose = 1U;
 }
 
 /* ------------------------------------------------------------ boot */
@@ -255,15 +275,20 @@ uint32_t node_idle_us(const node_t *n, uint64_t mono_us)
 
 /* ------------------------------------------------------------ radio input */
 
-static int for_us(const node_t *n, uint8_t sys, uint8_t comp)
+/* 1 when a message addressed to sys, comp is for this node, else 0 and
+ * counted as ignored. */
+static int for_us(node_t *n, uint8_t sys, uint8_t comp)
 {
-    return sys == n->sysid && (comp == 0U || comp == NODE_COMPID);
+    if (sys == n->sysid && (comp == 0U || comp == NODE_COMPID)) {
+        return 1;
+    }
+    n->link.cnt.ignored++;
+    return 0;
 }
 
 int node_accept_command(node_t *n, const mavlink_message_t *msg, uint8_t sys, uint8_t comp)
 {
     if (!for_us(n, sys, comp)) {
-        n->link.cnt.ignored++;
         return 0;
     }
     if (!nl_authorise(&n->link, msg)) {
@@ -325,7 +350,6 @@ static void handle_param_read(node_t *n, const mavlink_message_t *msg)
     int idx;
     mavlink_msg_param_request_read_decode(msg, &p);
     if (!for_us(n, p.target_system, p.target_component)) {
-        n->link.cnt.ignored++;
         return;
     }
     if (p.param_index >= 0) {
@@ -350,7 +374,6 @@ static void handle_param_list(node_t *n, const mavlink_message_t *msg)
     unsigned i;
     mavlink_msg_param_request_list_decode(msg, &r);
     if (!for_us(n, r.target_system, r.target_component)) {
-        n->link.cnt.ignored++;
         return;
     }
     for (i = 0; i < n->prog->n_params; i++) {
@@ -473,6 +496,7 @@ static int on_message(void *ctx, const mavlink_message_t *msg)
         return 0;
     }
     switch (msg->msgid) {
+    case MAVLINK_MSG_ID_ATT_POS_MOCAP: handle_pose(n, msg); break;
     case MAVLINK_MSG_ID_SYSTEM_TIME: return handle_system_time(n, msg);
     case MAVLINK_MSG_ID_TIMESYNC: handle_timesync(n, msg); break;
     case MAVLINK_MSG_ID_PARAM_REQUEST_LIST: handle_param_list(n, msg); break;

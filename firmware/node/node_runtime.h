@@ -42,6 +42,15 @@
 /* +-16384 m (Q16.16): the position range of every pose and vertex. */
 #define NODE_POS_LIMIT_FX ((int32_t)(16384 * 65536))
 
+/* Keeps a function out of its caller: a task's helpers, called once, would
+ * otherwise be inlined and their locals added to the task's frame, which is
+ * on the deepest path (the core's step below it). */
+#if defined(__GNUC__)
+#define NODE_NOINLINE __attribute__((noinline))
+#else
+#define NODE_NOINLINE
+#endif
+
 typedef struct {
     size_t (*radio_write)(void *ctx, const uint8_t *buf, size_t len);
     int (*can_send)(void *ctx, const can_frame_t *f);
@@ -85,6 +94,8 @@ typedef struct {
     uint8_t tick_pending;
     uint8_t time_valid;
     uint8_t node_flags;       /* COVCTL_NODE_FLAGS: HEARTBEAT custom_mode */
+    uint8_t have_pose;        /* an own pose (ATT_POS_MOCAP) was received */
+    uint64_t pose_time;       /* node time of the last one */
     uint64_t boot_mono;
     uint64_t now;             /* node time, us */
     uint64_t next_hb;
@@ -104,6 +115,13 @@ struct node_program {
     void *settings_scratch;       /* settings_size bytes the runtime may use */
 };
 
+/* The descriptor of a program whose state, the static object state_ of type
+ * type_, has the node as member base and its settings record as member set. */
+#define NODE_PROGRAM(name_, mav_type_, params_, n_params_, type_, state_, magic_, scratch_)   \
+    {(name_), (mav_type_), (uint16_t)(n_params_), (params_), &(state_).base,                  \
+     (uint32_t)sizeof(state_), (magic_), (uint16_t)offsetof(type_, set),                      \
+     (uint16_t)sizeof(state_).set, (scratch_)}
+
 /* The program linked into this image. */
 extern const node_program_t node_program;
 
@@ -113,6 +131,9 @@ extern const node_program_t node_program;
 /* Program state set-up at boot (the node_t part is set, the link is up,
  * the signing timestamp restored); the boot STATUSTEXT follows. */
 void prog_init(node_t *n);
+/* The own pose of an ATT_POS_MOCAP (checked: East-North position, heading,
+ * z NED within +-NODE_POS_LIMIT_FX); n->pose_time and n->have_pose follow. */
+void prog_pose(node_t *n, cov_vec_t en, fx_angle_t heading, int64_t z_ned);
 /* A message the runtime does not handle; 1 when the program handled it
  * (0: counted as ignored). */
 int prog_message(node_t *n, const mavlink_message_t *msg);
@@ -183,7 +204,12 @@ uint32_t node_time_ms(const node_t *n);
 int node_accept_command(node_t *n, const mavlink_message_t *msg, uint8_t sys, uint8_t comp);
 /* 1 when t (node time) is at most timeout_ms old. */
 int node_fresh(const node_t *n, uint64_t t, uint32_t timeout_ms);
+/* 1 when an own pose was received at most timeout_ms ago. */
+int node_pose_fresh(const node_t *n, uint32_t timeout_ms);
 uint64_t node_next_multiple(uint64_t now, uint64_t period);
+/* A task run at multiples of period_ms: 1 when it is due at the node time
+ * (*next, its deadline, then moves to the next multiple), else 0. */
+int node_periodic_due(const node_t *n, uint64_t *next, uint32_t period_ms);
 /* Radio frames rejected (CRC, fields, signing), for the step telemetry. */
 uint32_t node_bad_radio(const node_t *n);
 /* The value of parameter idx at its offset in the state. */
@@ -191,9 +217,5 @@ int32_t node_param_value(const node_t *n, unsigned idx);
 /* Stores v into a field of parameter p's size (its place in the state, or
  * the same field of a copy). */
 void node_param_store(void *field, const node_param_t *p, int32_t v);
-/* ATT_POS_MOCAP: NED x, y to East-North, heading from the quaternion, z
- * (Q16.16, NED) checked to +-NODE_POS_LIMIT_FX.  0, or -1 (counted). */
-int node_mocap_pose(node_t *n, const mavlink_message_t *msg, cov_vec_t *en, fx_angle_t *heading,
-                    int64_t *z_ned);
 
 #endif /* COVCTL_NODE_RUNTIME_H */

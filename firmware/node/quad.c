@@ -140,7 +140,7 @@ static uint8_t qd_flags(const qd_node_t *n)
     uint8_t f = (uint8_t)((n->base.armed ? COVCTL_NODE_ARMED : 0U) |
                           (n->base.lockstep ? COVCTL_NODE_LOCKSTEP : 0U) |
                           (n->base.link.have_key ? COVCTL_NODE_KEY_LOADED : 0U));
-    if (!n->have_pose || !node_fresh(&n->base, n->pose_time, n->set.pose_timeout_ms)) {
+    if (!node_pose_fresh(&n->base, n->set.pose_timeout_ms)) {
         f |= COVCTL_NODE_POSE_STALE;
     }
     if (n->fc_status != 0U || !node_fresh(&n->base, n->fc_time, n->set.fc_timeout_ms)) {
@@ -165,7 +165,7 @@ static unsigned gather_neighbours(qd_node_t *n)
     return c;
 }
 
-static void coverage_step(qd_node_t *n)
+NODE_NOINLINE static void coverage_step(qd_node_t *n)
 {
     static mavlink_covctl_cam_step_t s; /* 240 bytes: off the stack */
     cam_pose_t own = n->pose;
@@ -224,7 +224,7 @@ static void coverage_step(qd_node_t *n)
 static void land_task(qd_node_t *n)
 {
     fx_t dz = (fx_t)(QD_LAND_RATE_FX / (int32_t)PID_HZ);
-    if (n->have_pose && n->pose.z <= QD_TOUCHDOWN_Z_FX && n->waypoint.z <= QD_TOUCHDOWN_Z_FX) {
+    if (n->base.have_pose && n->pose.z <= QD_TOUCHDOWN_Z_FX && n->waypoint.z <= QD_TOUCHDOWN_Z_FX) {
         n->base.armed = 0U;
         n->landing = 0U;
         node_statustext(&n->base, MAV_SEVERITY_INFO, "landed, disarmed");
@@ -233,7 +233,7 @@ static void land_task(qd_node_t *n)
     n->waypoint.z = n->waypoint.z > dz ? n->waypoint.z - dz : 0;
 }
 
-static void pid_task(qd_node_t *n)
+NODE_NOINLINE static void pid_task(qd_node_t *n)
 {
     struct quadrotor_fc_fc_att_cmd_t m;
     uint8_t buf[8] = {0};
@@ -241,8 +241,7 @@ static void pid_task(qd_node_t *n)
     if (n->landing) {
         land_task(n);
     }
-    go = n->base.armed && n->have_wp && n->have_pose &&
-         node_fresh(&n->base, n->pose_time, n->set.pose_timeout_ms);
+    go = n->base.armed && n->have_wp && node_pose_fresh(&n->base, n->set.pose_timeout_ms);
     memset(&m, 0, sizeof m);
     if (go) {
         pid_pose_t target;
@@ -373,18 +372,9 @@ static qd_node_t qd;
 static qd_settings_t scratch; /* settings being edited or loaded: off the stack */
 static qd_env_t stage_keep;
 
-const node_program_t node_program = {
-    "quad",
-    MAV_TYPE_QUADROTOR,
-    (uint16_t)QUAD_N_PARAMS,
-    quad_params,
-    &qd.base,
-    (uint32_t)sizeof qd,
-    QD_MAGIC_SETTINGS,
-    (uint16_t)offsetof(qd_node_t, set),
-    (uint16_t)sizeof qd.set,
-    &scratch,
-};
+const node_program_t node_program = NODE_PROGRAM("quad", MAV_TYPE_QUADROTOR, quad_params,
+                                                 QUAD_N_PARAMS, qd_node_t, qd,
+                                                 QD_MAGIC_SETTINGS, &scratch);
 
 static qd_node_t *qd_of(node_t *n)
 {
@@ -407,9 +397,8 @@ void prog_init(node_t *nb)
 void prog_run(node_t *nb)
 {
     qd_node_t *n = qd_of(nb);
-    if (nb->now >= n->next_step) {
+    if (node_periodic_due(nb, &n->next_step, n->set.period_ms)) {
         coverage_step(n);
-        n->next_step = node_next_multiple(nb->now, (uint64_t)n->set.period_ms * NODE_US_PER_MS);
     }
     if (nb->now >= n->next_pid) {
         pid_task(n);
@@ -438,7 +427,7 @@ int prog_command(node_t *nb, uint16_t command, int32_t p1, uint8_t *result)
     if (!nb->armed) {
         *result = MAV_RESULT_DENIED;
         node_statustext(nb, MAV_SEVERITY_WARNING, "land refused: not armed");
-    } else if (!n->have_pose || !node_fresh(nb, n->pose_time, n->set.pose_timeout_ms)) {
+    } else if (!node_pose_fresh(nb, n->set.pose_timeout_ms)) {
         *result = MAV_RESULT_TEMPORARILY_REJECTED;
         node_statustext(nb, MAV_SEVERITY_WARNING, "land refused: no fresh Vicon pose");
     } else {
@@ -512,29 +501,21 @@ int prog_settings_savable(const node_t *nb)
     return 1;
 }
 
-static void handle_pose(qd_node_t *n, const mavlink_message_t *msg)
+void prog_pose(node_t *nb, cov_vec_t en, fx_angle_t heading, int64_t z_ned)
 {
-    cov_vec_t en;
-    fx_angle_t h;
-    int64_t z;
-    if (node_mocap_pose(&n->base, msg, &en, &h, &z) != 0) {
-        return;
-    }
+    qd_node_t *n = qd_of(nb);
     n->pose.c = en;
-    n->pose.z = (fx_t)-z; /* NED down -> up */
-    n->pose.psi = fx_angle_to_rad(h);
-    n->pose_time = n->base.now;
-    n->have_pose = 1U;
+    n->pose.z = (fx_t)-z_ned; /* NED down -> up */
+    n->pose.psi = fx_angle_to_rad(heading);
 }
 
 int prog_message(node_t *nb, const mavlink_message_t *msg)
 {
-    qd_node_t *n = qd_of(nb);
-    switch (msg->msgid) {
-    case MAVLINK_MSG_ID_ATT_POS_MOCAP: handle_pose(n, msg); return 1;
-    case MAVLINK_MSG_ID_COVCTL_NB_POSE: handle_nb_pose(n, msg); return 1;
-    default: return 0;
+    if (msg->msgid != MAVLINK_MSG_ID_COVCTL_NB_POSE) {
+        return 0;
     }
+    handle_nb_pose(qd_of(nb), msg);
+    return 1;
 }
 
 void prog_can_frame(node_t *nb, const can_frame_t *f)

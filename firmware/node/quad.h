@@ -113,7 +113,6 @@ typedef struct {
 /* The program's state (node_program.node): the node first. */
 typedef struct {
     node_t base;
-    uint8_t have_pose;
     uint8_t have_wp;
     uint8_t pid_running;
     uint8_t cmd_seq;
@@ -122,7 +121,6 @@ typedef struct {
     uint8_t landing;         /* MAV_CMD_NAV_LAND in progress */
     uint64_t next_step;
     uint64_t next_pid;
-    uint64_t pose_time;
     uint64_t fc_time;
     cam_pose_t pose;         /* latest Vicon pose, East-North-Up */
     cam_pose_t waypoint;

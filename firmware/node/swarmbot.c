@@ -196,7 +196,7 @@ static int fresh(const sb_node_t *n, uint64_t t, uint32_t timeout_ms)
 /* Fills n->nbin from the table: the fresh neighbours, the nearest
  * COV_MAX_NEIGHBOURS of them when there are more, in order of id (the
  * telemetry reports exactly these).  Returns the count. */
-static unsigned gather_neighbours(sb_node_t *n)
+NODE_NOINLINE static unsigned gather_neighbours(sb_node_t *n)
 {
     uint8_t cand[SB_MAX_NB];
     unsigned nc = 0;
@@ -258,7 +258,7 @@ static unsigned gather_neighbours(sb_node_t *n)
 
 /* ------------------------------------------------------------ control step */
 
-static void send_ahat(sb_node_t *n)
+NODE_NOINLINE static void send_ahat(sb_node_t *n)
 {
     mavlink_covctl_ahat_t *a = nl_tx_begin(&n->base.link);
     unsigned k;
@@ -282,7 +282,7 @@ static void send_ahat(sb_node_t *n)
     }
 }
 
-static void send_step_telemetry(sb_node_t *n, unsigned nn, int rc, fx_t phi)
+NODE_NOINLINE static void send_step_telemetry(sb_node_t *n, unsigned nn, int rc, fx_t phi)
 {
     mavlink_covctl_step_t s;
     unsigned first;
@@ -357,7 +357,7 @@ static void send_step_telemetry(sb_node_t *n, unsigned nn, int rc, fx_t phi)
     }
 }
 
-static void send_position(sb_node_t *n)
+NODE_NOINLINE static void send_position(sb_node_t *n)
 {
     mavlink_local_position_ned_t *p;
     mavlink_position_target_local_ned_t *t;
@@ -391,7 +391,7 @@ static void send_position(sb_node_t *n)
     }
 }
 
-static void control_step(sb_node_t *n)
+NODE_NOINLINE static void control_step(sb_node_t *n)
 {
     unsigned nn;
     int rc;
@@ -400,7 +400,7 @@ static void control_step(sb_node_t *n)
                               (n->base.lockstep ? COVCTL_NODE_LOCKSTEP : 0U) |
                               (n->base.link.have_key ? COVCTL_NODE_KEY_LOADED : 0U) |
                               (n->override ? COVCTL_NODE_OVERRIDE : 0U));
-    if (!n->have_pose || !fresh(n, n->pose_time, n->set.pose_timeout_ms)) {
+    if (!node_pose_fresh(&n->base, n->set.pose_timeout_ms)) {
         flags |= COVCTL_NODE_POSE_STALE;
     }
     if (!n->have_phi || !fresh(n, n->phi_time, n->set.phi_timeout_ms)) {
@@ -423,12 +423,11 @@ static void control_step(sb_node_t *n)
     send_position(n);
 }
 
-static void motor_task(sb_node_t *n)
+NODE_NOINLINE static void motor_task(sb_node_t *n)
 {
     struct swarmbot_motor_motor_cmd_t m;
     uint8_t buf[8] = {0};
-    int go = n->base.armed && n->have_wp && n->have_pose &&
-             fresh(n, n->pose_time, n->set.pose_timeout_ms);
+    int go = n->base.armed && n->have_wp && node_pose_fresh(&n->base, n->set.pose_timeout_ms);
     memset(&m, 0, sizeof m);
     memset(&n->uni, 0, sizeof n->uni);
     if (go) {
@@ -576,18 +575,10 @@ static void can_odom(sb_node_t *n, const can_frame_t *f)
 
 static sb_node_t sb;
 
-const node_program_t node_program = {
-    "swarmbot",
-    MAV_TYPE_GROUND_ROVER,
-    (uint16_t)SWARMBOT_N_PARAMS,
-    swarmbot_params,
-    &sb.base,
-    (uint32_t)sizeof sb,
-    NS_MAGIC_SETTINGS,
-    (uint16_t)offsetof(sb_node_t, set),
-    (uint16_t)sizeof sb.set,
-    &sb.work, /* holds nothing between steps */
-};
+/* settings scratch: the step scratch, which holds nothing between steps */
+const node_program_t node_program = NODE_PROGRAM("swarmbot", MAV_TYPE_GROUND_ROVER, swarmbot_params,
+                                                 SWARMBOT_N_PARAMS, sb_node_t, sb,
+                                                 NS_MAGIC_SETTINGS, &sb.work);
 
 static sb_node_t *sb_of(node_t *n)
 {
@@ -611,13 +602,11 @@ void prog_init(node_t *nb)
 void prog_run(node_t *nb)
 {
     sb_node_t *n = sb_of(nb);
-    if (nb->now >= n->next_step) {
+    if (node_periodic_due(nb, &n->next_step, n->set.period_ms)) {
         control_step(n);
-        n->next_step = node_next_multiple(nb->now, (uint64_t)n->set.period_ms * NODE_US_PER_MS);
     }
-    if (nb->now >= n->next_motor) {
+    if (node_periodic_due(nb, &n->next_motor, n->set.motor_ms)) {
         motor_task(n);
-        n->next_motor = node_next_multiple(nb->now, (uint64_t)n->set.motor_ms * NODE_US_PER_MS);
     }
 }
 
@@ -677,25 +666,18 @@ int prog_settings_savable(const node_t *nb)
     return !((const sb_node_t *)(const void *)nb)->cfg_pending_bad;
 }
 
-static void handle_pose(sb_node_t *n, const mavlink_message_t *msg)
+void prog_pose(node_t *nb, cov_vec_t en, fx_angle_t heading, int64_t z_ned)
 {
-    cov_vec_t en;
-    fx_angle_t h;
-    int64_t z;
-    if (node_mocap_pose(&n->base, msg, &en, &h, &z) != 0) {
-        return;
-    }
+    sb_node_t *n = sb_of(nb);
+    (void)z_ned; /* on the ground */
     n->pos = en;
-    n->heading = h;
-    n->pose_time = n->base.now;
-    n->have_pose = 1U;
+    n->heading = heading;
 }
 
 int prog_message(node_t *nb, const mavlink_message_t *msg)
 {
     sb_node_t *n = sb_of(nb);
     switch (msg->msgid) {
-    case MAVLINK_MSG_ID_ATT_POS_MOCAP: handle_pose(n, msg); return 1;
     case MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: handle_target(n, msg); return 1;
     case MAVLINK_MSG_ID_COVCTL_AHAT: handle_radio_ahat(n, msg); return 1;
     default: return 0;

@@ -78,7 +78,6 @@ typedef struct {
 /* The program's state (node_program.node): the node first. */
 typedef struct {
     node_t base;
-    uint8_t have_pose;
     uint8_t have_phi;
     uint8_t have_wp;
     uint8_t override;
@@ -88,7 +87,6 @@ typedef struct {
     uint64_t next_motor;
     cov_vec_t pos;
     fx_angle_t heading;
-    uint64_t pose_time;
     fx_t phi;
     uint64_t phi_time;
     int16_t odom_left;

@@ -3,8 +3,8 @@
 The node sources are compiled exactly as mk/node.mk and mk/quad.mk compile
 them for Cortex-M3, plus -fcallgraph-info=su; the deepest path of the call
 graph from main (frame sizes from -fstack-usage) must leave room for the
-libgcc helpers it reaches and one exception frame inside the linker
-script's 1,536-byte stack.  No recursion (an acyclic graph) is part of it.
+libgcc helpers it reaches, one exception frame and a margin inside the
+linker script's 1,536-byte stack.  No recursion (an acyclic graph) is part of it.
 """
 
 from __future__ import annotations
@@ -23,10 +23,11 @@ STACK_REGION = 1536  # firmware/targets/cortex-m3/mps2_an385.ld
 # its handler (8 words + a small handler frame)
 RESERVE = 48 + 96
 
-# program -> (make variable with its Cortex-M3 flags, make variable with its sources)
+# program -> (make variable with its Cortex-M3 flags, make variable with its
+# sources, bytes of the stack region that must stay unused on the deepest path)
 PROGRAMS = {
-    "swarmbot": ("NODE_CM3_CFLAGS", "NODE_ALL_SRC"),
-    "quad": ("QUAD_CM3_CFLAGS", "QUAD_ALL_SRC"),
+    "swarmbot": ("NODE_CM3_CFLAGS", "NODE_ALL_SRC", 256),
+    "quad": ("QUAD_CM3_CFLAGS", "QUAD_ALL_SRC", 192),
 }
 
 
@@ -42,7 +43,7 @@ def test_worst_case_stack_fits(program: str, tmp_path: Path) -> None:
     gcc = require_tool("arm-none-eabi-gcc")
     proc = make("protocol")
     assert proc.returncode == 0, describe(proc)
-    flags_var, sources_var = PROGRAMS[program]
+    flags_var, sources_var, margin = PROGRAMS[program]
     flags = make_var(flags_var)
     sources = make_var(sources_var)
     assert any(src.endswith("_main.c") for src in sources)
@@ -55,7 +56,7 @@ def test_worst_case_stack_fits(program: str, tmp_path: Path) -> None:
     roots = [k for k, v in nodes.items() if v.name == "main"]
     assert len(roots) == 1
     depth, path, _ = deepest_path(nodes, roots[0])
-    assert depth + RESERVE <= STACK_REGION, (
+    assert depth + RESERVE + margin <= STACK_REGION, (
         f"{program}: {depth} B deepest ({' -> '.join(path)}) + {RESERVE} B reserve "
-        f"> {STACK_REGION} B stack"
+        f"+ {margin} B margin > {STACK_REGION} B stack"
     )

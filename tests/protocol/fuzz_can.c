@@ -21,8 +21,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         node_can_frame(&fz_node->base, &f);
         if ((++rec & 15U) == 0U) {
             fz_node->base.now += 100000U;
-            fz_node->have_pose = 1U;
-            fz_node->pose_time = fz_node->base.now;
+            fz_node->base.have_pose = 1U;
+            fz_node->base.pose_time = fz_node->base.now;
             node_run(&fz_node->base, 0U);
         }
     }
