@@ -65,7 +65,8 @@ def _rel(p: Path) -> str:
 
 def test_sources_found() -> None:
     names = {p.name for p in node_sources()}
-    assert {"swarmbot.c", "quad.c", "node_main.c", "node_runtime.c", "hal_cm3.c", "hal_host.c"} <= names
+    assert {"swarmbot.c", "quad.c", "node_main.c", "node_runtime.c", "hal_cm3.c",
+            "hal_host.c"} <= names
 
 
 def test_cppcheck_clean() -> None:
