@@ -64,15 +64,11 @@ void node_can_send(node_t *n, uint32_t id, const uint8_t *data, int len)
  * text is zero-padded); returns the new length. */
 static size_t put_text(char *dst, size_t cap, size_t at, const char *src)
 {
-    size_t len = strlen(src);
-    if (at >= cap) {
-        return at;
+    size_t k;
+    for (k = 0; src[k] != '\0' && at < cap; k++) {
+        dst[at++] = src[k];
     }
-    if (len > cap - at) {
-        len = cap - at;
-    }
-    memcpy(&dst[at], src, len);
-    return at + len;
+    return at;
 }
 
 void node_statustext(node_t *n, uint8_t severity, const char *text)
