@@ -1,6 +1,18 @@
 /* node_link.c - MAVLink 2 link: framing, resynchronisation, signing. */
 #include "node_link.h"
 
+#include <stddef.h>
+
+/* The transmit payload is 8-byte aligned (nl_link_t is, and txmsg's payload
+ * is at a multiple of 8 in it): messages are built there in place. */
+struct nl_align_probe {
+    char c;
+    nl_link_t l;
+};
+typedef char nl_link_aligned[offsetof(struct nl_align_probe, l) % 8U == 0U ? 1 : -1];
+typedef char nl_tx_payload_aligned[(offsetof(nl_link_t, txmsg) +
+                                    offsetof(mavlink_message_t, payload64)) % 8U == 0U ? 1 : -1];
+
 void nl_init(nl_link_t *l, uint8_t sysid, uint8_t compid, nl_write_fn write, void *ctx)
 {
     memset(l, 0, sizeof *l);

@@ -42,10 +42,14 @@ typedef size_t (*nl_write_fn)(void *ctx, const uint8_t *buf, size_t len);
 typedef int (*nl_handler_fn)(void *ctx, const mavlink_message_t *msg);
 
 typedef struct {
+    /* First, after 4 bytes: the (packed) message's payload, where messages
+     * are built in place (nl_tx_begin), starts on an 8-byte boundary, as
+     * the generated structs need (node_link.c checks it). */
     uint8_t sysid;
     uint8_t compid;
     uint8_t have_key;
     uint8_t insecure;
+    mavlink_message_t txmsg;
     mavlink_status_t rxst;
     mavlink_message_t rxbuf;
     uint8_t win[MAVLINK_MAX_PACKET_LEN];
@@ -53,7 +57,6 @@ typedef struct {
     uint16_t win_pos;
     uint64_t last_rx_us;   /* when the last byte arrived (HAL clock) */
     mavlink_status_t txst;
-    mavlink_message_t txmsg;
     mavlink_signing_t signing;
     mavlink_signing_streams_t streams;
     nl_counters_t cnt;
