@@ -5,10 +5,8 @@
 
 /* The transmit payload is 8-byte aligned (nl_link_t is, and txmsg's payload
  * is at a multiple of 8 in it): messages are built there in place. */
-struct nl_align_probe {
-    char c;
-    nl_link_t l;
-};
+/* cppcheck-suppress unusedStructMember ; a layout probe, read by offsetof only */
+struct nl_align_probe { char c; nl_link_t l; };
 typedef char nl_link_aligned[offsetof(struct nl_align_probe, l) % 8U == 0U ? 1 : -1];
 typedef char nl_tx_payload_aligned[(offsetof(nl_link_t, txmsg) +
                                     offsetof(mavlink_message_t, payload64)) % 8U == 0U ? 1 : -1];
