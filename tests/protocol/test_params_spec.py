@@ -143,3 +143,26 @@ def test_can_ids_only_from_dbc() -> None:
         for m in re.finditer(r"switch \(f->id\) \{(.*?)\n    \}", text, re.S):
             for case in re.findall(r"case ([^:]+):", m.group(1)):
                 assert case.strip().endswith("_FRAME_ID"), f"{src.name}: case {case}"
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"default": 2.0}, "outside its range"),
+        ({"name": "A_NAME_LONGER_THAN_16"}, "longer than"),
+        ({"kind": "float"}, "is not one of"),
+    ],
+)
+def test_spec_errors_are_reported(change: dict[str, object], message: str) -> None:
+    entry: dict[str, object] = {"name": "P", "kind": "q16", "min": 0, "max": 1, "default": 0.5,
+                                "field": "set.p", "description": "a parameter"}
+    entry.update(change)
+    with pytest.raises(ValueError, match=message):
+        params.parse({"state": "s_t", "header": "s.h", "param": [entry]}, "test")
+
+
+def test_q16_rounds_half_away_from_zero() -> None:
+    assert params.to_raw(0.02, "q16") == 1311  # 1310.72
+    assert params.to_raw(-0.5 / 65536, "q16") == -1
+    assert params.to_raw(0.5 / 65536, "q16") == 1
+    assert params.from_raw(1310, "q16") == 1310 / 65536
