@@ -5,6 +5,8 @@
 #   build/gen/mavlink/c/covctl/mavlink.h   MAVLink 2 C headers (mavgen, --lang=C)
 #   build/gen/mavlink/python/covctl.py     the same dialect for pymavlink
 #   build/gen/can/<db>.{c,h}               CAN pack/unpack (cantools, integers only)
+#   build/gen/params/<robot>_params.{c,h}  node parameter tables (tools/gen_params.py,
+#                                          from protocol/params/<robot>.toml)
 #
 # The Python dialect and its XML are also installed into the venv's pymavlink
 # (pymavlink/dialects/v20/covctl.{py,xml}), where mavutil looks for a dialect
@@ -31,10 +33,13 @@ CAN_GEN_C := $(patsubst protocol/%.dbc,$(GEN)/can/%.c,$(CAN_DBC))
 CAN_GEN_H := $(patsubst protocol/%.dbc,$(GEN)/can/%.h,$(CAN_DBC))
 
 MAV_INSTALLED := $(VENV)/.stamp-covctl-dialect
+PARAM_SPECS := $(sort $(wildcard protocol/params/*.toml))
+PARAM_GEN := $(foreach r,$(patsubst protocol/params/%.toml,%,$(PARAM_SPECS)),$(GEN)/params/$(r)_params.c $(GEN)/params/$(r)_params.h)
 
-.PHONY: protocol protocol-mavlink protocol-can protocol-install
+.PHONY: protocol protocol-mavlink protocol-can protocol-params protocol-install
 
-protocol: protocol-mavlink protocol-can
+protocol: protocol-mavlink protocol-can protocol-params
+protocol-params: $(PARAM_GEN)
 protocol-install: $(MAV_INSTALLED)
 venv firmware: $(MAV_INSTALLED)
 protocol-mavlink: $(MAV_C_STAMP) $(MAV_PY)
@@ -64,3 +69,7 @@ $(MAV_INSTALLED): $(MAV_PY) $(MAV_XML) $(STAMP_VENV)
 $(GEN)/can/%.c $(GEN)/can/%.h: protocol/%.dbc | $(STAMP_VENV)
 	@mkdir -p $(GEN)/can
 	$(VENV)/bin/cantools generate_c_source --no-floating-point-numbers -o $(GEN)/can $< >/dev/null
+
+$(GEN)/params/%_params.c $(GEN)/params/%_params.h: protocol/params/%.toml tools/gen_params.py covwire/params.py | $(STAMP_VENV)
+	@mkdir -p $(GEN)/params
+	$(PY) -m tools.gen_params --spec $< --out $(GEN)/params

@@ -42,10 +42,14 @@ typedef size_t (*nl_write_fn)(void *ctx, const uint8_t *buf, size_t len);
 typedef int (*nl_handler_fn)(void *ctx, const mavlink_message_t *msg);
 
 typedef struct {
+    /* First, after 4 bytes: the (packed) message's payload, where messages
+     * are built in place (nl_tx_begin), starts on an 8-byte boundary, as
+     * the generated structs need (node_link.c checks it). */
     uint8_t sysid;
     uint8_t compid;
     uint8_t have_key;
     uint8_t insecure;
+    mavlink_message_t txmsg;
     mavlink_status_t rxst;
     mavlink_message_t rxbuf;
     uint8_t win[MAVLINK_MAX_PACKET_LEN];
@@ -53,7 +57,6 @@ typedef struct {
     uint16_t win_pos;
     uint64_t last_rx_us;   /* when the last byte arrived (HAL clock) */
     mavlink_status_t txst;
-    mavlink_message_t txmsg;
     mavlink_signing_t signing;
     mavlink_signing_streams_t streams;
     nl_counters_t cnt;
@@ -89,6 +92,17 @@ int nl_authorise(nl_link_t *l, const mavlink_message_t *msg);
 /* Sends a payload given as the generated struct (see NL_SEND). */
 void nl_send(nl_link_t *l, uint32_t msgid, const void *payload, uint8_t len,
              uint8_t min_len, uint8_t crc_extra);
+
+/* Building a message in place, in the link's transmit buffer (no copy of
+ * the payload on the caller's stack): nl_tx_begin returns the payload area,
+ * zeroed, to fill as the generated struct; NL_SEND_BUILT sends it.  Nothing
+ * else may be sent in between. */
+void *nl_tx_begin(nl_link_t *l);
+void nl_tx_end(nl_link_t *l, uint32_t msgid, uint8_t len, uint8_t min_len, uint8_t crc_extra);
+
+#define NL_SEND_BUILT(link, NAME)                                                    \
+    nl_tx_end((link), MAVLINK_MSG_ID_##NAME, MAVLINK_MSG_ID_##NAME##_LEN,            \
+              MAVLINK_MSG_ID_##NAME##_MIN_LEN, MAVLINK_MSG_ID_##NAME##_CRC)
 
 #define NL_SEND(link, NAME, structp)                                                 \
     nl_send((link), MAVLINK_MSG_ID_##NAME, (structp), MAVLINK_MSG_ID_##NAME##_LEN,   \
