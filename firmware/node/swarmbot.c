@@ -35,7 +35,7 @@ void sb_default_settings(sb_settings_t *s)
             s->sigma[i * 3U + j] = 24248; /* 0.37 m */
         }
     }
-    s->gamma = 3277;   /* 0.05 */
+    s->gamma = 65536;  /* 1.0 */
     s->zeta = 6554;    /* 0.1 */
     s->a_min = FX_ONE; /* 1 */
     s->pitch = 1310;   /* 0.02 m (even LSB) */
