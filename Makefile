@@ -1,6 +1,8 @@
 # covctl: fixed-point coverage-control firmware, float reference, HIL harness.
 #
-#   make demo      closed-loop Algorithm 1 run on swarmbot-sim16 (OUT=dir)
+#   make demo      closed-loop Algorithm 1 cores, no node processes
+#                  (SCENARIO=swarmbot-sim16, OUT=runs/SCENARIO, SEED and STEPS
+#                  default to the scenario's)
 #   make test      everything CI runs (firmware build, analysis, pytest)
 #   make firmware  host libraries + Cortex-M3 and ARM7TDMI cross builds
 #   make bench     instruction counts, code/RAM sizes, stack depth, HIL speed
@@ -11,9 +13,6 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 BUILD := build
-OUT ?= runs/swarmbot-sim16
-SEED ?= 1
-STEPS ?= 500
 
 CORE_SRC := $(sort $(wildcard firmware/src/*.c))
 # The public headers and the private ones beside the sources: the objects,
@@ -131,7 +130,7 @@ lint: $(STAMP_VENV)
 
 # ---------------------------------------------------------------- main job
 demo: $(STAMP_DEPS) $(STAMP_VENV) firmware
-	$(PY) -m hil.demo --out $(OUT) --seed $(SEED) --steps $(STEPS)
+	$(PY) -m hil.demo --scenario $(SCENARIO) --out $(DEMO_OUT) $(RUN_SEED_STEPS)
 
 # BENCH_HIL_ROBOTS: swarm sizes of the HIL real-time-factor table
 BENCH_HIL_ROBOTS ?= 16 32 64 128

@@ -16,11 +16,12 @@
 SCENARIO ?= swarmbot-sim16
 HIL_TOML = $(if $(filter %.toml,$(SCENARIO)),$(SCENARIO),hil/scenarios/$(SCENARIO).toml)
 HIL_NAME = $(basename $(notdir $(SCENARIO)))
-HIL_OUT = $(if $(filter file,$(origin OUT)),runs/hil-$(HIL_NAME),$(OUT))
+HIL_OUT = $(if $(call HIL_GIVEN,OUT),$(OUT),runs/hil-$(HIL_NAME))
+DEMO_OUT = $(if $(call HIL_GIVEN,OUT),$(OUT),runs/$(HIL_NAME))
 # SEED and STEPS only when given (else the scenario's own seed and length)
 HIL_GIVEN = $(filter command line environment,$(origin $(1)))
-HIL_COMMON = --scenario $(SCENARIO) --out $(HIL_OUT) $(if $(call HIL_GIVEN,SEED),--seed $(SEED)) \
-	$(if $(call HIL_GIVEN,STEPS),--steps $(STEPS))
+RUN_SEED_STEPS = $(if $(call HIL_GIVEN,SEED),--seed $(SEED)) $(if $(call HIL_GIVEN,STEPS),--steps $(STEPS))
+HIL_COMMON = --scenario $(SCENARIO) --out $(HIL_OUT) $(RUN_SEED_STEPS)
 HIL_INJECT = $(foreach i,$(INJECT),--inject $(i))
 HIL_FLAGS = $(HIL_INJECT) $(if $(PACE),--pace $(PACE))
 

@@ -1,12 +1,15 @@
 """Thesis behaviour of Algorithm 1, on the float reference and on the firmware.
 
-Sec. 5.3.1 (swarmbot-sim16): the robots gather at the two peaks of phi, the
-distance to the true centroid and the parameter error fall, the disagreement
-rises then falls; the firmware's closed loop stays within 5 mm of the
-reference's and every firmware step passes the shadow check.
+Sec. 5.3.1 (swarmbot-sim16): the robots gather at the two peaks of phi; they
+learn phi (Fig. 5-2: the parameter error goes to zero, to <= 1 % of |a| in
+500 steps) and reach their true centroids (<= 5 mm); the disagreement rises
+from zero (every robot starts at a_min) and falls back; the firmware's closed
+loop stays within 5 mm of the reference's and every firmware step passes the
+shadow check.
 
-Sec. 4.8 (sim20-consensus vs sim20-basic): the consensus learning law reaches a
-lower true position error and a lower parameter error than the basic one.
+Sec. 4.8 (sim20-consensus vs sim20-basic): with consensus every robot learns
+a (the parameter error ends below 1/10 of the basic law's) and the true
+position error is lower (Theorem 4.2 against Theorem 4.1).
 """
 
 from __future__ import annotations
@@ -67,13 +70,17 @@ def test_sim16_robots_gather_at_the_two_peaks(which: str) -> None:
 def test_sim16_errors_fall_and_disagreement_rises_then_falls(which: str) -> None:
     _, _, _, m_fw, m_rf = sim16()
     m = m_fw if which == "firmware" else m_rf
-    assert m.true_centroid_dist[-1] < 0.25 * m.true_centroid_dist[0]
-    assert m.param_error[-1] < 0.5 * m.param_error[0]
-    k = int(np.argmax(m.disagreement))
-    assert 0 < k < len(m.t) - 1, "disagreement should peak inside the run"
-    assert m.disagreement[k] > 10 * m.disagreement[0]
-    assert m.disagreement[-1] < 0.5 * m.disagreement[k]
+    # Fig. 5-2 and the issue's targets: learnt to 1 % and at the true centroid
+    # within 5 mm (measured 0.11 % and 0.2 mm)
+    assert m.param_error_rel[-1] <= 0.01, f"relative parameter error {m.param_error_rel[-1]:.4f}"
+    assert m.true_centroid_dist[-1] <= 5e-3, f"true centroid {m.true_centroid_dist[-1]:.4f} m"
+    assert m.param_error_rel[0] > 0.5  # it started far from a
+    # the disagreement starts at zero (all a-hat = a_min), rises as the robots
+    # learn different things, and falls back as consensus spreads them
+    assert m.disagreement.max() > 1e3
+    assert m.disagreement[-1] < 1e-3 * m.disagreement.max()
     REC.record(f"sim16_param_error_final_{which}", float(m.param_error[-1]))
+    REC.record(f"sim16_param_error_rel_final_{which}", float(m.param_error_rel[-1]))
     REC.record(f"sim16_true_centroid_final_{which}_m", float(m.true_centroid_dist[-1]))
 
 
@@ -114,6 +121,7 @@ def test_sim20_consensus_beats_basic(which: str, steps: int) -> None:
     REC.record(f"sim20_{which}_param_err_basic", float(b.param_error[-1]))
     REC.write()
     assert c.true_centroid_dist[-1] < b.true_centroid_dist[-1]
-    assert c.param_error[-1] < b.param_error[-1]
+    # consensus learns a, the basic law does not (measured ~1e-4 vs ~0.8 relative)
+    assert c.param_error[-1] <= 0.1 * b.param_error[-1]
     # both learn: the errors fall from where they started
     assert c.param_error[-1] < c.param_error[0] and b.param_error[-1] < b.param_error[0]
