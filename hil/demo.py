@@ -19,10 +19,11 @@ import numpy as np
 
 from hil.analysis.coverage_figures import metric_figures, trajectories
 from hil.analysis.coverage_loop import SwarmRun, SwarmSetup, run_firmware, run_reference
-from hil.analysis.coverage_metrics import CoverageMetrics, compute, summary_block
+from hil.analysis.coverage_metrics import CoverageMetrics, compute, peak_grouping, summary_block
 from hil.analysis.run_record import write_csv, write_summary
 from hil.lockstep.progress import Progress
 from hil.scenarios import scenario as scen
+from hil.sensors.sensor_light import TrueField
 
 TRAJECTORY_TOL_M = 5e-3  # firmware vs reference closed-loop trajectories
 
@@ -51,6 +52,7 @@ def build_summary(sc: scen.CoverageScenario, setup: SwarmSetup, seed: int, fw: S
         dev = float(np.hypot(*(fw.positions - rf.positions).transpose(2, 0, 1)).max())
     shadow = fw.shadow.as_dict() if fw.shadow is not None else {"passed": True}
     traj_ok = dev is None or dev <= TRAJECTORY_TOL_M
+    field = TrueField(sc.params, a=sc.a_true, lights=sc.lights)
     return {
         "scenario": sc.name,
         "algorithm": "coverage",
@@ -73,8 +75,9 @@ def build_summary(sc: scen.CoverageScenario, setup: SwarmSetup, seed: int, fw: S
             for i in range(setup.n)
         ],
         "metrics": {
-            "firmware": summary_block(m_fw),
-            **({"reference": summary_block(m_rf)} if m_rf is not None else {}),
+            "firmware": {**summary_block(m_fw), **peak_grouping(field, fw.positions[-1])},
+            **({"reference": {**summary_block(m_rf), **peak_grouping(field, rf.positions[-1])}}
+               if m_rf is not None and rf is not None else {}),
             "saturations_total": int(fw.saturations.sum()),
             "wall_time_s": wall_s,
         },
@@ -128,6 +131,8 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
           f"{fw['true_centroid_dist_final_m']:.4f} m")
     print(f"  distance to est. centroid   {fw['est_centroid_dist_initial_m']:.4f} -> "
           f"{fw['est_centroid_dist_final_m']:.4f} m")
+    print(f"  near the peaks              {fw['peak_fraction']:.2f} of the robots within 0.6 m "
+          f"(uniform spread: {fw['peak_fraction_uniform']:.2f})")
     print(f"  parameter error             {fw['param_error_initial']:.2f} -> "
           f"{fw['param_error_final']:.2f} (relative {fw['param_error_rel_initial']:.4f} -> "
           f"{fw['param_error_rel_final']:.4f})")

@@ -57,7 +57,13 @@ from shapely.geometry import Polygon
 from covwire import ned
 from hil.analysis.coverage_figures import cost_figure, metric_figures, trajectories
 from hil.analysis.coverage_loop import SwarmRun, SwarmSetup
-from hil.analysis.coverage_metrics import CoverageMetrics, Truth, compute, summary_block
+from hil.analysis.coverage_metrics import (
+    CoverageMetrics,
+    Truth,
+    compute,
+    peak_grouping,
+    summary_block,
+)
 from hil.analysis.run_record import write_csv, write_summary
 from hil.boards import swarmbot_frames as frames
 from hil.links.link_can import EmulatedCanBus
@@ -646,6 +652,8 @@ class HilRun(Lockstep[Robot]):
         setup, run, traj, alive = self._swarm_run()
         metrics = compute(setup, run, self.metric_stride, truth=self.truth, alive=alive)
         m_block = summary_block(metrics)
+        final = np.asarray(self.tick_poses[-1])[:, :2][np.asarray(self.tick_alive[-1], dtype=bool)]
+        m_block.update(peak_grouping(self.field, final))
         if self.field.a is None:
             m_block["param_error_note"] = (
                 "not defined: the true phi is a light field (sensory.lights, inverse-square "
@@ -797,6 +805,9 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
               f"{mt['param_error_rel_final']:.4f})")
     if "cost_initial" in mt:
         print(f"  coverage cost H       {mt['cost_initial']:.4g} -> {mt['cost_final']:.4g}")
+    if mt.get("peak_fraction") == mt.get("peak_fraction"):
+        print(f"  near the peaks        {mt['peak_fraction']:.2f} of the robots within 0.6 m "
+              f"(uniform spread: {mt['peak_fraction_uniform']:.2f})")
     cf = s["configuration"]
     print(f"  configuration         {cf['param_sets']} PARAM_SETs ({cf['resent']} resent), "
           f"at most {cf['rounds_max']} rounds, {cf['wall_s']:.2f} s wall, 0 simulated")

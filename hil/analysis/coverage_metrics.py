@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import shapely
-from shapely.geometry import Polygon
+from shapely.geometry import Point, Polygon
+from shapely.ops import unary_union
 
 from hil.analysis.coverage_loop import SwarmRun, SwarmSetup, in_range
 from hil.problem.coverage_params import CoverageParams
@@ -174,3 +175,28 @@ def summary_block(m: CoverageMetrics) -> dict[str, Any]:
         "disagreement_max_step": int(m.t[k]),
         "disagreement_final": float(m.disagreement[-1]),
     }
+
+
+PEAK_RADIUS_M = 0.6  # Sec. 5.3.1's figures: the robots group within ~0.6 m of the peaks
+
+
+def peaks_of(f: TrueField) -> FArray:
+    """Where the true phi peaks: the centres of the Gaussians whose weight is
+    over 10 a_min, or the lamps of a light field."""
+    if f.a is not None:
+        return np.asarray(f.params.mu[f.a > 10.0 * f.params.a_min], dtype=np.float64)
+    return np.array([[lt.x, lt.y] for lt in f.lights], dtype=np.float64)
+
+
+def peak_grouping(f: TrueField, pos: FArray, radius: float = PEAK_RADIUS_M) -> dict[str, float]:
+    """The fraction of robots within ``radius`` of a peak of the true phi, and
+    the fraction a uniform spread over the environment would put there (the
+    area of those discs inside Q over the area of Q): the grouping of Fig. 5-1."""
+    peaks = peaks_of(f)
+    env = Polygon(f.params.env)
+    if peaks.size == 0 or pos.shape[0] == 0:
+        return {"peak_fraction": float("nan"), "peak_fraction_uniform": float("nan")}
+    d = np.min(np.linalg.norm(pos[:, None, :] - peaks[None, :, :], axis=2), axis=1)
+    discs = unary_union([Point(q).buffer(radius) for q in peaks]).intersection(env)
+    return {"peak_fraction": float((d <= radius).mean()),
+            "peak_fraction_uniform": float(discs.area / env.area)}
