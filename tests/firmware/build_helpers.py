@@ -14,6 +14,7 @@ import subprocess
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import NoReturn
 
 import pytest
 
@@ -36,23 +37,25 @@ HOST_LIB_SHARED = BUILD_HOST / "libcovctl.so"
 TEST_CFLAGS: tuple[str, ...] = (*warn_base(), "-O2", "-g")
 
 
-def in_ci() -> bool:
-    """True when running under CI (the CI variable set to anything non-empty)."""
-    return bool(os.environ.get("CI"))
+ALLOW_MISSING = "COVCTL_ALLOW_MISSING_TOOLS"
+
+
+def missing(reason: str) -> NoReturn:
+    """A tool the suite needs is missing: a failure naming it, since `make
+    test` and CI install every one (tools/install-deps.sh).  A developer who
+    knowingly lacks one sets COVCTL_ALLOW_MISSING_TOOLS=1 to skip instead;
+    the summary then lists the skip with this reason (pytest -rs)."""
+    if os.environ.get(ALLOW_MISSING):
+        pytest.skip(f"{reason} ({ALLOW_MISSING} is set)")
+    pytest.fail(f"{reason}: tools/install-deps.sh installs it (`make test` runs it); "
+                f"set {ALLOW_MISSING}=1 to skip such tests instead")
 
 
 def require_tool(name: str) -> str:
-    """Path of an executable; skips the test when absent, fails under CI.
-
-    CI installs every tool with tools/install-deps.sh, so a missing tool
-    there is a broken environment, not a reason to skip.
-    """
+    """Path of an executable; a missing one fails the test (see missing)."""
     path = shutil.which(name)
     if path is None:
-        reason = f"{name} is not installed (tools/install-deps.sh installs it)"
-        if in_ci():
-            pytest.fail(f"{reason}; CI is set, so this is a failure, not a skip")
-        pytest.skip(reason)
+        missing(f"{name} is not installed")
     return path
 
 

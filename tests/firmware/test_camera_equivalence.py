@@ -49,7 +49,7 @@ from tests.firmware.build_helpers import (
     compile_program,
     describe,
     firmware_sources,
-    in_ci,
+    missing,
     require_tool,
     run,
 )
@@ -452,9 +452,7 @@ def test_core_under_sanitizers() -> None:
     asan = run([gcc, "-print-file-name=libasan.so"]).stdout.strip()
     if not os.path.isabs(asan) or not os.path.exists(asan):
         reason = "gcc's libasan is not installed (libasan package)"
-        if in_ci():
-            pytest.fail(reason)
-        pytest.skip(reason)
+        missing(reason)
     mine = ("fixed_", "camera_", "pid", "abi_camera")  # the modules this test reaches
     lib = compile_program(
         "libcovctl_camera_asan.so",

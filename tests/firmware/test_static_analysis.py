@@ -9,7 +9,7 @@
 and every public and private header compiles on its own.
 
 The file lists are taken at run time, so modules added later are covered.
-A missing tool skips its test, except under CI (CI set), where it fails.
+A missing tool fails its test, naming the tool (build_helpers.missing).
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from tests.firmware.build_helpers import (
     compile_program,
     describe,
     firmware_sources,
-    in_ci,
     make,
+    missing,
     require_tool,
     run,
 )
@@ -271,9 +271,7 @@ def sanitizer_compiler() -> str:
         last = (proc.stderr.strip().splitlines() or ["link failed"])[-1]
         tried.append(f"{cc}: {last}")
     reason = "no compiler can link -fsanitize=address,undefined: " + "; ".join(tried)
-    if in_ci():
-        pytest.fail(reason)
-    pytest.skip(reason)
+    missing(reason)
 
 
 def test_sanitizer_build_runs_clean() -> None:

@@ -13,7 +13,7 @@ suppressed, by id and by path, so a header the tool cannot parse
 (syntaxError) still fails.  clang-tidy reports on firmware/node/*.h as well
 as the core headers the configuration names.
 
-A missing tool skips its test, except under CI (CI set), where it fails.
+A missing tool fails its test, naming the tool (build_helpers.missing).
 """
 
 from __future__ import annotations
