@@ -762,15 +762,34 @@ def test_sim16_long_run(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_sim20_long_consensus_beats_basic(tmp_path: Path) -> None:
-    """Sec. 4.8 over 300 control steps (30 s simulated) of each law."""
-    m = {name: _run(scen.load_coverage(name), tmp_path / name, 300, udp=None, seed=4,
-                    metric_stride=25).summary for name in ("sim20-consensus", "sim20-basic")}
+@pytest.mark.parametrize("seed", [1, 3])
+def test_sim16_learns_in_the_hil(tmp_path: Path, seed: int) -> None:
+    """Sec. 5.3.1 at full length on unicycles with the 5 cm dead zone, IR and
+    camera noise: the robots learn phi (relative parameter error <= 5 %;
+    measured 0.15 % at seed 3), reach their true centroids to within the dead
+    zone + 1 cm (measured 44 mm) and group at the peaks (measured 0.50 of the
+    robots within 0.6 m, against 0.30 for a uniform spread)."""
+    res = _run(_scenario(), tmp_path / "sim16", 500, seed=seed, udp=None, metric_stride=25)
+    m = res.summary["metrics"]
+    assert res.exit_code == 0 and res.summary["reference_check"]["passed"]
+    assert m["param_error_rel_final"] <= 0.05, m["param_error_rel_final"]
+    assert m["true_centroid_dist_final_m"] <= 0.06, m["true_centroid_dist_final_m"]
+    assert m["peak_fraction"] > 1.3 * m["peak_fraction_uniform"]
+
+
+@pytest.mark.slow
+def test_sim20_long_consensus_learns_basic_does_not(tmp_path: Path) -> None:
+    """Sec. 4.8 at full length (1,000 control steps, 100 s simulated) of each
+    law: consensus drives the parameter error to zero (measured 136.7 -> 0.06),
+    the basic law does not (-> 119.3): at most 1/10 of it, and a lower true
+    position error (measured 10.7 against 26.3 mm)."""
+    m = {name: _run(scen.load_coverage(name), tmp_path / name, 1000, udp=None,
+                    metric_stride=50).summary for name in ("sim20-consensus", "sim20-basic")}
     for s in m.values():
         assert s["reference_check"]["passed"] and s["node_params_match_scenario"] is True
     c, b = m["sim20-consensus"]["metrics"], m["sim20-basic"]["metrics"]
     assert c["true_centroid_dist_final_m"] < b["true_centroid_dist_final_m"]
-    assert c["param_error_final"] < b["param_error_final"]
+    assert c["param_error_final"] <= 0.1 * b["param_error_final"]
     assert c["true_centroid_dist_final_m"] < 0.5 * c["true_centroid_dist_initial_m"]
 
 
