@@ -783,7 +783,7 @@ def test_sim20_long_consensus_learns_basic_does_not(tmp_path: Path) -> None:
     law: consensus drives the parameter error to zero (measured 136.7 -> 0.06),
     the basic law does not (-> 119.3): at most 1/10 of it, and a lower true
     position error (measured 10.7 against 26.3 mm)."""
-    m = {name: _run(scen.load_coverage(name), tmp_path / name, 1000, udp=None,
+    m = {name: _run(scen.load_coverage(name), tmp_path / name, 1000, udp=None, seed=4,
                     metric_stride=50).summary for name in ("sim20-consensus", "sim20-basic")}
     for s in m.values():
         assert s["reference_check"]["passed"] and s["node_params_match_scenario"] is True
