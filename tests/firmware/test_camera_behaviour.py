@@ -15,34 +15,27 @@ uses a gradient.
   "Which step rule guarantees descent");
 * §6.5 quad10-nonconvex: the fields of view spread out and rise (with the
   thesis's velocity noise and link failures, seeded);
-* one camera (circle, Gaussian phi, rectangle with yaw) converges to the
-  brute-force optimum within 2 cm.
+* one camera converging to the brute-force optimum is one test for the core
+  and the reference: tests/hil/reference/test_camera_convergence.py.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
 
 from hil.bindings.camera_core import CameraRobot, CoreRun, flag_bit, quantise_problem, simulate_core
 from hil.reference.camera import (
-    Camera,
     Discretisation,
-    Environment,
-    Importance,
     StepRule,
     cost_exact,
     covered_fraction,
 )
-from hil.reference.camera_model import FloatArray, RectangularFov
+from hil.reference.camera_model import FloatArray
 from hil.reference.camera_optimise import minimise_single_camera
 from hil.reference.camera_scenarios import (
-    QUAD3_POLYGON,
     quad3_failures,
     quad10_nonconvex,
-    thesis_camera,
 )
 
 STAGE = 200
@@ -301,41 +294,3 @@ def test_quad10_fields_of_view_spread_and_rise() -> None:
     # spread: the robots' centres occupy a much larger part of Q
     assert np.ptp(final[:, 0]) > 1.5 and np.ptp(first[:, 0]) < 0.7
     assert run.saturations == 0
-
-
-PENTAGON = Environment([[[-1.2, -0.8], [1.1, -1.0], [1.5, 0.4], [0.2, 1.2], [-1.3, 0.6]]])
-PARALLELOGRAM = Environment([list(map(list, QUAD3_POLYGON))])
-RECT = Camera(a=1e-6, b=1e-2, w=1e-6, fov=RectangularFov(math.radians(35), math.radians(25)))
-
-CASES = {
-    "parallelogram-phi1": (PARALLELOGRAM, thesis_camera(), Importance(), [-0.8, -0.6, 0.5]),
-    "pentagon-gaussian": (
-        PENTAGON,
-        thesis_camera(),
-        Importance(constant=0.2, centers=((0.5, 0.2),), sigma=(0.6,), weights=(3.0,)),
-        [-0.8, -0.6, 0.5],
-    ),
-    "pentagon-rectangle-yaw": (PENTAGON, RECT, Importance(), [-0.8, -0.6, 0.5, 0.3]),
-}
-
-
-@pytest.mark.parametrize("name", list(CASES))
-def test_single_camera_converges_to_brute_force_minimum(name: str) -> None:
-    env, camera, phi, start = CASES[name]
-    rule = StepRule()
-    problem = quantise_problem(env, camera, phi, Discretisation(), rule)
-    best = minimise_single_camera(env, camera, phi, (rule.z_min, rule.z_max))
-    run = simulate_core(problem, [start], 300)
-    final = run.states[-1, 0]
-    dist = float(np.linalg.norm(final[:3] - best.state[:3]))
-    assert dist < 0.02, (final.tolist(), best.state.tolist())
-    assert float(np.linalg.norm(np.asarray(start[:3]) - best.state[:3])) > 0.5  # it travelled
-    # at the minimiser H is stationary: the discretised equilibrium costs
-    # only second order more
-    h_best = best.cost / camera.w
-    h_final = cost_exact(run.states[-1], env, camera.scaled(), phi, 1024)  # as the minimiser
-    assert h_final == pytest.approx(h_best, rel=1e-3)
-    assert h_final >= h_best * (1 - 1e-6)  # the minimiser is a minimum
-    if camera.state_dim == 4:
-        yaw_err = math.remainder(final[3] - best.state[3], math.pi)  # pi-symmetric
-        assert abs(yaw_err) < math.radians(2.0)
