@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import os
 import secrets
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,23 @@ def read_key_file(path: Path) -> bytes:
     if len(key) != 32:
         raise ValueError(f"{path}: expected 64 hex digits")
     return key
+
+
+def read_private_key_file(path: Path) -> bytes:
+    """The key of a file only its owner may read (mode 0600, as the nodes
+    demand of theirs): a file that does not exist, that group or others can
+    read or write, or that does not hold 64 hex digits is a ValueError saying
+    which."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError("no such file (expected 64 hex digits, mode 0600)")
+    mode = stat.S_IMODE(p.stat().st_mode)
+    if mode & 0o077:
+        raise ValueError(f"mode {mode:04o} lets others read it (expected 0600: chmod 600)")
+    try:
+        return read_key_file(p)
+    except ValueError as e:
+        raise ValueError(f"expected 64 hex digits ({e})") from e
 
 
 def enable(mav: Any, key: bytes, link_id: int = 0, timestamp: int | None = None) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import stat
 import sys
 from pathlib import Path
 
@@ -20,16 +19,10 @@ def read_key(path: Path) -> bytes:
     """The signing key (64 hex digits, owner-only like the nodes demand)."""
     from covwire import signing
 
-    if not path.is_file():
-        raise KeyFileError(f"--key {path}: no such file (expected 64 hex digits, mode 0600)")
-    mode = stat.S_IMODE(path.stat().st_mode)
-    if mode & 0o077:
-        raise KeyFileError(f"--key {path}: mode {mode:04o} lets others read it (expected "
-                           "0600: chmod 600)")
     try:
-        return signing.read_key_file(path)
+        return signing.read_private_key_file(path)
     except ValueError as e:
-        raise KeyFileError(f"--key {path}: expected 64 hex digits ({e})") from e
+        raise KeyFileError(f"--key {path}: {e}") from e
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -403,10 +403,9 @@ def run_options(args: argparse.Namespace, name: str, n_robots: int, seed: int,
     gcs_key = None
     if args.gcs_key is not None:
         try:
-            gcs_key = signing.read_key_file(args.gcs_key)
+            gcs_key = signing.read_private_key_file(args.gcs_key)
         except (OSError, ValueError) as e:
-            raise ValueError(f"--gcs-key {args.gcs_key}: {e} (expected a file of 64 hex "
-                             "digits)") from None
+            raise ValueError(f"--gcs-key {args.gcs_key}: {e}") from None
     return RunOptions(seed=seed if args.seed is None else args.seed, steps=steps,
                       udp=parse_endpoints(args.udp), gcs_key=gcs_key,
                       out=args.out or Path("runs") / f"hil-{name}")
