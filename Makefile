@@ -109,9 +109,24 @@ arm: $(BUILD)/cortex-m3/libcovctl.a $(BUILD)/arm7tdmi/libcovctl.a check-float
 	@echo "-- arm7tdmi (-mcpu=arm7tdmi -mthumb)"
 	@$(ARM_SIZE) -t $(BUILD)/arm7tdmi/libcovctl.a | tail -n 1 | sed 's/(TOTALS)/arm7tdmi total/'
 
+# Soft-float helpers of the ARM EABI and libgcc, defined (T, t) or referenced
+# (U) in an object: __aeabi_f* / __aeabi_d* (arithmetic, comparisons,
+# conversions from float), __aeabi_cfcmp* / __aeabi_cdcmp*, the integer to
+# float conversions __aeabi_i2f, __aeabi_ui2d, __aeabi_l2f, __aeabi_ul2d, ...,
+# and libgcc's __addsf3, __extendsfdf2, __fixsfsi, __floatsisf, __powisf2, ...
+# The one pattern every float check uses (check-float, the node rules,
+# `make soft-float-scan OBJ=file` for any object; tested).
+SOFT_FLOAT_RE := ' [TtU] (__aeabi_([fd]|c[fd]|u?[il]2[fd])|__[a-z]+[sdtx]f[23]|__fix|__float|__powi[sd]f)'
+
+.PHONY: soft-float-scan
+soft-float-scan:
+	@test -n "$(OBJ)" || { echo "usage: make soft-float-scan OBJ=file.o" >&2; exit 2; }
+	@bad=$$($(ARM_NM) -A $(OBJ) | grep -E $(SOFT_FLOAT_RE) || true); \
+	if [ -n "$$bad" ]; then echo "soft-float helpers in $(OBJ):"; echo "$$bad"; exit 1; fi
+
 # Fails when any ARM object references a soft-float helper.
 check-float: $(BUILD)/cortex-m3/libcovctl.a $(BUILD)/arm7tdmi/libcovctl.a
-	@bad=$$($(ARM_NM) -A $^ | grep -E ' U (__aeabi_[fd]|__[a-z]+[sd]f[23]|__fix|__float)' || true); \
+	@bad=$$($(ARM_NM) -A $^ | grep -E $(SOFT_FLOAT_RE) || true); \
 	if [ -n "$$bad" ]; then echo "soft-float helpers referenced:"; echo "$$bad"; exit 1; fi; \
 	echo "check-float: no soft-float helper symbols in the ARM builds"
 

@@ -41,7 +41,6 @@ NODE_ALL_SRC = $(COV_CORE_SRC) $(SWARMBOT_SRC) $(SWARMBOT_GEN) $(NODE_MAIN_SRC)
 # --no-floating-point-numbers; the node never calls them, and section GC drops
 # them (the recipes then check that no soft-float helper is left).
 NODE_GC := -ffunction-sections -fdata-sections -Wl,--gc-sections
-SOFT_FLOAT_RE := ' [TtU] (__aeabi_[fd]|__[a-z]+[sd]f[23]|__fix|__float)'
 NODE_HOST_CFLAGS := $(WARN) $(NODE_INC) $(NODE_DEFS) -O2 -g -mgeneral-regs-only $(NODE_GC)
 NODE_SAN_CFLAGS := $(WARN) $(NODE_INC) $(NODE_DEFS) -O1 -g -mgeneral-regs-only $(NODE_GC) \
     -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer

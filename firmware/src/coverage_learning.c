@@ -113,7 +113,7 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
     }
     /* 1 / den = inv 2^-(30 + sh) with inv of >= 31 significant bits */
     sh = int_bit_length((uint64_t)den) > 31 ? (unsigned)(int_bit_length((uint64_t)den) - 31) : 0U;
-    inv = fx_div64((int64_t)1 << 62, cov_shr_round_pos(den, sh), sat);
+    inv = fx_div64((int64_t)1 << 62, (sh > 0U) ? cov_shr_round_pos(den, sh) : den, sat);
     out->nu = (fx_t)fx_mul64_shift(tr, inv, 46U + sh, sat); /* tr / den, Q16 */
     /* consensus gain: zeta, capped so that zeta_i sum_j w_ij <= 1/2 */
     for (k = 0; k < n_nb; k++) {
