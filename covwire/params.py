@@ -20,9 +20,12 @@ multiple of 2^-16 (halves away from zero), which is what the node stores:
 
 from __future__ import annotations
 
+import difflib
 import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import cache
 from pathlib import Path
 
 SPEC_DIR = Path(__file__).resolve().parent.parent / "protocol" / "params"
@@ -85,6 +88,40 @@ class Param:
         return to_raw(self.default, self.kind)
 
 
+class UnknownParameterError(KeyError):
+    """A parameter name that is not in a robot type's spec."""
+
+    def __init__(self, robot: str, name: str, known: Iterable[str]) -> None:
+        close = difflib.get_close_matches(name, list(known), n=1)
+        hint = f"; did you mean {close[0]}?" if close else ""
+        self.robot = robot
+        self.name = name
+        self.message = (f"{name!r} is not a {robot} node parameter "
+                        f"(protocol/params/{robot}.toml){hint}")
+        super().__init__(self.message)
+
+    def __str__(self) -> str:
+        return self.message
+
+
+@dataclass(frozen=True)
+class ParamGroup:
+    """The parameters of one spec entry with ``count``: ``group[k]`` is the
+    k-th name (e.g. ``ENV_X{i}`` -> ``ENV_X3``), checked against the count."""
+
+    robot: str
+    pattern: str
+    names: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, k: int) -> str:
+        if not 0 <= k < len(self.names):
+            raise UnknownParameterError(self.robot, self.pattern.format(i=k), self.names)
+        return self.names[k]
+
+
 @dataclass(frozen=True)
 class Check:
     """A C constant the spec depends on (checked when the tables compile)."""
@@ -110,14 +147,65 @@ class ParamSpec:
     def __len__(self) -> int:
         return len(self.params)
 
+    def __contains__(self, name: object) -> bool:
+        return any(p.name == name for p in self.params)
+
     def __getitem__(self, name: str) -> Param:
         for p in self.params:
             if p.name == name:
                 return p
-        raise KeyError(name)
+        raise UnknownParameterError(self.robot, name, self.names)
 
     def index(self, name: str) -> int:
         return self[name].index
+
+    def require(self, *names: str) -> tuple[str, ...]:
+        """``names`` unchanged, each checked to be a parameter of this spec
+        (UnknownParameterError naming the robot type and the name if not)."""
+        for name in names:
+            self[name]
+        return names
+
+    def name(self, name: str) -> str:
+        """One checked name (``spec.name("COV_GAMMA")``)."""
+        return self.require(name)[0]
+
+    def group(self, pattern: str) -> ParamGroup:
+        """The names of the entry with ``count`` named ``pattern`` (e.g.
+        ``"ENV_X{i}"``), in index order."""
+        names = tuple(p.name for p in self.params if p.group == pattern)
+        if not names or "{i}" not in pattern:
+            groups = sorted({p.group for p in self.params if "{i}" in p.group})
+            raise UnknownParameterError(self.robot, pattern, groups)
+        return ParamGroup(self.robot, pattern, names)
+
+    def is_integral(self, name: str) -> bool:
+        """Whether ``name`` is an integer parameter (else Q16.16)."""
+        return self[name].integral
+
+    @property
+    def integral(self) -> frozenset[str]:
+        """The names of the integer parameters."""
+        return frozenset(p.name for p in self.params if p.integral)
+
+    def in_range(self, name: str, value: float) -> bool:
+        """Whether ``value`` (in the parameter's unit) is one the node takes:
+        an integer for an integer parameter, and inside the range as stored."""
+        p = self[name]
+        try:
+            raw = to_raw(value, p.kind)
+        except ValueError:
+            return False
+        return p.min_raw <= raw <= p.max_raw
+
+    def check_value(self, name: str, value: float) -> None:
+        """ValueError naming the robot type, parameter, value and range if
+        the node would refuse ``value``."""
+        p = self[name]
+        if not self.in_range(name, value):
+            what = "an integer in" if p.integral else "in"
+            raise ValueError(f"{self.robot} parameter {name} = {value!r}: expected {what} "
+                             f"[{p.min:g}, {p.max:g}]{' ' + p.unit if p.unit else ''}")
 
 
 def _num(entry: dict[str, object], key: str, where: str) -> float:
@@ -226,7 +314,20 @@ def load_file(path: Path) -> ParamSpec:
 
 
 def load(robot: str) -> ParamSpec:
-    """The spec of a robot type (one of ROBOTS)."""
+    """The spec of a robot type (one of ROBOTS), read afresh."""
     if robot not in ROBOTS:
         raise ValueError(f"unknown robot type {robot!r} (one of {ROBOTS})")
     return load_file(SPEC_DIR / f"{robot}.toml")
+
+
+@cache
+def spec(robot: str) -> ParamSpec:
+    """The spec of a robot type, read once (what the harness and the console
+    use: ``spec("swarmbot").name("COV_GAMMA")``, ``.group("ENV_X{i}")[k]``,
+    ``.is_integral(name)``)."""
+    return load(robot)
+
+
+def any_robot_has(name: str) -> bool:
+    """Whether ``name`` is a parameter of some robot type."""
+    return any(name in spec(r) for r in ROBOTS)
