@@ -54,7 +54,7 @@ import numpy as np
 import numpy.typing as npt
 from shapely.geometry import Polygon
 
-from covwire import ned
+from covwire import can_db, ned
 from hil.analysis.coverage_figures import cost_figure, metric_figures, trajectories
 from hil.analysis.coverage_loop import SwarmRun, SwarmSetup
 from hil.analysis.coverage_metrics import CoverageMetrics, Truth, compute, summary_block
@@ -87,12 +87,13 @@ from hil.world.world_unicycle import UnicycleWorld
 
 FArray = npt.NDArray[np.float64]
 CONFIG_ROUNDS = 10  # PARAM_SET rounds before a parameter counts as never confirmed
-ID_MOTOR_CMD = 0x100
-ID_MOTOR_ODOM = 0x101
-ID_IR_RB = 0x200
-ID_IR_AHAT_RX = 0x210
-ID_IR_AHAT_TX = 0x220
-ID_LIGHT = 0x300
+# CAN identifiers, from the DBC files (protocol/swarmbot_*.dbc)
+ID_MOTOR_CMD = can_db.frame_id("MOTOR_CMD", "swarmbot_motor")
+ID_MOTOR_ODOM = can_db.frame_id("MOTOR_ODOM", "swarmbot_motor")
+ID_IR_RB = can_db.frame_id("IR_RANGE_BEARING", "swarmbot_ir")
+ID_IR_AHAT_RX = can_db.frame_id("IR_AHAT_RX", "swarmbot_ir")
+ID_IR_AHAT_TX = can_db.frame_id("IR_AHAT_TX", "swarmbot_ir")
+ID_LIGHT = can_db.frame_id("LIGHT_PHI", "swarmbot_light")
 
 
 @dataclass(kw_only=True)

@@ -17,9 +17,9 @@ import can
 from covwire import can_db
 from hil.world.world_quad import AttitudeCommand
 
-ID_FC_ATT_CMD = 0x100
-ID_FC_STATE_ATT = 0x110
-ID_FC_STATE_RATE = 0x111
+ID_FC_ATT_CMD = can_db.frame_id("FC_ATT_CMD", "quadrotor_fc")
+ID_FC_STATE_ATT = can_db.frame_id("FC_STATE_ATT", "quadrotor_fc")
+ID_FC_STATE_RATE = can_db.frame_id("FC_STATE_RATE", "quadrotor_fc")
 BATTERY_V = 11.1  # a 3-cell pack, as the Hummingbird flies
 
 
