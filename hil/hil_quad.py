@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from covwire import ned
+from covwire import ned, params
 from hil.analysis.camera_figures import cost_over_time, fields_of_view
 from hil.analysis.run_record import write_csv, write_summary
 from hil.bindings.camera_core import CameraProblem, quantise_problem
@@ -67,6 +67,7 @@ from hil.lockstep.supervisor import REPO
 from hil.problem.qformat import FX_ONE
 from hil.reference.camera import StepRule, cost_grid, covered_fraction
 from hil.reference.camera_model import Environment
+from hil.scenarios import quad_params
 from hil.scenarios import scenario as scen
 from hil.scenarios import scenario_camera as scam
 from hil.sensors.sensor_vicon import NeighbourRelay, Vicon, ViconFix
@@ -81,12 +82,9 @@ PARAM_TIMEOUT_S = 10.0
 NODE_CAMERA = {"a": 1e-6, "b": 1e-2, "theta_deg": 35.0, "w": 1e-6}
 NODE_DQ = 0.01
 NODE_PITCH = 0.02
-NODE_MAX_POLYS = 1
-NODE_MAX_VERTS = 16
-RULE_PARAMS = {"gain": "CAM_GAIN", "max_step": "CAM_MAX_STEP", "max_yaw_step": "CAM_MAX_YAW",
-               "z_max": "CAM_Z_MAX", "z_min": "CAM_Z_MIN", "adapt_up": "CAM_ADAPT_UP",
-               "adapt_down": "CAM_ADAPT_DN", "gain_min": "CAM_GAIN_MIN",
-               "gain_max": "CAM_GAIN_MAX"}
+NODE_MAX_POLYS = quad_params.MAX_POLYS
+NODE_MAX_VERTS = quad_params.MAX_VERTS
+RULE_PARAMS = quad_params.RULE
 
 
 @dataclass(kw_only=True)
@@ -95,11 +93,6 @@ class QuadRobot(LinkedRobot):
 
     fc: FlightController
     statustext: list[str] = field(default_factory=list)
-
-
-def fxq(v: float) -> float:
-    """v as a Q16.16 parameter holds it."""
-    return round(v * FX_ONE) / FX_ONE
 
 
 class QuadHilRun(Lockstep[QuadRobot]):
@@ -170,19 +163,11 @@ class QuadHilRun(Lockstep[QuadRobot]):
 
     def wanted_params(self) -> list[tuple[str, float]]:
         """The PARAM_SETs that configure a node for the scenario, in order
-        (vertices staged, then the counts commit the environment)."""
-        r = self.sc.rule
-        out = [(name, float(getattr(r, key))) for key, name in RULE_PARAMS.items()]
-        out += [("FC_HOVER", self.sc.hover), ("NODE_PERIOD_MS", float(self.period_ms))]
-        k = 0
-        for p in self.sc.env.polygons:
-            for x, y in p:
-                out += [(f"ENV_X{k}", float(x)), (f"ENV_Y{k}", float(y))]
-                k += 1
-        for j, p in enumerate(self.sc.env.polygons):
-            out.append((f"ENV_NV{j}", float(len(p))))
-        out.append(("ENV_NP", float(len(self.sc.env.polygons))))
-        return out
+        (hil/scenarios/quad_params.py)."""
+        try:
+            return quad_params.wanted(self.sc, self.period_ms)
+        except params.UnknownParameterError as e:
+            raise HilSetupError(f"{self.sc.path}: {e}") from e
 
     def _configure(self, r: QuadRobot) -> None:
         """PARAM_SET every wanted value, then check each echo."""
@@ -220,8 +205,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
                                     "the node is not answering; node output: "
                                     f"{self.sup.output(r.rid).strip()[-300:]!r})")
             got = echoes[name]
-            exp = fxq(v) if not name.startswith("NODE_") and not name.startswith("ENV_N") \
-                else v
+            exp = quad_params.echoed(name, v)
             if abs(got - exp) > 1e-6 * max(1.0, abs(exp)) + 1.0 / FX_ONE:
                 why = "; ".join(r.statustext[-3:]) or "no STATUSTEXT"
                 raise HilSetupError(f"robot {r.rid}: the node refused parameter {name} = {v} "
@@ -233,14 +217,8 @@ class QuadHilRun(Lockstep[QuadRobot]):
         """The problem as the node reports it (environment and step rule by
         PARAM_VALUE; camera, phi and discretisation compiled in)."""
         p = r.params
-        n_polys = int(p["ENV_NP"])
-        polys: list[list[list[float]]] = []
-        k = 0
-        for j in range(n_polys):
-            nv = int(p[f"ENV_NV{j}"])
-            polys.append([[p[f"ENV_X{k + i}"], p[f"ENV_Y{k + i}"]] for i in range(nv)])
-            k += nv
-        rule = StepRule(**{key: p[name] for key, name in RULE_PARAMS.items()})
+        polys = quad_params.polygons(p)
+        rule = StepRule(**quad_params.rule_values(p))
         return quantise_problem(Environment(polys), self.sc.camera, self.sc.phi, self.sc.disc,
                                 rule)
 

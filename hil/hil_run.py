@@ -82,7 +82,7 @@ from hil.scenarios import scenario as scen
 from hil.sensors.sensor_camera import OverheadCamera
 from hil.sensors.sensor_ir import IrRing
 from hil.sensors.sensor_light import LightSensor, TrueField
-from hil.shadow.shadow import SHADOW_PARAM_PREFIXES, ShadowCheck, params_from_node
+from hil.shadow.shadow import SHADOW_PARAMS, ShadowCheck, params_from_node
 from hil.world.world_unicycle import UnicycleWorld
 
 FArray = npt.NDArray[np.float64]
@@ -273,7 +273,7 @@ class HilRun(Lockstep[Robot]):
                              f"configuration marker {marker}")
 
     def _received(self, r: Robot, name: str, m: Any) -> None:
-        if name == "PARAM_VALUE" and m.param_id.startswith(SHADOW_PARAM_PREFIXES):
+        if name == "PARAM_VALUE" and m.param_id in SHADOW_PARAMS:
             r.pversion += 1
 
     def _configured(self) -> None:
@@ -477,7 +477,7 @@ class HilRun(Lockstep[Robot]):
             if other.alive and other.params:
                 match = match and all(other.params.get(k) == v for k, v in self.want.items())
         self.node_params_match = match if self.node_params_match is not False else False
-        self.period_ms = int(r.params.get("NODE_PERIOD_MS", self.cfg.node_period_ms))
+        self.period_ms = int(r.params.get(node_params.NODE_PERIOD_MS, self.cfg.node_period_ms))
 
     # ------------------------------------------------------------ run
     def run(self) -> HilResult:

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from covwire import can_db, can_stream, mavlink_dialect, ned
+from covwire import can_db, can_stream, mavlink_dialect, ned, params
 from hil.links.link_can import EmulatedCanBus
 from hil.links.link_serial import PtyLink
 from hil.lockstep.supervisor import NODE_BINARY, Supervisor
@@ -51,7 +51,8 @@ from hil.scenarios import scenario as scen
 from tools.bench_common import REPO
 
 ID_MOTOR_CMD = can_db.frame_id("MOTOR_CMD", "swarmbot_motor")
-MOTOR_MS = 100  # the node's default motor-task period (NODE_MOTOR_MS)
+# the node's default motor-task period, from its parameter spec
+MOTOR_MS = int(params.spec("swarmbot")["NODE_MOTOR_MS"].default)
 
 
 # ---------------------------------------------------------------- machine

@@ -1,6 +1,7 @@
-"""The SwarmBot node's parameters (the table in firmware/node/swarmbot.c) as a
-scenario sets them: names, the values wanted, and whether a PARAM_VALUE echo
-confirms one.
+"""The SwarmBot node's parameters as a scenario sets them: names, the values
+wanted, and whether a PARAM_VALUE echo confirms one.  Names and kinds come
+from the parameter contract (protocol/params/swarmbot.toml, read by
+covwire.params): a name missing from it fails when this module is imported.
 
 Q16.16 quantities travel as REAL32 (every Q16.16 value of these ranges is
 exact in REAL32); counts, flags and periods as integral REAL32.  Array slots
@@ -11,14 +12,29 @@ from __future__ import annotations
 
 import numpy as np
 
+from covwire import params
 from hil.problem.coverage_params import CoverageParams
 from hil.problem.qformat import FX_ONE
 from hil.scenarios.scenario import HilConfig
 
+SPEC = params.spec("swarmbot")
 # Integral parameters (the rest are Q16.16).
-INTEGRAL = frozenset({"COV_WEIGHTING", "COV_FORGET", "COV_INTEGRATION", "ENV_N", "BAS_M",
-                      "NODE_PERIOD_MS", "NODE_MOTOR_MS", "NODE_POSE_TO_MS", "NODE_PHI_TO_MS",
-                      "NODE_NB_TO_MS", "NODE_TELEM"})
+INTEGRAL = SPEC.integral
+ENV_X, ENV_Y = SPEC.group("ENV_X{i}"), SPEC.group("ENV_Y{i}")
+BAS_X, BAS_Y, BAS_S = SPEC.group("BAS_X{i}"), SPEC.group("BAS_Y{i}"), SPEC.group("BAS_S{i}")
+# CoverageParams field -> parameter, in the order they are set
+COVERAGE = dict(zip(("gamma", "zeta", "a_min", "pitch"),
+                    SPEC.require("COV_GAMMA", "COV_ZETA", "COV_AMIN", "COV_PITCH"), strict=True))
+# HilConfig field -> controller / node parameter, in the order they are set
+CONFIG = dict(zip(
+    ("ctl_kv", "ctl_kw", "ctl_vmax", "ctl_wmax", "ctl_deadzone", "ctl_base", "node_period_ms",
+     "node_motor_ms", "node_pose_to_ms", "node_phi_to_ms", "node_nb_to_ms", "node_telem"),
+    SPEC.require("CTL_KV", "CTL_KW", "CTL_VMAX", "CTL_WMAX", "CTL_DEADZONE", "CTL_BASE",
+                 "NODE_PERIOD_MS", "NODE_MOTOR_MS", "NODE_POSE_TO_MS", "NODE_PHI_TO_MS",
+                 "NODE_NB_TO_MS", "NODE_TELEM"), strict=True))
+NODE_PERIOD_MS = CONFIG["node_period_ms"]
+COV_WEIGHTING, COV_FORGET, COV_INTEGRATION, ENV_N, BAS_M = SPEC.require(
+    "COV_WEIGHTING", "COV_FORGET", "COV_INTEGRATION", "ENV_N", "BAS_M")
 
 
 def _q(v: float) -> float:
@@ -30,33 +46,29 @@ def environment_params(env: np.ndarray) -> dict[str, float]:
     """ENV_X*, ENV_Y* of the vertices, then ENV_N."""
     out: dict[str, float] = {}
     for k, (x, y) in enumerate(np.asarray(env, dtype=np.float64)):
-        out[f"ENV_X{k}"] = _q(x)
-        out[f"ENV_Y{k}"] = _q(y)
-    out["ENV_N"] = float(len(env))
+        out[ENV_X[k]] = _q(x)
+        out[ENV_Y[k]] = _q(y)
+    out[ENV_N] = float(len(env))
     return out
+
+
+def _value(name: str, v: float) -> float:
+    return float(int(v)) if name in INTEGRAL else _q(v)
 
 
 def wanted(p: CoverageParams, cfg: HilConfig) -> dict[str, float]:
     """Every parameter the scenario sets, by name, as the node should echo it."""
-    out: dict[str, float] = {
-        "COV_GAMMA": _q(p.gamma), "COV_ZETA": _q(p.zeta), "COV_AMIN": _q(p.a_min),
-        "COV_PITCH": _q(p.pitch), "COV_WEIGHTING": float(int(p.weighting)),
-        "COV_FORGET": float(p.forget_shift), "COV_INTEGRATION": float(int(p.integration)),
-    }
+    out = {name: _q(getattr(p, key)) for key, name in COVERAGE.items()}
+    out[COV_WEIGHTING] = float(int(p.weighting))
+    out[COV_FORGET] = float(p.forget_shift)
+    out[COV_INTEGRATION] = float(int(p.integration))
     out.update(environment_params(p.env))
     for k in range(p.m):
-        out[f"BAS_X{k}"] = _q(p.mu[k, 0])
-        out[f"BAS_Y{k}"] = _q(p.mu[k, 1])
-        out[f"BAS_S{k}"] = _q(p.sigma[k])
-    out["BAS_M"] = float(p.m)
-    out.update({
-        "CTL_KV": _q(cfg.ctl_kv), "CTL_KW": _q(cfg.ctl_kw), "CTL_VMAX": _q(cfg.ctl_vmax),
-        "CTL_WMAX": _q(cfg.ctl_wmax), "CTL_DEADZONE": _q(cfg.ctl_deadzone),
-        "CTL_BASE": _q(cfg.ctl_base), "NODE_PERIOD_MS": float(cfg.node_period_ms),
-        "NODE_MOTOR_MS": float(cfg.node_motor_ms), "NODE_POSE_TO_MS": float(cfg.node_pose_to_ms),
-        "NODE_PHI_TO_MS": float(cfg.node_phi_to_ms), "NODE_NB_TO_MS": float(cfg.node_nb_to_ms),
-        "NODE_TELEM": float(cfg.node_telem),
-    })
+        out[BAS_X[k]] = _q(p.mu[k, 0])
+        out[BAS_Y[k]] = _q(p.mu[k, 1])
+        out[BAS_S[k]] = _q(p.sigma[k])
+    out[BAS_M] = float(p.m)
+    out.update({name: _value(name, getattr(cfg, key)) for key, name in CONFIG.items()})
     return out
 
 

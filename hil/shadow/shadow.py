@@ -33,6 +33,7 @@ import numpy.typing as npt
 from hil.problem.coverage_params import EDGE_EPS_M, CoverageParams, Integration, Weighting
 from hil.problem.qformat import FX_ONE
 from hil.reference import coverage as ref
+from hil.scenarios import node_params as npar
 
 FArray = npt.NDArray[np.float64]
 
@@ -52,23 +53,25 @@ def _fx(v: float) -> float:
 def params_from_node(values: dict[str, float]) -> CoverageParams:
     """The coverage parameters in force on a node, from its PARAM_VALUEs
     (REAL32 holds every Q16.16 value of these ranges exactly)."""
-    n_env = int(values["ENV_N"])
-    m = int(values["BAS_M"])
-    env = np.array([[_fx(values[f"ENV_X{k}"]), _fx(values[f"ENV_Y{k}"])] for k in range(n_env)])
-    mu = np.array([[_fx(values[f"BAS_X{k}"]), _fx(values[f"BAS_Y{k}"])] for k in range(m)])
-    sigma = np.array([_fx(values[f"BAS_S{k}"]) for k in range(m)])
+    n_env = int(values[npar.ENV_N])
+    m = int(values[npar.BAS_M])
+    env = np.array([[_fx(values[npar.ENV_X[k]]), _fx(values[npar.ENV_Y[k]])]
+                    for k in range(n_env)])
+    mu = np.array([[_fx(values[npar.BAS_X[k]]), _fx(values[npar.BAS_Y[k]])] for k in range(m)])
+    sigma = np.array([_fx(values[npar.BAS_S[k]]) for k in range(m)])
     return CoverageParams(
-        env=env, mu=mu, sigma=sigma, gamma=_fx(values["COV_GAMMA"]),
-        zeta=_fx(values["COV_ZETA"]), a_min=_fx(values["COV_AMIN"]),
-        pitch=_fx(values["COV_PITCH"]),
-        weighting=Weighting(int(values["COV_WEIGHTING"])),
-        forget_shift=int(values["COV_FORGET"]),
-        integration=Integration(int(values["COV_INTEGRATION"])),
+        env=env, mu=mu, sigma=sigma, gamma=_fx(values[npar.COVERAGE["gamma"]]),
+        zeta=_fx(values[npar.COVERAGE["zeta"]]), a_min=_fx(values[npar.COVERAGE["a_min"]]),
+        pitch=_fx(values[npar.COVERAGE["pitch"]]),
+        weighting=Weighting(int(values[npar.COV_WEIGHTING])),
+        forget_shift=int(values[npar.COV_FORGET]),
+        integration=Integration(int(values[npar.COV_INTEGRATION])),
     )
 
 
 #: PARAM_VALUE names whose change changes what the shadow check computes
 SHADOW_PARAM_PREFIXES = ("COV_", "ENV_", "BAS_")
+SHADOW_PARAMS = frozenset(n for n in npar.SPEC.names if n.startswith(SHADOW_PARAM_PREFIXES))
 
 
 def same_params(p: CoverageParams, q: CoverageParams) -> bool:

@@ -293,10 +293,11 @@ def test_same_seed_same_run(tmp_path: Path) -> None:
 def test_node_that_refuses_its_environment_stops_the_run(tmp_path: Path,
                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     """Two polygons are more than the node holds: the harness refuses before
-    starting a node; with that check lifted the node does not answer for the
-    second polygon's ENV_NV1 (a parameter it does not have) and the run
-    stops naming the parameter.  (The node's refusal of a polygon that is not simple, with
-    its STATUSTEXT, is tests/node/test_quad_env_land.py's.)"""
+    starting a node; with that check lifted the harness still refuses, before
+    anything goes on the wire, to set the second polygon's ENV_NV1 (not in
+    the node's parameter spec) and names the parameter.  (The node's refusal
+    of a polygon that is not simple, with its STATUSTEXT, is
+    tests/node/test_quad_env_land.py's.)"""
     import hil.hil_quad
 
     sc = scam.load("quad3-failures")
@@ -305,8 +306,7 @@ def test_node_that_refuses_its_environment_stops_the_run(tmp_path: Path,
     with pytest.raises(HilSetupError, match=r"environment\.polygons"):
         run(two, tmp_path / "two", 2)
     monkeypatch.setattr(hil.hil_quad, "NODE_MAX_POLYS", 2)
-    monkeypatch.setattr(hil.hil_quad, "PARAM_TIMEOUT_S", 1.0)
-    with pytest.raises(HilSetupError, match=r"robot 1: no PARAM_VALUE echo of ENV_NV1"):
+    with pytest.raises(HilSetupError, match=r"'ENV_NV1' is not a quad node parameter"):
         run(two, tmp_path / "two-node", 2)
 
 
