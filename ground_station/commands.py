@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from covwire import params
 from ground_station.model import HARNESS_SYSID
 
 MAV_CMD_NAV_LAND = 21
@@ -88,6 +89,16 @@ def _floats(words: Sequence[str], what: str) -> list[float]:
     return out
 
 
+def _node_param(name: str) -> str:
+    """``name`` if some robot type has that parameter (protocol/params/*.toml),
+    else a CommandError saying so (with the nearest name of each type)."""
+    if params.any_robot_has(name):
+        return name
+    why = "; ".join(str(params.UnknownParameterError(r, name, params.spec(r).names))
+                    for r in params.ROBOTS)
+    raise CommandError(f"set: {why}")
+
+
 def plan(text: str, mod: Any, known: Sequence[int]) -> Planned:
     """The messages a typed command sends (``mod``: the dialect module)."""
     words = text.replace(";", " ").split()
@@ -123,8 +134,9 @@ def plan(text: str, mod: Any, known: Sequence[int]) -> Planned:
         if len(args) != 3:
             raise CommandError("set: expected set N|all NAME VALUE")
         (value,) = _floats(args[2:], "set VALUE")
+        name = _node_param(args[1].upper())
         for t in _targets(args[0], known):
-            pset(t, args[1].upper(), value, f"set robot {t} {args[1].upper()} = {value:g}")
+            pset(t, name, value, f"set robot {t} {name} = {value:g}")
     elif verb == "params":
         if len(args) != 1:
             raise CommandError("params: expected params N|all")

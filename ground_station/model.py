@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 from shapely.geometry import Polygon
 
-from covwire import ned
+from covwire import ned, params
 from ground_station import geometry
 
 FArray = npt.NDArray[np.float64]
@@ -35,6 +35,26 @@ COST_GRID = 96
 LINK_FIELDS = ("radio_rx", "radio_bad_crc", "radio_bad_field", "radio_unsigned",
                "radio_bad_sig", "radio_replay", "radio_ignored", "can_rx", "can_bad_frame",
                "can_bad_field", "can_unknown", "tx_dropped", "storage_errors")
+
+
+# The node parameters the console draws from, by the parameter contract
+# (protocol/params/<robot>.toml): a SwarmBot's environment (ENV_N vertices)
+# and basis, a quad-rotor's environment (ENV_NP polygons of ENV_NV<j>).
+_SB, _QD = params.spec("swarmbot"), params.spec("quad")
+SB_ENV_N, SB_BAS_M = _SB.require("ENV_N", "BAS_M")
+SB_ENV_X, SB_ENV_Y = _SB.group("ENV_X{i}"), _SB.group("ENV_Y{i}")
+SB_BAS = {"X": _SB.group("BAS_X{i}"), "Y": _SB.group("BAS_Y{i}"), "S": _SB.group("BAS_S{i}")}
+QD_ENV_NP = _QD.name("ENV_NP")
+QD_ENV_NV, QD_ENV_X, QD_ENV_Y = _QD.group("ENV_NV{i}"), _QD.group("ENV_X{i}"), \
+    _QD.group("ENV_Y{i}")
+#: PARAM_VALUE names whose change redraws the environment or the basis
+GEOMETRY_PARAMS = frozenset(n for spec in (_SB, _QD) for n in spec.names
+                            if n.startswith(("ENV_", "BAS_")))
+
+
+def _all_in(p: dict[str, float], n: int, *groups: params.ParamGroup) -> bool:
+    """Whether the first ``n`` names of every group have values in ``p``."""
+    return all(n <= len(g) and all(g[k] in p for k in range(n)) for g in groups)
 
 
 class RunDirError(ValueError):
@@ -235,21 +255,21 @@ class SwarmModel:
 
     def _env_from_params(self, r: RobotState) -> None:
         p = r.params
-        if "ENV_NP" in p and not self.env_source.endswith("json"):
+        if QD_ENV_NP in p and not self.env_source.endswith("json"):
             self._quad_env(r)
             return
-        n = int(p.get("ENV_N", 0))
-        if n >= 3 and all(f"ENV_X{k}" in p and f"ENV_Y{k}" in p for k in range(n)):
-            env = Polygon([(p[f"ENV_X{k}"], p[f"ENV_Y{k}"]) for k in range(n)])
+        n = int(p.get(SB_ENV_N, 0))
+        if n >= 3 and _all_in(p, n, SB_ENV_X, SB_ENV_Y):
+            env = Polygon([(p[SB_ENV_X[k]], p[SB_ENV_Y[k]]) for k in range(n)])
             if env.is_valid and env.area > 0 and not self.env_source.endswith("json") \
                     and (self.env is None or not env.equals(self.env)):
                 self.env, self.env_source = env, f"robot {r.rid} ENV_* parameters"
                 self._grid = None
                 self.geo_version += 1
-        m = int(p.get("BAS_M", 0))
-        if m and all(f"BAS_{c}{k}" in p for c in "XYS" for k in range(m)):
-            self.basis_mu = np.array([[p[f"BAS_X{k}"], p[f"BAS_Y{k}"]] for k in range(m)])
-            self.basis_sigma = np.array([p[f"BAS_S{k}"] for k in range(m)])
+        m = int(p.get(SB_BAS_M, 0))
+        if m and _all_in(p, m, *SB_BAS.values()):
+            self.basis_mu = np.array([[p[SB_BAS["X"][k]], p[SB_BAS["Y"][k]]] for k in range(m)])
+            self.basis_sigma = np.array([p[SB_BAS["S"][k]] for k in range(m)])
 
     def step_seen(self, step: int) -> None:
         """A robot reports control step ``step``: the first report of a new
@@ -272,13 +292,13 @@ class SwarmModel:
         vertices each, the vertices in ENV_X<k>, ENV_Y<k> one after another;
         drawn as the first (outer) polygon."""
         p = r.params
-        n_poly = int(p["ENV_NP"])
-        counts = [int(p.get(f"ENV_NV{j}", 0)) for j in range(n_poly)]
+        n_poly = int(p[QD_ENV_NP])
+        counts = [int(p.get(QD_ENV_NV[j], 0)) if j < len(QD_ENV_NV) else 0
+                  for j in range(n_poly)]
         total = sum(counts)
-        if n_poly < 1 or counts[0] < 3 or not all(
-                f"ENV_X{k}" in p and f"ENV_Y{k}" in p for k in range(total)):
+        if n_poly < 1 or counts[0] < 3 or not _all_in(p, total, QD_ENV_X, QD_ENV_Y):
             return
-        env = Polygon([(p[f"ENV_X{k}"], p[f"ENV_Y{k}"]) for k in range(counts[0])])
+        env = Polygon([(p[QD_ENV_X[k]], p[QD_ENV_Y[k]]) for k in range(counts[0])])
         if env.is_valid and env.area > 0 and (self.env is None or not env.equals(self.env)):
             self.env, self.env_source = env, f"robot {r.rid} ENV_* parameters"
             self._grid = None
@@ -419,7 +439,7 @@ def _cam_step(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
 def _param_value(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
     pid = _pid(msg.param_id)
     r.params[pid] = float(msg.param_value)
-    if pid.startswith(("ENV_", "BAS_")):
+    if pid in GEOMETRY_PARAMS:
         m._env_from_params(r)
     for fn in list(m.ack_listeners):
         fn(r.rid, msg)

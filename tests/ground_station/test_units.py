@@ -232,6 +232,10 @@ def test_plan_messages() -> None:
     names = [k[1] for _, k, _, _ in p.sends]
     assert names == ["param:HIL_A_N", "param:HIL_A0", "param:HIL_A1", "param:HIL_A2",
                      "cmd31011"]
+    with pytest.raises(CommandError, match=r"set: 'COV_GAMA' is not a swarmbot node parameter"
+                                           r".*did you mean COV_GAMMA\?.*not a quad node"):
+        plan("set 3 cov_gama 0.5", MOD, [])
+    assert plan("set 3 CAM_GAIN 0.3", MOD, []).sends  # a quad-rotor's
     for bad, says in (("arm", "expected arm"), ("arm 0", "robot id"), ("set 1 X y", "number"),
                       ("env 1,1 2,2", "3..16"), ("dance 2", "unknown command"),
                       ("arm all", "no robot")):
