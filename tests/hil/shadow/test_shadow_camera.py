@@ -1,0 +1,116 @@
+"""The quad-rotor shadow check (hil/shadow/shadow_camera.py) on steps made
+from the float reference: a step recomputed from the inputs it reports
+passes; a step whose gradient or waypoint is off fails; a failed step
+(rc != 0) is counted apart, not compared."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hil.bindings.camera_core import CameraProblem, quantise_problem
+from hil.problem.qformat import FX_ONE
+from hil.reference.camera import Discretisation, StepRule, gradient
+from hil.reference.camera_model import Environment, Importance
+from hil.reference.camera_scenarios import QUAD3_POLYGON, thesis_camera
+from hil.shadow.shadow_camera import WAYPOINT_TOL_M, CameraShadow
+
+Q32 = float(1 << 32)
+OWN = (-0.4, -0.65, 0.9, 0.3)
+NBS = {1: (-0.9, -0.75, 0.8), 3: (0.1, -0.55, 1.1)}
+
+
+@dataclass
+class CamStep:
+    """The fields of COVCTL_CAM_STEP the shadow check reads."""
+
+    step: int
+    pose: list[int]
+    waypoint: list[int]
+    grad: list[int]
+    n_nb: int
+    nb_id: list[int]
+    nb_x: list[int]
+    nb_y: list[int]
+    nb_z: list[int]
+    gain_used: int
+    rc: int = 0
+
+
+@pytest.fixture(scope="module")
+def problem() -> CameraProblem:
+    env = Environment([list(map(list, QUAD3_POLYGON))])
+    return quantise_problem(env, thesis_camera(), Importance(constant=1.0), Discretisation(),
+                            StepRule())
+
+
+def _fx(v: float) -> int:
+    return round(v * FX_ONE)
+
+
+def reference_step(p: CameraProblem, gain: float = 0.2) -> CamStep:
+    """A step as a node that agrees with the reference reports it: inputs in
+    Q16.16, the gradient in Q32, the waypoint of the step rule."""
+    own_q = [_fx(v) for v in OWN]
+    nb_q = {k: [_fx(v) for v in xyz] for k, xyz in NBS.items()}
+    own = np.array(own_q[:3], dtype=np.float64) / FX_ONE
+    others = np.array(list(nb_q.values()), dtype=np.float64) / FX_ONE
+    gain_q = _fx(gain)
+    g = gradient(own, others, p.env, p.camera, p.phi, p.disc)
+    wp = p.rule.step(own, g, gain=gain_q / FX_ONE)
+    return CamStep(step=1, pose=own_q, waypoint=[_fx(v) for v in [*wp[:3], OWN[3]]],
+                   grad=[round(v * Q32) for v in g[:3]], n_nb=len(NBS), nb_id=list(NBS),
+                   nb_x=[v[0] for v in nb_q.values()], nb_y=[v[1] for v in nb_q.values()],
+                   nb_z=[v[2] for v in nb_q.values()], gain_used=gain_q)
+
+
+def _shadow(p: CameraProblem, st: Any) -> CameraShadow:
+    sh = CameraShadow(problem=p)
+    sh.feed(2, st, 1.0)
+    return sh
+
+
+def test_recomputed_step_passes(problem: CameraProblem) -> None:
+    st = reference_step(problem)
+    assert np.linalg.norm(st.grad) > 0  # a step that moves
+    sh = _shadow(problem, st)
+    (d,) = sh.deviations
+    assert d.passed and sh.passed and sh.failures == 0
+    assert d.cosine_deficit < 1e-9 and d.magnitude_rel < 1e-6 and d.waypoint_m < 1e-4
+    assert sh.records[0].nb_ids == (1, 3) and sh.summary()["steps_compared"] == 1
+
+
+def test_perturbed_waypoint_fails(problem: CameraProblem) -> None:
+    st = reference_step(problem)
+    off = _fx(2 * WAYPOINT_TOL_M)
+    sh = _shadow(problem, replace(st, waypoint=[st.waypoint[0] + off, *st.waypoint[1:]]))
+    (d,) = sh.deviations
+    assert not d.passed and not sh.passed and sh.failures == 1
+    assert d.waypoint_m == pytest.approx(2 * WAYPOINT_TOL_M, rel=0.05)
+
+
+def test_perturbed_gradient_fails(problem: CameraProblem) -> None:
+    st = reference_step(problem)
+    gx, gy, gz = st.grad
+    rotated = _shadow(problem, replace(st, grad=[-gy, gx, gz]))  # 90 degrees about z
+    assert not rotated.deviations[0].passed and rotated.deviations[0].cosine_deficit > 0.01
+    longer = _shadow(problem, replace(st, grad=[round(1.05 * v) for v in st.grad]))
+    assert longer.deviations[0].magnitude_rel == pytest.approx(0.05, rel=1e-3)
+    assert not longer.deviations[0].passed
+
+
+def test_perturbed_input_fails(problem: CameraProblem) -> None:
+    """The node's reported gradient and waypoint, but a neighbour it says it
+    used elsewhere: the reference on those inputs disagrees."""
+    st = reference_step(problem)
+    sh = _shadow(problem, replace(st, nb_x=[st.nb_x[0] + _fx(0.3), st.nb_x[1]]))
+    assert not sh.deviations[0].passed
+
+
+def test_failed_step_is_not_compared(problem: CameraProblem) -> None:
+    sh = _shadow(problem, replace(reference_step(problem), rc=3))
+    assert sh.skipped_rc == 1 and not sh.deviations and not sh.passed
+    assert sh.summary()["failed_steps_rc"] == 1
