@@ -1,6 +1,7 @@
 """The SwarmBot node process in lockstep over a pty and a CAN socket, fed
 poses, phi and IR neighbours, checked step by step against the float
-reference on exactly the inputs its telemetry says it used."""
+reference on exactly the inputs its telemetry says it used; its wheel
+commands (MOTOR_CMD) drive it toward the step's waypoint."""
 
 from __future__ import annotations
 
@@ -10,28 +11,39 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hil.problem.coverage_params import CoverageParams, Weighting, grid_basis, square
+from covwire import can_db
+from covwire import params as cw_params
+from hil.problem.coverage_params import CoverageParams
 from hil.problem.qformat import FX_ONE
 from hil.reference import coverage as ref
+from hil.shadow.shadow import params_from_node
 from tests.node.harness import Node
 
+MOTOR_CMD = can_db.frame_id("MOTOR_CMD", "swarmbot_motor")
+# below the distances to the waypoints of these steps (~4 cm; the default
+# 5 cm dead zone would hold the wheels still)
+DEADZONE = 0.01
 A_TRUE = np.array([1.0, 1.0, 200.0, 1.0, 1.0, 1.0, 200.0, 1.0, 1.0])
 NEIGHBOURS = {2: (0.45, 0.3), 3: (0.5, 2.2), 4: (0.6, -1.0), 5: (0.9, -2.7), 6: (0.3, 3.0)}
 
 
 def params() -> CoverageParams:
-    """The node's defaults (sb_default_settings: Sec. 5.3.1)."""
-    mu, sigma = grid_basis(2.44, 3, 0.37)
-    return CoverageParams(env=square(2.44), mu=mu, sigma=sigma, gamma=0.05, zeta=0.1,
-                          a_min=1.0, pitch=0.02, weighting=Weighting.BINARY,
-                          forget_shift=12).quantised()
+    """The node's defaults, from its parameter spec (protocol/params/swarmbot.toml)
+    as the node reports them."""
+    spec = cw_params.spec("swarmbot")
+    return params_from_node({p.name: cw_params.from_raw(p.default_raw, p.kind)
+                             for p in spec.params})
 
 
 def run(steps: int) -> list[dict[str, Any]]:
     p = params()
     out: list[dict[str, Any]] = []
-    with Node(1) as node:
+    with Node(1, insecure=True) as node:
         node.wait_for("STATUSTEXT")
+        node.send(node.mod.MAVLink_param_set_message(1, 1, b"CTL_DEADZONE", DEADZONE, 9))
+        echo = node.wait_for("PARAM_VALUE").of("PARAM_VALUE")[-1]
+        assert echo.param_id == "CTL_DEADZONE"
+        assert echo.param_value == pytest.approx(DEADZONE, abs=1e-5)
         x, y, h = 0.8, 1.1, 0.3
         for s in range(steps):
             t_ms = 500 * s
@@ -46,7 +58,8 @@ def run(steps: int) -> list[dict[str, Any]]:
             assert len(st) == 1, [m.get_type() for m in tick.msgs]
             nbs = tick.of("COVCTL_STEP_NB")
             ahs = {m.id: m for m in tick.of("COVCTL_NB_AHAT")}
-            cmd = [f for f in tick.frames if f.arbitration_id == 0x100]
+            cmd = [can_db.decode(node.db, MOTOR_CMD, bytes(f.data))
+                   for f in tick.frames if f.arbitration_id == MOTOR_CMD]
             out.append({"step": st[0], "nb": nbs, "ahat": ahs, "own": tick.of("COVCTL_AHAT"),
                         "motor": cmd, "raw": b"".join(m.get_msgbuf() for m in tick.msgs)})
             # the robot moves a little toward its waypoint (as the world would)
@@ -80,8 +93,19 @@ def test_lockstep_steps_match_reference() -> None:
         assert np.allclose(own, r.a_hat, rtol=1e-3, atol=1e-3), (k, own, r.a_hat)
         assert st.cell_area / 2.0**32 == pytest.approx(r.area, rel=1e-3)
         rs.a_hat = own.copy()  # continue from the firmware's state, as the shadow check does
-        # wheel command: enabled, and turning toward the waypoint
+        # wheel command: enabled, and turning toward the waypoint (counter-
+        # clockwise, right wheel faster, when the waypoint is to the left)
         assert rec["motor"], "no MOTOR_CMD in the tick"
+        cmd = rec["motor"][-1]
+        assert cmd["enable"] == 1
+        to_wp = wp - pos
+        assert float(np.hypot(*to_wp)) > DEADZONE
+        err = math.remainder(math.atan2(to_wp[1], to_wp[0]) - st.heading / FX_ONE, math.tau)
+        turn = cmd["right_speed"] - cmd["left_speed"]
+        assert abs(err) > 0.1 and turn != 0 and math.copysign(1, turn) == math.copysign(1, err), (
+            k, err, cmd)
+        if abs(err) < math.pi / 2:  # ahead: forward as well
+            assert cmd["left_speed"] + cmd["right_speed"] > 0, (k, err, cmd)
 
 
 def test_lockstep_is_deterministic() -> None:
