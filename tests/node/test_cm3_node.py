@@ -44,6 +44,8 @@ from tests.firmware.build_helpers import REPO, describe, make, require_tool
 from tests.node.harness import Node
 from tests.node.test_swarmbot_lockstep import A_TRUE, NEIGHBOURS, params
 
+MOTOR_CMD = can_db.frame_id("MOTOR_CMD", "swarmbot_motor")
+IR_AHAT_TX = can_db.frame_id("IR_AHAT_TX", "swarmbot_ir")
 ELF = REPO / "build" / "node" / "cortex-m3" / "swarmbot.elf"
 NVRAM_ADDR = 0x20100000
 NVRAM_SIZE = 1024
@@ -268,10 +270,10 @@ def test_lockstep_steps_match_reference(elf: Path) -> None:
             assert np.allclose(own, r_out.a_hat, rtol=1e-3, atol=1e-3), (s, own, r_out.a_hat)
             assert st.cell_area / 2.0**32 == pytest.approx(r_out.area, rel=1e-3)
             rs.a_hat = own.copy()
-            cmds = [f for f in tick.frames if f.arbitration_id == 0x100]
+            cmds = [f for f in tick.frames if f.arbitration_id == MOTOR_CMD]
             assert cmds, "no MOTOR_CMD on the CAN UART"
-            assert can_db.decode(node.db, 0x100, cmds[-1].data)["enable"] == 1
-            ahat_tx = [f for f in tick.frames if f.arbitration_id == 0x220]
+            assert can_db.decode(node.db, MOTOR_CMD, cmds[-1].data)["enable"] == 1
+            ahat_tx = [f for f in tick.frames if f.arbitration_id == IR_AHAT_TX]
             assert len(ahat_tx) == 9
             sys_t = tick.of("SYSTEM_TIME")
             assert sys_t[-1].time_boot_ms == t_ms and tick.msgs[-1].get_type() == "SYSTEM_TIME"

@@ -30,7 +30,7 @@ from hil.reference.camera_model import Environment, Importance
 from hil.reference.camera_scenarios import QUAD3_POLYGON, QUAD10_POLYGON, thesis_camera
 from hil.world.world_quad import AttitudeCommand, QuadWorld
 from tests.node.harness import Node
-from tests.node.test_quad_node import SYSID, QuadNode, fxq
+from tests.node.test_quad_node import FC_STATE_ATT, SYSID, QuadNode, fxq
 
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_COMPONENT_ARM_DISARM = 400
@@ -162,7 +162,7 @@ class Flight:
                     self.world.command(0, cmd)
                     self.arm.append(int(cmd.armed))
                     for m in self.fc.state(cmd, float(self.world.yaw[0])):
-                        self.node.can("FC_STATE_ATT" if m.arbitration_id == 0x110
+                        self.node.can("FC_STATE_ATT" if m.arbitration_id == FC_STATE_ATT
                                       else "FC_STATE_RATE",
                                       **self.fc.db.decode_message(m.arbitration_id, m.data))
             self.world.step(0.01, t_s)

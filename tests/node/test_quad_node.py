@@ -30,7 +30,8 @@ from tests.firmware.build_helpers import REPO, describe, make, require_tool
 from tests.node.harness import Node
 
 QUAD_SAN = REPO / "build" / "node" / "host-san" / "quad"
-FC_ATT_CMD = 0x100
+FC_ATT_CMD = can_db.frame_id("FC_ATT_CMD", "quadrotor_fc")
+FC_STATE_ATT = can_db.frame_id("FC_STATE_ATT", "quadrotor_fc")
 SYSID = 2
 NEIGHBOURS = {1: (-0.9, -0.75, 0.5), 3: (0.1, -0.55, 0.5)}
 START = (-0.4, -0.65, 0.5)
@@ -144,12 +145,13 @@ def inject_bad(node: QuadNode) -> None:
         time_usec=0, x=0, y=0, z=FX_ONE, psi=0, id=SYSID))  # own id
     node.send(node.mod.MAVLink_covctl_nb_pose_message(
         time_usec=0, x=0, y=0, z=FX_ONE, psi=4 * FX_ONE, id=9))  # yaw out of range
-    node.can_raw(can_stream.encode(0x110, bytes(7)))  # wrong length
-    bad = bytearray(can_stream.encode(0x110, bytes(8)))
+    node.can_raw(can_stream.encode(FC_STATE_ATT, bytes(7)))  # wrong length
+    bad = bytearray(can_stream.encode(FC_STATE_ATT, bytes(8)))
     bad[-1] ^= 0xFF  # transport CRC
     node.can_raw(bytes(bad))
-    node.can_raw(can_stream.encode(0x123, bytes(8)))  # unknown id
-    node.can_raw(can_stream.encode(0x110, bytes([0xFF, 0x7F] + [0] * 6)))  # roll out of range
+    node.can_raw(can_stream.encode(0x123, bytes(8)))  # an id in no DBC file
+    roll_too_big = bytes([0xFF, 0x7F] + [0] * 6)
+    node.can_raw(can_stream.encode(FC_STATE_ATT, roll_too_big))
 
 
 def run(seconds: float, *, bad_at_ms: int = -1) -> Run:
