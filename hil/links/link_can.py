@@ -287,6 +287,13 @@ class EmulatedCanBus(can.BusABC):
         assert self._node_end is not None
         return self._node_end.fileno()
 
+    def fileno(self) -> int:
+        """The harness's end of the node's stream (python-can's ``fileno``:
+        readable when the node has written frames)."""
+        if self._sock is None:
+            raise OSError(f"robot {self.robot}: no node connected")
+        return self._sock.fileno()
+
     def release_node_end(self) -> None:
         """Closes the harness's copy of the node's end (once the node has it)."""
         if self._node_end is not None:

@@ -40,6 +40,7 @@ class PtyLink:
     bit_error: float = 0.0
     seed: int = 0
     counters: SerialCounters = field(default_factory=SerialCounters)
+    record: bytearray | None = None  # when set, every byte read from the node is appended
 
     def __post_init__(self) -> None:
         self.master, self.slave = os.openpty()
@@ -107,6 +108,8 @@ class PtyLink:
                 break
             if not data:
                 break
+            if self.record is not None:
+                self.record += data
             for m in self.parser.parse(data):
                 if m.get_type() == "BAD_DATA":
                     self.counters.bad += 1

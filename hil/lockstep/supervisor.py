@@ -57,6 +57,7 @@ class Supervisor:
     nodes: dict[int, NodeProcess] = field(default_factory=dict)
     reports: list[NodeReport] = field(default_factory=list)
     starts: dict[int, int] = field(default_factory=dict)
+    env: dict[str, str] = field(default_factory=dict)  # added to the nodes' environment
 
     def __post_init__(self) -> None:
         if not self.binary.is_file():
@@ -64,19 +65,24 @@ class Supervisor:
         (self.rundir / "nodes").mkdir(parents=True, exist_ok=True)
 
     def start(self, robot: int, radio_fd: int, can_fd: int,
-              key_file: Path | None = None, lockstep: bool = True) -> NodeProcess:
+              key_file: Path | None = None, lockstep: bool = True, armed: bool = True,
+              storage: Path | None = None) -> NodeProcess:
         """Starts a node; ``lockstep``: its clock is the harness's SYSTEM_TIME
-        (False: the node runs on its own monotonic clock)."""
+        (False: the node runs on its own monotonic clock); ``armed``: it
+        starts armed; ``storage``: its storage file (default
+        ``nodes/robot<N>.nv`` of the run directory)."""
         n = self.starts.get(robot, 0) + 1
         self.starts[robot] = n
         log = self.rundir / "nodes" / f"robot{robot}.stderr"
         args = [str(self.binary), "--id", str(robot), "--radio", f"fd:{radio_fd}",
-                "--can", f"fd:{can_fd}", *(["--lockstep"] if lockstep else []), "--armed",
-                "--storage", str(self.rundir / "nodes" / f"robot{robot}.nv")]
+                "--can", f"fd:{can_fd}", *(["--lockstep"] if lockstep else []),
+                *(["--armed"] if armed else []),
+                "--storage", str(storage or self.rundir / "nodes" / f"robot{robot}.nv")]
         if key_file is not None:
             args += ["--key-file", str(key_file)]
         args += list(self.extra_args.get(robot, ()))
         env = {k: v for k, v in os.environ.items() if k != "COVCTL_SIGNING_KEY_FILE"}
+        env.update(self.env)
         with log.open("ab") as fh:
             fh.write(f"--- start {n}: {' '.join(args)}\n".encode())
             fh.flush()

@@ -19,6 +19,7 @@ from hil.lockstep.supervisor import NodeReport, Supervisor
 # else waits to be stopped.
 FAKE_NODE = """#!/bin/sh
 echo "node $2 up: $*"
+echo "env: ${FAKE_NODE_ENV:-none}"
 for fd in $(echo "$*" | grep -o 'fd:[0-9]*' | cut -d: -f2); do
   [ -e /proc/$$/fd/$fd ] && echo "has fd $fd" >&2
 done
@@ -107,6 +108,17 @@ def test_crash_and_signal_are_reported(tmp_path: Path, fake_node: Path,
     assert (rep1.robot, rep1.signal, rep1.scheduled) == (1, "SIGTERM", False)
     assert "signal SIGTERM" in rep1.describe()
     assert sup.reports == [rep, rep1]
+
+
+def test_start_options(tmp_path: Path, fake_node: Path, fds: tuple[int, int]) -> None:
+    """Disarmed, free-running, a storage file of its own, an environment
+    variable added (the node tests' sanitizer options)."""
+    sup = Supervisor(tmp_path / "run", binary=fake_node, env={"FAKE_NODE_ENV": "set"})
+    sup.start(3, *fds, lockstep=False, armed=False, storage=tmp_path / "own.nv")
+    out = _wait_output(sup, 3, "env:")
+    assert f"--storage {tmp_path / 'own.nv'}" in out and "env: set" in out
+    assert "--armed" not in out and "--lockstep" not in out
+    sup.kill(3, 0.0)
 
 
 def test_stop_all_and_missing_binary(tmp_path: Path, fake_node: Path,
