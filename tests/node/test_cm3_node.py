@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import select
 import shutil
 import socket
 import struct
@@ -38,10 +39,11 @@ import pytest
 from pymavlink.generator.mavcrc import x25crc
 
 from covwire import can_db, can_stream, mavlink_dialect
+from covwire.mav_parse import parse_all
 from hil.problem.qformat import FX_ONE
 from hil.reference import coverage as ref
 from tests.firmware.build_helpers import REPO, describe, make, require_tool
-from tests.node.harness import Node
+from tests.node.harness import NodeView, Tick
 from tests.node.test_swarmbot_lockstep import A_TRUE, NEIGHBOURS, params
 
 MOTOR_CMD = can_db.frame_id("MOTOR_CMD", "swarmbot_motor")
@@ -87,8 +89,9 @@ def _connect(path: Path, proc: subprocess.Popen[bytes], timeout: float = 10.0) -
             time.sleep(0.02)
 
 
-class QemuNode(Node):
-    """harness.Node over QEMU: the radio and CAN links are the UART sockets."""
+class QemuNode(NodeView):
+    """The node's view (tests/node/harness.py) over QEMU: the radio and CAN
+    links are the UART sockets, not the lockstep core's pty and bus."""
 
     def __init__(
         self,
@@ -106,9 +109,6 @@ class QemuNode(Node):
         self.rx = mavlink_dialect.mavlink(255, 190)
         self.db = can_db.swarmbot()
         self.decoder = can_stream.Decoder()
-        self.radio_log = bytearray()
-        self.tlog: list[tuple[float, bytes]] = []
-        self.pending: list[Any] = []
         self.dir = Path(tempfile.mkdtemp(prefix="cm3node"))  # short: sun_path limit
         nv = self.dir / "nv.bin"
         nv.write_bytes(nvram_image(sysid, lockstep=lockstep, armed=armed, insecure=insecure))
@@ -133,7 +133,6 @@ class QemuNode(Node):
             self.proc.wait()
             raise
         self.can_h.setblocking(False)
-        self.master = self.radio.fileno()
 
     def can_drained(self, timeout: float = 10.0) -> None:
         """Waits until QEMU has taken every CAN byte written so far.
@@ -158,9 +157,44 @@ class QemuNode(Node):
                 raise TimeoutError(f"{queued} CAN bytes not taken by the node")
             time.sleep(0.001)
 
-    def tick(self, t_ms: int, timeout: float = 10.0) -> Any:
+    # ------------------------------------------------------------ transport
+    def send(self, msg: Any, mav: Any = None) -> bytes:
+        buf = bytes(msg.pack(mav or self.mav))
+        self.radio.sendall(buf)
+        return buf
+
+    def can_frame(self, frame_id: int, data: bytes) -> None:
+        self.can_h.sendall(can_stream.encode(frame_id, data))
+
+    def _read(self, timeout: float) -> Tick:
+        out = Tick()
+        r, _, _ = select.select([self.radio, self.can_h], [], [], timeout)
+        if self.can_h in r:
+            with contextlib.suppress(BlockingIOError):
+                out.frames += self.decoder.feed(self.can_h.recv(65536))
+        if self.radio in r:
+            out.msgs += parse_all(self.rx, self.radio.recv(65536))
+        return out
+
+    def check_alive(self) -> None:
+        if self.proc.poll() is not None:
+            err = self.proc.stderr.read().decode(errors="replace") if self.proc.stderr else ""
+            raise RuntimeError(f"qemu exited with {self.proc.returncode}:\n{err}")
+
+    def tick(self, t_ms: int, timeout: float = 10.0) -> Tick:
+        """SYSTEM_TIME(t_ms), once the node has every CAN byte sent so far;
+        everything it sent until its echo (and the tick's CAN frames)."""
         self.can_drained()
-        return super().tick(t_ms, timeout)
+        self.send(self.mod.MAVLink_system_time_message(0, t_ms))
+        end = time.monotonic() + timeout
+        out = Tick()
+        while time.monotonic() < end:
+            t = self._read(max(0.0, end - time.monotonic()))
+            out.add(t)
+            if any(m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == t_ms for m in t.msgs):
+                return out.add(self._read(0.005))
+            self.check_alive()
+        raise TimeoutError(f"node {self.sysid}: tick {t_ms} ms not acknowledged")
 
     def close(self) -> str:
         self.proc.kill()
