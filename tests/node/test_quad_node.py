@@ -341,11 +341,11 @@ def test_params_round_trip_and_gain_change() -> None:
     with QuadNode(insecure=True) as node:
         node.wait_for("STATUSTEXT")
         node.send(node.mod.MAVLink_param_request_list_message(SYSID, 1))
-        node.wait_for("PARAM_VALUE")
-        node.collect(0.3)
-        # the harness's pymavlink parse_buffer can leave messages of a burst
-        # unparsed; parse the recorded bytes one by one
-        values = [m for m in parse_log(node.radio_log) if m.get_type() == "PARAM_VALUE"]
+        values = node.wait_for("PARAM_VALUE").add(node.collect(0.3)).of("PARAM_VALUE")
+        # the lockstep core's parser (covwire.mav_fast) loses none of the
+        # burst: the recorded bytes parsed one by one give the same
+        assert [m.get_msgbuf() for m in values] == [
+            m.get_msgbuf() for m in parse_log(node.radio_log) if m.get_type() == "PARAM_VALUE"]
         names = {m.param_id: m.param_value for m in values}
         assert names["PID_KP_XY"] == pytest.approx(2.5, abs=1e-4)
         assert names["CAM_GAIN"] == pytest.approx(0.2, abs=1e-4)
