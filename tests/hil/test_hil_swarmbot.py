@@ -6,6 +6,7 @@ pymavlink's mavlogdump and python-can."""
 from __future__ import annotations
 
 import json
+import re
 import socket
 import struct
 import threading
@@ -280,9 +281,12 @@ def test_lost_parameter_sets_are_sent_again(tmp_path: Path) -> None:
 
 
 def test_never_confirmed_parameter_stops_the_run(tmp_path: Path) -> None:
-    with pytest.raises(HilSetupError, match=r"robot 1: parameter COV_GAMMA \(wanted 0\.1499"
-                       r"\d*\) not confirmed after 10 PARAM_SET rounds .* echoed value: none"):
-        _run(_sim20(2), tmp_path / "deaf", 2, udp=None, extra_hil={"radio_loss": 1.0})
+    sc = _sim20(2)
+    first, wanted = next(iter(node_params.wanted(sc.params.quantised(), sc.hil).items()))
+    with pytest.raises(HilSetupError, match=rf"robot 1: parameter {first} \(wanted "
+                       rf"{re.escape(f'{wanted:g}')}\) not confirmed after 10 PARAM_SET "
+                       r"rounds .* echoed value: none"):
+        _run(sc, tmp_path / "deaf", 2, udp=None, extra_hil={"radio_loss": 1.0})
 
 
 def test_refused_parameter_stops_the_run(tmp_path: Path,
