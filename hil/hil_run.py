@@ -54,7 +54,7 @@ import numpy as np
 import numpy.typing as npt
 from shapely.geometry import Polygon
 
-from covwire import ned
+from covwire import can_db, ned
 from hil.analysis.coverage_figures import cost_figure, metric_figures, trajectories
 from hil.analysis.coverage_loop import SwarmRun, SwarmSetup
 from hil.analysis.coverage_metrics import (
@@ -88,17 +88,18 @@ from hil.scenarios import scenario as scen
 from hil.sensors.sensor_camera import OverheadCamera
 from hil.sensors.sensor_ir import IrRing
 from hil.sensors.sensor_light import LightSensor, TrueField
-from hil.shadow.shadow import SHADOW_PARAM_PREFIXES, ShadowCheck, params_from_node
+from hil.shadow.shadow import SHADOW_PARAMS, ShadowCheck, params_from_node
 from hil.world.world_unicycle import UnicycleWorld
 
 FArray = npt.NDArray[np.float64]
 CONFIG_ROUNDS = 10  # PARAM_SET rounds before a parameter counts as never confirmed
-ID_MOTOR_CMD = 0x100
-ID_MOTOR_ODOM = 0x101
-ID_IR_RB = 0x200
-ID_IR_AHAT_RX = 0x210
-ID_IR_AHAT_TX = 0x220
-ID_LIGHT = 0x300
+# CAN identifiers, from the DBC files (protocol/swarmbot_*.dbc)
+ID_MOTOR_CMD = can_db.frame_id("MOTOR_CMD", "swarmbot_motor")
+ID_MOTOR_ODOM = can_db.frame_id("MOTOR_ODOM", "swarmbot_motor")
+ID_IR_RB = can_db.frame_id("IR_RANGE_BEARING", "swarmbot_ir")
+ID_IR_AHAT_RX = can_db.frame_id("IR_AHAT_RX", "swarmbot_ir")
+ID_IR_AHAT_TX = can_db.frame_id("IR_AHAT_TX", "swarmbot_ir")
+ID_LIGHT = can_db.frame_id("LIGHT_PHI", "swarmbot_light")
 
 
 @dataclass(kw_only=True)
@@ -278,7 +279,7 @@ class HilRun(Lockstep[Robot]):
                              f"configuration marker {marker}")
 
     def _received(self, r: Robot, name: str, m: Any) -> None:
-        if name == "PARAM_VALUE" and m.param_id.startswith(SHADOW_PARAM_PREFIXES):
+        if name == "PARAM_VALUE" and m.param_id in SHADOW_PARAMS:
             r.pversion += 1
 
     def _configured(self) -> None:
@@ -482,7 +483,7 @@ class HilRun(Lockstep[Robot]):
             if other.alive and other.params:
                 match = match and all(other.params.get(k) == v for k, v in self.want.items())
         self.node_params_match = match if self.node_params_match is not False else False
-        self.period_ms = int(r.params.get("NODE_PERIOD_MS", self.cfg.node_period_ms))
+        self.period_ms = int(r.params.get(node_params.NODE_PERIOD_MS, self.cfg.node_period_ms))
 
     # ------------------------------------------------------------ run
     def run(self) -> HilResult:
