@@ -14,9 +14,12 @@
 #   COV_LINE_SEEDS 2       fewer tabled seeds (the rest computed as needed:
 #                          slower, same values)
 #   GEO_MAX_VERTS 32       a cell has <= 16 + 16 vertices
+#   COV_WITH_LEAST_SQUARES 0  no least-squares learning law (its factorisation
+#                          needs ~0.6 KB more stack than the node has; the
+#                          node refuses the law with COV_ERR_LAW)
 
 NODE_DEFS := -DCOV_GRID_MAX=128 -DCOV_MAX_BASIS=9 -DCOV_MAX_NEIGHBOURS=16 -DCOV_LINE_SEEDS=2 \
-    -DGEO_MAX_VERTS=32
+    -DGEO_MAX_VERTS=32 -DCOV_WITH_LEAST_SQUARES=0
 # (mk/protocol.mk is read after this file: name the generated files here.)
 GEN ?= $(BUILD)/gen
 NODE_GEN_HDR := $(GEN)/mavlink/c/covctl/mavlink.h $(GEN)/can/swarmbot_ir.h $(GEN)/can/swarmbot_light.h $(GEN)/can/swarmbot_motor.h \

@@ -119,6 +119,13 @@ int cov_config_init(cov_config_t *cfg)
     if (cfg->integration != COV_INTEGRATE_STRIPS && cfg->integration != COV_INTEGRATE_CENTRES) {
         return COV_ERR_INTEGRATION;
     }
+    if (cfg->law > COV_LAW_INSTANT ||
+        (cfg->law == COV_LAW_LEAST_SQUARES && !COV_WITH_LEAST_SQUARES)) {
+        return COV_ERR_LAW;
+    }
+    if (cfg->data_weight > COV_DATA_EXPONENTIAL) {
+        return COV_ERR_DATA_WEIGHT;
+    }
     cfg->magic = COV_MAGIC;
     return COV_OK;
 }

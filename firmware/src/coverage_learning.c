@@ -41,6 +41,16 @@ static int64_t mul_pos_shr30(int64_t a, int64_t b, uint32_t *sat)
     return (int64_t)r;
 }
 
+/* 2^62 / round(v / 2^sh) for v > 0, sh = max(0, bitlen(v) - 31): the
+ * normalised reciprocal, 1 / v = result 2^-(62 + sh) with >= 31 significant
+ * bits. */
+static int64_t norm_recip(int64_t v, unsigned *sh, uint32_t *sat)
+{
+    int n = int_bit_length((uint64_t)v);
+    *sh = n > 31 ? (unsigned)(n - 31) : 0U;
+    return fx_div64((int64_t)1 << 62, (*sh > 0U) ? cov_shr_round_pos(v, *sh) : v, sat);
+}
+
 int cov_state_init(cov_state_t *st, const cov_config_t *cfg)
 {
     unsigned k;
@@ -63,6 +73,99 @@ int cov_state_init(cov_state_t *st, const cov_config_t *cfg)
     return COV_OK;
 }
 
+#if COV_WITH_LEAST_SQUARES
+/* x / D for D > 0 in Q(q) and x in any format (the result in x's), through
+ * D's normalised reciprocal inv = norm_recip(D, &sh). */
+static int64_t div_by(int64_t x, int64_t inv, unsigned sh, unsigned q, uint32_t *sat)
+{
+    return fx_mul64_shift(x, inv, 62U - q + sh, sat);
+}
+
+/* d = (Lambda + omega g g^T / 2 + eps I)^-1 e in g units (Lambda packed in
+ * Q30, e and d in Q24), by an LDL^T factorisation of the matrix scaled so
+ * that its largest diagonal entry is in [2^40, 2^41) (Q40 about 1).  The
+ * matrix is symmetric positive definite with every pivot >= eps in exact
+ * arithmetic; a pivot that rounding pushed below half its floor is raised
+ * to it, so no division is by less than eps / 2. */
+static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int half,
+                     int64_t *e, uint32_t *sat)
+{
+    int64_t L[COV_LAMBDA_LEN]; /* A, then L strictly below the diagonal and D on it, Q40 */
+    int64_t v[COV_MAX_BASIS];
+    int64_t inv[COV_MAX_BASIS];
+    unsigned ish[COV_MAX_BASIS];
+    int64_t dmax = 0;
+    int64_t floor_;
+    int S;
+    unsigned i;
+    unsigned j;
+    unsigned k;
+    const int64_t eps = (int64_t)1 << (30 - COV_LS_EPS_SHIFT);
+
+    for (j = 0; j < m; j++) {
+        for (k = j; k < m; k++) {
+            int64_t a = Lambda[lam_index(m, j, k)];
+            if (half) {
+                a += cov_shr_round_pos((int64_t)g[j] * g[k], 31U);
+            }
+            if (j == k) {
+                a += eps;
+                if (a > dmax) {
+                    dmax = a;
+                }
+            }
+            L[lam_index(m, j, k)] = a;
+        }
+    }
+    S = int_bit_length((uint64_t)dmax); /* >= 31 - COV_LS_EPS_SHIFT */
+    for (k = 0; k < (m * (m + 1U)) / 2U; k++) {
+        L[k] = (S > 40) ? fx_rshift_round(L[k], (unsigned)(S - 40))
+                        : L[k] * ((int64_t)1 << (40 - S));
+    }
+    floor_ = (S > 40) ? fx_rshift_round(eps, (unsigned)(S - 40) + 1U)
+                      : (eps * ((int64_t)1 << (40 - S))) / 2;
+    /* LDL^T, column by column; L[lam_index(m, k, j)] (k <= j) holds L_jk */
+    for (j = 0; j < m; j++) {
+        int64_t d = L[lam_index(m, j, j)];
+        for (k = 0; k < j; k++) {
+            v[k] = fx_mul64_shift(L[lam_index(m, k, j)], L[lam_index(m, k, k)], 40U, sat);
+            d -= fx_mul64_shift(L[lam_index(m, k, j)], v[k], 40U, sat);
+        }
+        if (d < floor_) {
+            d = floor_;
+        }
+        L[lam_index(m, j, j)] = d;
+        inv[j] = norm_recip(d, &ish[j], sat);
+        for (i = j + 1U; i < m; i++) {
+            int64_t a = L[lam_index(m, j, i)];
+            for (k = 0; k < j; k++) {
+                a -= fx_mul64_shift(L[lam_index(m, k, i)], v[k], 40U, sat);
+            }
+            L[lam_index(m, j, i)] = div_by(a, inv[j], ish[j], 40U, sat);
+        }
+    }
+    /* L y = e, D z = y, L^T d = z (in place in e) */
+    for (i = 0; i < m; i++) {
+        for (k = 0; k < i; k++) {
+            e[i] -= fx_mul64_shift(L[lam_index(m, k, i)], e[k], 40U, sat);
+        }
+    }
+    for (i = 0; i < m; i++) {
+        e[i] = div_by(e[i], inv[i], ish[i], 40U, sat);
+    }
+    for (i = m; i-- > 0U;) {
+        for (k = i + 1U; k < m; k++) {
+            e[i] -= fx_mul64_shift(L[lam_index(m, i, k)], e[k], 40U, sat);
+        }
+    }
+    /* the matrix was scaled by 2^(30 - S) (Q40 about 1 against Q30) */
+    for (i = 0; i < m; i++) {
+        e[i] = (S > 30) ? fx_rshift_round(e[i], (unsigned)(S - 30))
+                        : fx_mul64_shift(e[i], (int64_t)1 << (30 - S), 0U, sat);
+    }
+}
+#endif
+
 void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi,
                const cov_neighbour_t *nb, unsigned n_nb, cov_output_t *out, uint32_t *sat)
 {
@@ -71,6 +174,7 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
     unsigned k;
     fx30_t g[COV_MAX_BASIS];
     int64_t b[COV_MAX_BASIS];
+    int64_t e[COV_MAX_BASIS];
     int64_t tr = 0;
     int64_t wsum = 0;
     int64_t c2max = 0;
@@ -78,12 +182,19 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
     int64_t inv;
     unsigned sh;
     int64_t zeta_i;
+    int in_window = st->steps < ((uint32_t)1 << cfg->forget_shift);
+    /* omega of this step's sample: 0 once the window has closed */
+    int omega = (cfg->data_weight != COV_DATA_WINDOW) || in_window;
+    int forget = (cfg->data_weight == COV_DATA_EXPONENTIAL) ||
+                 (cfg->data_weight == COV_DATA_UNIFORM_FORGET && !in_window);
+    int instant = omega && cfg->law != COV_LAW_LMS;
 
     for (j = 0; j < m; j++) {
         g[j] = basis_shape(&cfg->basis[j], pos, sat);
     }
-    /* data weighting: forget once N_w = 2^forget_shift steps are in */
-    if (st->steps >= ((uint32_t)1 << cfg->forget_shift)) {
+    /* data weighting: forget (uniform-then-forget: once N_w = 2^forget_shift
+     * steps are in; exponential: from the start) */
+    if (forget) {
         for (k = 0; k < (m * (m + 1U)) / 2U; k++) {
             st->Lambda[k] -= fx_rshift_round(st->Lambda[k], cfg->forget_shift);
         }
@@ -91,18 +202,26 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
             st->lambda[j] -= fx_rshift_round(st->lambda[j], cfg->forget_shift);
         }
     }
-    for (j = 0; j < m; j++) {
-        for (k = j; k < m; k++) {
-            st->Lambda[lam_index(m, j, k)] += cov_shr_round_pos((int64_t)g[j] * g[k], 30U);
+    if (omega) {
+        for (j = 0; j < m; j++) {
+            for (k = j; k < m; k++) {
+                st->Lambda[lam_index(m, j, k)] += cov_shr_round_pos((int64_t)g[j] * g[k], 30U);
+            }
+            st->lambda[j] += fx_rshift_round((int64_t)g[j] * phi, 30U);
         }
-        st->lambda[j] += fx_rshift_round((int64_t)g[j] * phi, 30U);
     }
     /* den = c0 + tr(Lambda) in thesis units, Q32, with c0 = max_j c_j^2 / 2^10
      * (tr and c0 span many decades with sigma, hence Q32 and the normalised
-     * reciprocal below) */
+     * reciprocal below); the gradient laws add omega |K|^2, the instantaneous
+     * law has that alone */
     for (j = 0; j < m; j++) {
         int64_t c2 = cfg->basis[j].c2; /* c^2, Q32 */
-        tr += mul_pos_shr30(c2, st->Lambda[lam_index(m, j, j)], sat); /* Q32 * Q30 -> Q32 */
+        if (cfg->law != COV_LAW_INSTANT) {
+            tr += mul_pos_shr30(c2, st->Lambda[lam_index(m, j, j)], sat); /* Q32 * Q30 -> Q32 */
+        }
+        if (instant && cfg->law != COV_LAW_LEAST_SQUARES) {
+            tr += mul_pos_shr30(c2, cov_shr_round_pos((int64_t)g[j] * g[j], 30U), sat);
+        }
         if (c2 > c2max) {
             c2max = c2;
         }
@@ -111,9 +230,8 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
     if (den < 1) {
         den = 1;
     }
-    /* 1 / den = inv 2^-(30 + sh) with inv of >= 31 significant bits */
-    sh = int_bit_length((uint64_t)den) > 31 ? (unsigned)(int_bit_length((uint64_t)den) - 31) : 0U;
-    inv = fx_div64((int64_t)1 << 62, cov_shr_round_pos(den, sh), sat);
+    /* 1 / den = inv 2^-(30 + sh) in Q32 terms, inv of >= 31 significant bits */
+    inv = norm_recip(den, &sh, sat);
     out->nu = (fx_t)fx_mul64_shift(tr, inv, 46U + sh, sat); /* tr / den, Q16 */
     /* consensus gain: zeta, capped so that zeta_i sum_j w_ij <= 1/2 */
     for (k = 0; k < n_nb; k++) {
@@ -130,25 +248,55 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
     for (j = 0; j < m; j++) {
         b[j] = cov_peak(cfg, st->a_hat, j, sat);
     }
+    /* e = lambda - Lambda b in g units, Q24 (b = C a the peak heights) */
     for (j = 0; j < m; j++) {
-        int64_t e = st->lambda[j] * 256; /* Q16 -> Q24 */
-        int64_t cons = 0;
-        int64_t learn_j;
-        int64_t delta;
+        e[j] = 0;
+        if (cfg->law == COV_LAW_INSTANT) {
+            continue;
+        }
+        e[j] = st->lambda[j] * 256; /* Q16 -> Q24 */
         for (k = 0; k < m; k++) {
             unsigned idx = (j <= k) ? lam_index(m, j, k) : lam_index(m, k, j);
             /* Q30 * Q24 -> Q24; Lambda >= 0 (sums of g g >= 0) and b > 0
              * (c > 0, a-hat >= a_min > 0) unless the state was corrupted */
             if (st->Lambda[idx] >= 0 && b[k] >= 0) {
-                e -= mul_pos_shr30(st->Lambda[idx], b[k], sat);
+                e[j] -= mul_pos_shr30(st->Lambda[idx], b[k], sat);
             } else {
-                e -= fx_mul64_shift(st->Lambda[idx], b[k], 30U, sat);
+                e[j] -= fx_mul64_shift(st->Lambda[idx], b[k], 30U, sat);
             }
         }
-        /* alpha (K e)_j = gamma c_j e_j / den: c_j e_j in Q32, over den in Q32 */
-        learn_j = fx_mul64_shift(cfg->basis[j].c, e, 24U, sat);      /* Q32 * Q24 -> Q32 */
-        learn_j = fx_mul64_shift(learn_j, inv, 30U + sh, sat);       /* / den, Q32 */
-        learn_j = fx_mul64_shift(learn_j, cfg->gamma, 32U, sat);     /* gamma, Q16 */
+    }
+    if (instant) {
+        /* omega g r with r = phi - g^T b (Q24); half of it for least squares */
+        int64_t r = (int64_t)phi * 256;
+        for (k = 0; k < m; k++) {
+            r -= fx_mul64_shift(g[k], b[k], 30U, sat);
+        }
+        for (j = 0; j < m; j++) {
+            e[j] += fx_mul64_shift(g[j], r, (cfg->law == COV_LAW_LEAST_SQUARES) ? 31U : 30U, sat);
+        }
+    }
+#if COV_WITH_LEAST_SQUARES
+    if (cfg->law == COV_LAW_LEAST_SQUARES) {
+        ls_solve(m, st->Lambda, g, instant, e, sat);
+    }
+#endif
+    for (j = 0; j < m; j++) {
+        int64_t cons = 0;
+        int64_t learn_j;
+        int64_t delta;
+        if (cfg->law == COV_LAW_LEAST_SQUARES) {
+            /* gamma d_j / c_j: d in Q24 over c in Q32 by c's normalised reciprocal */
+            unsigned shc;
+            int64_t invc = norm_recip(cfg->basis[j].c, &shc, sat);
+            learn_j = fx_mul64_shift(e[j], cfg->gamma, 16U, sat);     /* Q24 */
+            learn_j = fx_mul64_shift(learn_j, invc, 38U + shc, sat);  /* / c, Q16 */
+        } else {
+            /* alpha (K e)_j = gamma c_j e_j / den: c_j e_j in Q32, over den in Q32 */
+            learn_j = fx_mul64_shift(cfg->basis[j].c, e[j], 24U, sat);   /* Q32 * Q24 -> Q32 */
+            learn_j = fx_mul64_shift(learn_j, inv, 30U + sh, sat);       /* / den, Q32 */
+            learn_j = fx_mul64_shift(learn_j, cfg->gamma, 32U, sat);     /* gamma, Q16 */
+        }
         for (k = 0; k < n_nb; k++) {
             if (out->voronoi[k] && nb[k].has_ahat) {
                 cons += mul_shift(out->weight[k], (int64_t)nb[k].a_hat[j] - st->a_hat[j], 16U,

@@ -59,6 +59,8 @@ ERROR_NAMES = {
     13: "state not initialised for this config",
     14: "unknown integration rule",
     15: "robot position more than 4096 m from the environment",
+    16: "unknown learning law (or not compiled in)",
+    17: "unknown data weighting",
 }
 
 
@@ -117,6 +119,8 @@ class Config(C.Structure):
         ("weighting", C.c_uint8),
         ("forget_shift", C.c_uint8),
         ("integration", C.c_uint8),
+        ("law", C.c_uint8),
+        ("data_weight", C.c_uint8),
         ("q", Poly),
         ("basis", Basis * MAX_BASIS),
         ("origin", Vec),
@@ -249,6 +253,8 @@ def make_config(params: CoverageParams, lib: C.CDLL | None = None) -> Config:
     cfg.weighting = int(params.weighting)
     cfg.forget_shift = params.forget_shift
     cfg.integration = int(params.integration)
+    cfg.law = int(params.law)
+    cfg.data_weight = int(params.data_weight)
     rc = lib.cov_config_init(C.byref(cfg))
     if rc != 0:
         raise CoreError(f"cov_config_init: {ERROR_NAMES.get(rc, f'error {rc}')}")

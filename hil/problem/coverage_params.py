@@ -33,6 +33,30 @@ class Weighting(IntEnum):
     EDGE_LENGTH = 1  # w_ij = shared edge length (thesis eq. 4.23)
 
 
+class Law(IntEnum):
+    """The learning law (coverage.h enum cov_law; firmware/docs/learning.md)."""
+
+    LMS = 0  # (4.13)/(4.22): a += gamma (lambda - Lambda a) / (c0 + tr Lambda)
+    GRADIENT = 1  # (4.46): integral and instantaneous gradient combined
+    LEAST_SQUARES = 2  # (4.55) with P = (Lambda + K K^T / 2 + eps C^2)^-1
+    INSTANT = 3  # (4.45): the instantaneous gradient alone
+
+
+class DataWeight(IntEnum):
+    """Data weighting omega of Sec. 4.7.3 (coverage.h enum cov_data_weight)."""
+
+    UNIFORM_FORGET = 0  # omega = 1 for N_w steps, then forgetting 1 - 1/N_w
+    WINDOW = 1  # omega = 1 for N_w steps, then 0
+    EXPONENTIAL = 2  # forgetting 1 - 1/N_w from the first step
+
+
+LAW_NAMES = {"lms": Law.LMS, "gradient": Law.GRADIENT, "least_squares": Law.LEAST_SQUARES,
+             "instant": Law.INSTANT}
+DATA_WEIGHT_NAMES = {"uniform_forget": DataWeight.UNIFORM_FORGET, "window": DataWeight.WINDOW,
+                     "exponential": DataWeight.EXPONENTIAL}
+LS_EPS = 2.0**-4  # COV_LS_EPS_SHIFT: regularisation, in samples at a basis peak
+
+
 @dataclass(frozen=True)
 class CoverageParams:
     """Everything robots share in Algorithm 1 (thesis Sec. 5.2).
@@ -51,6 +75,8 @@ class CoverageParams:
     weighting: Weighting = Weighting.BINARY
     forget_shift: int = 12
     integration: Integration = Integration.STRIPS
+    law: Law = Law.LMS
+    data_weight: DataWeight = DataWeight.UNIFORM_FORGET
 
     @property
     def m(self) -> int:

@@ -17,6 +17,18 @@ The step for robot i (identical maths to the firmware):
          V_i, with weights f_q from the integration rule (params.integration)
 
 beta = 1 for the first 2^forget_shift steps, then 1 - 2^-forget_shift.
+That is the default law and data weighting (params.law, params.data_weight);
+``learn`` has the others of Sec. 4.7 (firmware/docs/learning.md), with
+r = phi - K(p)^T a and omega the weight of this step's sample:
+
+    gradient (4.46):  alpha' = gamma / (c0 + tr Lambda + omega |K|^2),
+                      a += alpha' (lambda - Lambda a + omega K r)
+    instant (4.45):   a += gamma omega K r / (c0 + omega |K|^2)
+    least squares (4.55): P = (Lambda + omega K K^T / 2 + eps C^2)^-1,
+                      C = diag(1 / (2 pi sigma_j^2)),
+                      a += gamma P (lambda - Lambda a + omega K r / 2)
+and data weightings: a window (omega = 1 for 2^forget_shift steps, then 0)
+or forgetting from the first step.
 """
 
 from __future__ import annotations
@@ -32,9 +44,12 @@ from shapely.ops import nearest_points
 from hil.problem.coverage_params import (
     EDGE_EPS_M,
     GRID_MAX,
+    LS_EPS,
     SUPPORT_U,
     CoverageParams,
+    DataWeight,
     Integration,
+    Law,
     Weighting,
 )
 
@@ -259,24 +274,42 @@ def learn(
     """The a-hat update (in place); returns (nu, capped): nu = alpha tr(Lambda)
     / gamma = tr / (c0 + tr), and whether the consensus gain was capped."""
     k = basis(params, pos)[0]
-    if st.steps >= (1 << params.forget_shift):
+    n_w = 1 << params.forget_shift
+    in_window = st.steps < n_w
+    omega = 0.0 if params.data_weight == DataWeight.WINDOW and not in_window else 1.0
+    if params.data_weight == DataWeight.EXPONENTIAL or (
+        params.data_weight == DataWeight.UNIFORM_FORGET and not in_window
+    ):
         beta = 1.0 - 2.0 ** (-params.forget_shift)
         st.Lambda *= beta
         st.lam *= beta
-    st.Lambda += np.outer(k, k)
-    st.lam += k * phi
+    st.Lambda += omega * np.outer(k, k)
+    st.lam += omega * k * phi
     cons = np.zeros(params.m)
     wsum = 0.0
     for j, ah in enumerate(nb_ahat):
         if ah is not None and weight[j] > 0.0:
             cons += weight[j] * (ah - st.a_hat)
             wsum += weight[j]
+    c = 1.0 / (2.0 * np.pi * params.sigma**2)
+    c0 = float(np.max(c) ** 2) / 1024.0
+    r = phi - float(k @ st.a_hat)  # this sample's prediction error
     tr = float(np.trace(st.Lambda))
-    c0 = float(np.max(1.0 / (2.0 * np.pi * params.sigma**2)) ** 2) / 1024.0
-    alpha = params.gamma / (c0 + tr)
+    resid = st.lam - st.Lambda @ st.a_hat
+    if params.law == Law.LEAST_SQUARES:
+        lam_t = st.Lambda + 0.5 * omega * np.outer(k, k)
+        p_inv = lam_t + LS_EPS * np.diag(c**2)
+        learn_term = params.gamma * np.linalg.solve(p_inv, resid + 0.5 * omega * k * r)
+    else:
+        if params.law == Law.INSTANT:
+            tr, resid = 0.0, np.zeros(params.m)
+        if params.law in (Law.GRADIENT, Law.INSTANT):
+            tr += omega * float(k @ k)
+            resid = resid + omega * k * r
+        learn_term = params.gamma / (c0 + tr) * resid
     capped = params.zeta * wsum > 0.5
     zeta_i = 0.5 / wsum if capped else params.zeta
-    pre = st.a_hat + alpha * (st.lam - st.Lambda @ st.a_hat) + zeta_i * cons
+    pre = st.a_hat + learn_term + zeta_i * cons
     st.a_hat = np.maximum(pre, params.a_min)
     st.steps += 1
     return tr / (c0 + tr), capped

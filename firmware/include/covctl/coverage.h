@@ -17,6 +17,8 @@
  *   a_pre  = a + alpha (lambda - Lambda a) + zeta_i sum_j w_ij (a_j - a)
  *   a      = max(a_pre, a_min)              projection (5.7)
  * with c0 = max_j c_j^2 / 2^10 (c_j the peak of K_j) and 0 <= gamma <= 1.
+ * That is the default law (COV_LAW_LMS) and data weighting; cov_law and
+ * cov_data_weight below list the others of Sec. 4.7.
  *   V_i    = Q clipped by the bisector half-planes of all given neighbours
  *   M, L   = sums over the grid squares of pitch h in V_i (see
  *            cov_integration for which squares, with what weight) of
@@ -127,6 +129,56 @@ enum cov_weighting {
     COV_WEIGHT_EDGE_LENGTH = 1
 };
 
+/* The learning law (thesis Sec. 4.3, 4.7; firmware/docs/learning.md has the
+ * discrete forms and why none of them can diverge).  g is the basis at the
+ * robot, r = phi - K(p)^T a the prediction error of this step's sample,
+ * omega its data weight (cov_data_weight):
+ *   COV_LAW_LMS            (4.13), (4.22): the integral gradient law,
+ *                          a += alpha (lambda - Lambda a),
+ *                          alpha = gamma / (c0 + tr Lambda).  The default.
+ *   COV_LAW_GRADIENT       (4.46): the integral and the instantaneous
+ *                          gradient combined, a += alpha' (lambda - Lambda a
+ *                          + omega K r), alpha' = gamma / (c0 + tr Lambda
+ *                          + omega |K|^2)
+ *   COV_LAW_LEAST_SQUARES  (4.55) with a regularised P: a += gamma P
+ *                          (lambda - Lambda a + omega K r / 2),
+ *                          P = (Lambda + omega K K^T / 2 + eps C^2)^-1,
+ *                          C = diag(c_j), eps = 2^-COV_LS_EPS_SHIFT, solved
+ *                          by an LDL^T factorisation each step (compiled in
+ *                          when COV_WITH_LEAST_SQUARES is 1)
+ *   COV_LAW_INSTANT        (4.45): the instantaneous gradient alone,
+ *                          a += gamma omega K r / (c0 + omega |K|^2)
+ * The consensus term and the projection are the same for every law. */
+enum cov_law {
+    COV_LAW_LMS = 0,
+    COV_LAW_GRADIENT = 1,
+    COV_LAW_LEAST_SQUARES = 2,
+    COV_LAW_INSTANT = 3
+};
+
+/* Data weighting omega (Sec. 4.7.3), N_w = 2^forget_shift:
+ *   COV_DATA_UNIFORM_FORGET  omega = 1 for the first N_w steps, then
+ *                            forgetting beta = 1 - 1/N_w.  The default.
+ *   COV_DATA_WINDOW          the square wave: omega = 1 for the first N_w
+ *                            steps, 0 after (Lambda, lambda then stay fixed)
+ *   COV_DATA_EXPONENTIAL     omega(t, tau) = beta^(t - tau) from the first
+ *                            step (the forgetting factor of Sec. 4.7.3) */
+enum cov_data_weight {
+    COV_DATA_UNIFORM_FORGET = 0,
+    COV_DATA_WINDOW = 1,
+    COV_DATA_EXPONENTIAL = 2
+};
+
+/* The least-squares law needs an m x m factorisation on the stack of
+ * cov_step (8 m (m + 1) / 2 + 16 m bytes); a build without it refuses the
+ * law (COV_ERR_LAW). */
+#ifndef COV_WITH_LEAST_SQUARES
+#define COV_WITH_LEAST_SQUARES 1
+#endif
+/* eps = 2^-COV_LS_EPS_SHIFT: the regularisation of the least-squares law in
+ * units of one sample at a basis function's peak. */
+#define COV_LS_EPS_SHIFT 4
+
 /* Errors from cov_config_init and cov_step (the step changes nothing when it
  * returns an error). */
 enum cov_error {
@@ -145,8 +197,10 @@ enum cov_error {
     COV_ERR_NEIGHBOURS = 12,     /* more than COV_MAX_NEIGHBOURS given */
     COV_ERR_STATE = 13,          /* state not initialised for this config */
     COV_ERR_INTEGRATION = 14,    /* unknown integration rule */
-    COV_ERR_POSITION = 15        /* the robot is more than 4096 m from a vertex of Q
+    COV_ERR_POSITION = 15,       /* the robot is more than 4096 m from a vertex of Q
                                     (in x or y): outside the step's input range */
+    COV_ERR_LAW = 16,            /* unknown law, or not compiled in */
+    COV_ERR_DATA_WEIGHT = 17     /* unknown data weighting */
 };
 
 /* Step flags (cov_output_t.flags): what happened, for telemetry. */
@@ -195,6 +249,8 @@ typedef struct {
     uint8_t weighting;   /* enum cov_weighting */
     uint8_t forget_shift; /* N_w = 2^forget_shift steps of data weight */
     uint8_t integration;  /* enum cov_integration */
+    uint8_t law;          /* enum cov_law */
+    uint8_t data_weight;  /* enum cov_data_weight */
     /* derived by cov_config_init */
     geo_poly_t q;        /* the environment, CCW, labels GEO_LABEL_ENV */
     cov_basis_t basis[COV_MAX_BASIS];
@@ -255,7 +311,8 @@ typedef struct {
     uint8_t voronoi[COV_MAX_NEIGHBOURS]; /* 1 when input j is a Voronoi neighbour */
     fx_t weight[COV_MAX_NEIGHBOURS];  /* w_ij used for input j, Q16.16 */
     fx_t edge_len[COV_MAX_NEIGHBOURS]; /* shared edge length with input j, Q16.16 m */
-    fx_t nu;                          /* tr/(c0 + tr) = alpha tr(Lambda) / gamma, Q16.16 (< 1) */
+    fx_t nu;                          /* tr/(c0 + tr) = alpha tr(Lambda) / gamma, Q16.16 (< 1);
+                                         with the gradient laws tr includes omega |K|^2 */
     uint32_t sat_step;                /* saturations in this step */
 } cov_output_t;
 
