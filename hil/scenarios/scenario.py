@@ -17,7 +17,14 @@ import numpy as np
 import numpy.typing as npt
 from shapely.geometry import Point, Polygon
 
-from hil.problem.coverage_params import MAX_BASIS, MAX_ENV_VERTS, CoverageParams, Weighting
+from hil.problem.coverage_params import (
+    DATA_WEIGHT_NAMES,
+    LAW_NAMES,
+    MAX_BASIS,
+    MAX_ENV_VERTS,
+    CoverageParams,
+    Weighting,
+)
 from hil.scenarios.scenario_reader import FAULT_ACTIONS as FAULT_ACTIONS
 from hil.scenarios.scenario_reader import SCENARIO_DIR as SCENARIO_DIR
 from hil.scenarios.scenario_reader import Fault as Fault
@@ -116,7 +123,8 @@ _SECTIONS: dict[str, set[str]] = {
     "environment": {"polygon"},
     "basis": {"grid", "centers", "sigma"},
     "sensory": {"a", "lights"},
-    "controller": {"gamma", "zeta", "a_min", "pitch", "weighting", "forget_shift"},
+    "controller": {"gamma", "zeta", "a_min", "pitch", "weighting", "forget_shift", "law",
+                   "data_weight"},
     "robots": {"count", "positions", "start_margin", "sensing_range"},
     "dynamics": {"model", "k_p", "max_step", "dt"},
     "hil": {"tick_ms", "ir_range", "ir_range_noise", "ir_bearing_noise", "ir_rate_hz", "ir_loss",
@@ -229,6 +237,13 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
     weighting_s = c.get("weighting", "binary")
     if weighting_s not in ("binary", "edge_length"):
         raise r.err("controller.weighting", f"'binary' or 'edge_length', got {weighting_s!r}")
+    law_s = c.get("law", "lms")
+    if not isinstance(law_s, str) or law_s not in LAW_NAMES:
+        raise r.err("controller.law", f"one of {', '.join(map(repr, LAW_NAMES))}, got {law_s!r}")
+    dw_s = c.get("data_weight", "uniform_forget")
+    if not isinstance(dw_s, str) or dw_s not in DATA_WEIGHT_NAMES:
+        raise r.err("controller.data_weight",
+                    f"one of {', '.join(map(repr, DATA_WEIGHT_NAMES))}, got {dw_s!r}")
     params = CoverageParams(
         env=env,
         mu=mu,
@@ -240,6 +255,8 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
                        hi=float(np.ptp(env, axis=0).min())),
         weighting=Weighting.EDGE_LENGTH if weighting_s == "edge_length" else Weighting.BINARY,
         forget_shift=r.integer(c, "controller", "forget_shift", default=12, lo=1, hi=20),
+        law=LAW_NAMES[law_s],
+        data_weight=DATA_WEIGHT_NAMES[dw_s],
     )
     if a_true is not None and (a_true < params.a_min).any():
         raise r.err("sensory.a", f"every entry >= controller.a_min = {params.a_min} "

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hil.problem.coverage_params import DataWeight, Law
 from hil.scenarios import scenario
 from hil.scenarios.scenario import SCENARIO_DIR, ScenarioError
 
@@ -99,6 +100,9 @@ def _toml(v: object) -> str:
         ({"robots.positions": [[3.0, 1.0]] * 16}, None, "robots.positions[0]", "inside"),
         ({"controller.pitch": 0.0}, None, "controller.pitch", "> 0"),
         ({"controller.weighting": "cosine"}, None, "controller.weighting", "binary"),
+        ({"controller.law": "kalman"}, None, "controller.law", "'least_squares'"),
+        ({"controller.law": 2}, None, "controller.law", "'lms'"),
+        ({"controller.data_weight": "sigmoid"}, None, "controller.data_weight", "'window'"),
         ({"sensory.a": [1.0, 2.0]}, None, "sensory.a", "9 positive numbers"),
         ({"steps": "many"}, None, "steps", "integer"),
         ({"sensory.lights": [LAMP]}, None, "sensory.lights", "not both"),
@@ -131,6 +135,20 @@ def test_bad_scenario_names_file_field_and_expectation(
     assert str(path) in msg
     assert f"'{field}'" in msg
     assert expected in msg
+
+
+def test_law_and_data_weight_default_and_select(tmp_path: Path) -> None:
+    for name in COVERAGE:
+        p = scenario.load_coverage(name).params
+        assert p.law == Law.LMS and p.data_weight == DataWeight.UNIFORM_FORGET
+    path = _write(tmp_path, {"controller.law": "least_squares", "controller.data_weight": "window"})
+    p = scenario.load_coverage(path).params
+    assert p.law == Law.LEAST_SQUARES and p.data_weight == DataWeight.WINDOW
+    for text, law in (("lms", Law.LMS), ("gradient", Law.GRADIENT), ("instant", Law.INSTANT)):
+        p = scenario.load_coverage(_write(tmp_path, {"controller.law": text})).params
+        assert p.law == law
+    p = scenario.load_coverage(_write(tmp_path, {"controller.data_weight": "exponential"})).params
+    assert p.data_weight == DataWeight.EXPONENTIAL
 
 
 def test_unknown_scenario_lists_the_known_ones() -> None:
