@@ -38,9 +38,25 @@ static void sum_order_init(cov_config_t *cfg)
     }
 }
 
+/* The learning law and data weighting are known (and the law compiled in). */
+static int learning_options(const cov_config_t *cfg)
+{
+    if (cfg->law > COV_LAW_INSTANT) {
+        return COV_ERR_LAW;
+    }
+    if (cfg->law == COV_LAW_LEAST_SQUARES && !COV_WITH_LEAST_SQUARES) {
+        return COV_ERR_LAW;
+    }
+    if (cfg->data_weight > COV_DATA_EXPONENTIAL) {
+        return COV_ERR_DATA_WEIGHT;
+    }
+    return COV_OK;
+}
+
 int cov_config_init(cov_config_t *cfg)
 {
     unsigned k;
+    int rc;
     int orient;
     fx_t xmin;
     fx_t ymin;
@@ -119,13 +135,9 @@ int cov_config_init(cov_config_t *cfg)
     if (cfg->integration != COV_INTEGRATE_STRIPS && cfg->integration != COV_INTEGRATE_CENTRES) {
         return COV_ERR_INTEGRATION;
     }
-    if (cfg->law > COV_LAW_INSTANT ||
-        (cfg->law == COV_LAW_LEAST_SQUARES && !COV_WITH_LEAST_SQUARES)) {
-        return COV_ERR_LAW;
+    rc = learning_options(cfg);
+    if (rc == COV_OK) {
+        cfg->magic = COV_MAGIC;
     }
-    if (cfg->data_weight > COV_DATA_EXPONENTIAL) {
-        return COV_ERR_DATA_WEIGHT;
-    }
-    cfg->magic = COV_MAGIC;
-    return COV_OK;
+    return rc;
 }

@@ -1,6 +1,7 @@
-/* Algorithm 1 core: the learning law (covctl/coverage.h): data weighting,
- * Lambda and lambda, the gains bounded by the data and by the graph, the a-hat update with the
- * consensus term and the projection onto a_min; and the initial state.
+/* Algorithm 1 core: the learning laws (covctl/coverage.h, cov_law): data
+ * weighting, Lambda and lambda, the gains bounded by the data and by the
+ * graph, the least-squares solve, the a-hat update with the consensus term
+ * and the projection onto a_min; and the initial state.
  * The rest of the core calls it through cov_learn and cov_state_init only
  * (coverage_internal.h). */
 #include "coverage_internal.h"
@@ -83,7 +84,7 @@ static int64_t div_by(int64_t x, int64_t inv, unsigned sh, unsigned q, uint32_t 
 
 /* d = (Lambda + omega g g^T / 2 + eps I)^-1 e in g units (Lambda packed in
  * Q30, e and d in Q24), by an LDL^T factorisation of the matrix scaled so
- * that its largest diagonal entry is in [2^40, 2^41) (Q40 about 1).  The
+ * that its largest diagonal entry is in [2^39, 2^40) (Q40 about 1/2).  The
  * matrix is symmetric positive definite with every pivot >= eps in exact
  * arithmetic; a pivot that rounding pushed below half its floor is raised
  * to it, so no division is by less than eps / 2. */
@@ -166,34 +167,20 @@ static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int hal
 }
 #endif
 
-void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi,
-               const cov_neighbour_t *nb, unsigned n_nb, cov_output_t *out, uint32_t *sat)
+/* Data weighting (cov_data_weight) and the sums: forget (uniform-then-forget:
+ * once N_w = 2^forget_shift steps are in; exponential: from the start), then
+ * add this sample unless the window has closed.  Returns omega, the sample's
+ * weight (0 or 1). */
+static int learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g, fx_t phi)
 {
     unsigned m = cfg->m;
     unsigned j;
     unsigned k;
-    fx30_t g[COV_MAX_BASIS];
-    int64_t b[COV_MAX_BASIS];
-    int64_t e[COV_MAX_BASIS];
-    int64_t tr = 0;
-    int64_t wsum = 0;
-    int64_t c2max = 0;
-    int64_t den;
-    int64_t inv;
-    unsigned sh;
-    int64_t zeta_i;
     int in_window = st->steps < ((uint32_t)1 << cfg->forget_shift);
-    /* omega of this step's sample: 0 once the window has closed */
     int omega = (cfg->data_weight != COV_DATA_WINDOW) || in_window;
     int forget = (cfg->data_weight == COV_DATA_EXPONENTIAL) ||
                  (cfg->data_weight == COV_DATA_UNIFORM_FORGET && !in_window);
-    int instant = omega && cfg->law != COV_LAW_LMS;
 
-    for (j = 0; j < m; j++) {
-        g[j] = basis_shape(&cfg->basis[j], pos, sat);
-    }
-    /* data weighting: forget (uniform-then-forget: once N_w = 2^forget_shift
-     * steps are in; exponential: from the start) */
     if (forget) {
         for (k = 0; k < (m * (m + 1U)) / 2U; k++) {
             st->Lambda[k] -= fx_rshift_round(st->Lambda[k], cfg->forget_shift);
@@ -210,45 +197,71 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
             st->lambda[j] += fx_rshift_round((int64_t)g[j] * phi, 30U);
         }
     }
-    /* den = c0 + tr(Lambda) in thesis units, Q32, with c0 = max_j c_j^2 / 2^10
-     * (tr and c0 span many decades with sigma, hence Q32 and the normalised
-     * reciprocal below); the gradient laws add omega |K|^2, the instantaneous
-     * law has that alone */
+    return omega;
+}
+
+/* den = c0 + tr in thesis units, Q32, with c0 = max_j c_j^2 / 2^10 and tr
+ * the trace of the data matrix the law weighs: Lambda, plus omega K K^T for
+ * the gradient law, omega K K^T alone for the instantaneous one (tr and c0
+ * span many decades with sigma, hence Q32 and a normalised reciprocal).
+ * Returns tr; *den_out is den (>= 1). */
+static int64_t learn_trace(const cov_config_t *cfg, const cov_state_t *st, const fx30_t *g,
+                           int instant, int64_t *den_out, uint32_t *sat)
+{
+    unsigned m = cfg->m;
+    unsigned j;
+    int64_t tr = 0;
+    int64_t c2max = 0;
+    int with_lambda = cfg->law != COV_LAW_INSTANT;
+    int with_sample = instant && cfg->law != COV_LAW_LEAST_SQUARES;
+
     for (j = 0; j < m; j++) {
         int64_t c2 = cfg->basis[j].c2; /* c^2, Q32 */
-        if (cfg->law != COV_LAW_INSTANT) {
+        if (with_lambda) {
             tr += mul_pos_shr30(c2, st->Lambda[lam_index(m, j, j)], sat); /* Q32 * Q30 -> Q32 */
         }
-        if (instant && cfg->law != COV_LAW_LEAST_SQUARES) {
+        if (with_sample) {
             tr += mul_pos_shr30(c2, cov_shr_round_pos((int64_t)g[j] * g[j], 30U), sat);
         }
         if (c2 > c2max) {
             c2max = c2;
         }
     }
-    den = tr + cov_shr_round_pos(c2max, 10U);
-    if (den < 1) {
-        den = 1;
+    *den_out = tr + cov_shr_round_pos(c2max, 10U);
+    if (*den_out < 1) {
+        *den_out = 1;
     }
-    /* 1 / den = inv 2^-(30 + sh) in Q32 terms, inv of >= 31 significant bits */
-    inv = norm_recip(den, &sh, sat);
-    out->nu = (fx_t)fx_mul64_shift(tr, inv, 46U + sh, sat); /* tr / den, Q16 */
-    /* consensus gain: zeta, capped so that zeta_i sum_j w_ij <= 1/2 */
+    return tr;
+}
+
+/* The consensus gain zeta_i in Q30: zeta, capped so that
+ * zeta_i sum_j w_ij <= 1/2 (flag COV_FLAG_NORMALISED). */
+static int64_t consensus_gain(const cov_config_t *cfg, const cov_neighbour_t *nb, unsigned n_nb,
+                              cov_output_t *out, uint32_t *sat)
+{
+    unsigned k;
+    int64_t wsum = 0;
     for (k = 0; k < n_nb; k++) {
         if (out->voronoi[k] && nb[k].has_ahat) {
             wsum += out->weight[k];
         }
     }
     if (fx_mul64_shift(cfg->zeta, wsum, 16U, sat) > FX_ONE / 2) {
-        zeta_i = fx_div64((int64_t)1 << 45, wsum, sat); /* Q30: 1 / (2 wsum) */
         out->flags |= COV_FLAG_NORMALISED;
-    } else {
-        zeta_i = (int64_t)cfg->zeta << 14; /* Q30 */
+        return fx_div64((int64_t)1 << 45, wsum, sat); /* Q30: 1 / (2 wsum) */
     }
-    for (j = 0; j < m; j++) {
-        b[j] = cov_peak(cfg, st->a_hat, j, sat);
-    }
-    /* e = lambda - Lambda b in g units, Q24 (b = C a the peak heights) */
+    return (int64_t)cfg->zeta << 14; /* Q30 */
+}
+
+/* e = lambda - Lambda b in g units, Q24 (b = C a the peak heights; none for
+ * the instantaneous law), plus omega g r (r = phi - g^T b) for the gradient
+ * laws, half of it for least squares. */
+static void learn_error(const cov_config_t *cfg, const cov_state_t *st, const fx30_t *g,
+                        const int64_t *b, fx_t phi, int instant, int64_t *e, uint32_t *sat)
+{
+    unsigned m = cfg->m;
+    unsigned j;
+    unsigned k;
     for (j = 0; j < m; j++) {
         e[j] = 0;
         if (cfg->law == COV_LAW_INSTANT) {
@@ -267,15 +280,64 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
         }
     }
     if (instant) {
-        /* omega g r with r = phi - g^T b (Q24); half of it for least squares */
-        int64_t r = (int64_t)phi * 256;
+        int64_t r = (int64_t)phi * 256; /* Q24 */
+        unsigned half = (cfg->law == COV_LAW_LEAST_SQUARES) ? 31U : 30U;
         for (k = 0; k < m; k++) {
             r -= fx_mul64_shift(g[k], b[k], 30U, sat);
         }
         for (j = 0; j < m; j++) {
-            e[j] += fx_mul64_shift(g[j], r, (cfg->law == COV_LAW_LEAST_SQUARES) ? 31U : 30U, sat);
+            e[j] += fx_mul64_shift(g[j], r, half, sat);
         }
     }
+}
+
+/* The learning term of a-hat_j in Q16.16 from e_j (Q24): gamma c_j e_j / den
+ * (1 / den = inv 2^-(30 + sh) in Q32 terms), or, for least squares (e_j
+ * already solved for the peak-height step), gamma e_j / c_j. */
+static int64_t learn_term(const cov_config_t *cfg, unsigned j, int64_t e_j, int64_t inv,
+                          unsigned sh, uint32_t *sat)
+{
+    int64_t t;
+    if (cfg->law == COV_LAW_LEAST_SQUARES) {
+        unsigned shc;
+        int64_t invc = norm_recip(cfg->basis[j].c, &shc, sat);
+        t = fx_mul64_shift(e_j, cfg->gamma, 16U, sat);    /* Q24 */
+        return fx_mul64_shift(t, invc, 38U + shc, sat);   /* / c (Q32), Q16 */
+    }
+    t = fx_mul64_shift(cfg->basis[j].c, e_j, 24U, sat);   /* Q32 * Q24 -> Q32 */
+    t = fx_mul64_shift(t, inv, 30U + sh, sat);            /* / den, Q32 */
+    return fx_mul64_shift(t, cfg->gamma, 32U, sat);       /* gamma, Q16 */
+}
+
+void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi,
+               const cov_neighbour_t *nb, unsigned n_nb, cov_output_t *out, uint32_t *sat)
+{
+    unsigned m = cfg->m;
+    unsigned j;
+    unsigned k;
+    fx30_t g[COV_MAX_BASIS];
+    int64_t b[COV_MAX_BASIS];
+    int64_t e[COV_MAX_BASIS];
+    int64_t tr;
+    int64_t den;
+    int64_t inv;
+    unsigned sh;
+    int64_t zeta_i;
+    int instant;
+
+    for (j = 0; j < m; j++) {
+        g[j] = basis_shape(&cfg->basis[j], pos, sat);
+    }
+    /* the gradient laws use this sample's own error when omega > 0 */
+    instant = learn_data(cfg, st, g, phi) && cfg->law != COV_LAW_LMS;
+    tr = learn_trace(cfg, st, g, instant, &den, sat);
+    inv = norm_recip(den, &sh, sat);
+    out->nu = (fx_t)fx_mul64_shift(tr, inv, 46U + sh, sat); /* tr / den, Q16 */
+    zeta_i = consensus_gain(cfg, nb, n_nb, out, sat);
+    for (j = 0; j < m; j++) {
+        b[j] = cov_peak(cfg, st->a_hat, j, sat);
+    }
+    learn_error(cfg, st, g, b, phi, instant, e, sat);
 #if COV_WITH_LEAST_SQUARES
     if (cfg->law == COV_LAW_LEAST_SQUARES) {
         ls_solve(m, st->Lambda, g, instant, e, sat);
@@ -283,27 +345,14 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
 #endif
     for (j = 0; j < m; j++) {
         int64_t cons = 0;
-        int64_t learn_j;
         int64_t delta;
-        if (cfg->law == COV_LAW_LEAST_SQUARES) {
-            /* gamma d_j / c_j: d in Q24 over c in Q32 by c's normalised reciprocal */
-            unsigned shc;
-            int64_t invc = norm_recip(cfg->basis[j].c, &shc, sat);
-            learn_j = fx_mul64_shift(e[j], cfg->gamma, 16U, sat);     /* Q24 */
-            learn_j = fx_mul64_shift(learn_j, invc, 38U + shc, sat);  /* / c, Q16 */
-        } else {
-            /* alpha (K e)_j = gamma c_j e_j / den: c_j e_j in Q32, over den in Q32 */
-            learn_j = fx_mul64_shift(cfg->basis[j].c, e[j], 24U, sat);   /* Q32 * Q24 -> Q32 */
-            learn_j = fx_mul64_shift(learn_j, inv, 30U + sh, sat);       /* / den, Q32 */
-            learn_j = fx_mul64_shift(learn_j, cfg->gamma, 32U, sat);     /* gamma, Q16 */
-        }
         for (k = 0; k < n_nb; k++) {
             if (out->voronoi[k] && nb[k].has_ahat) {
                 cons += mul_shift(out->weight[k], (int64_t)nb[k].a_hat[j] - st->a_hat[j], 16U,
                                   sat);
             }
         }
-        delta = learn_j + fx_mul64_shift(zeta_i, cons, 30U, sat);
+        delta = learn_term(cfg, j, e[j], inv, sh, sat) + fx_mul64_shift(zeta_i, cons, 30U, sat);
         st->a_hat[j] = fx_sat32((int64_t)st->a_hat[j] + delta, sat);
         if (st->a_hat[j] < cfg->a_min) {
             st->a_hat[j] = cfg->a_min;

@@ -169,9 +169,9 @@ enum cov_data_weight {
     COV_DATA_EXPONENTIAL = 2
 };
 
-/* The least-squares law needs an m x m factorisation on the stack of
- * cov_step (8 m (m + 1) / 2 + 16 m bytes); a build without it refuses the
- * law (COV_ERR_LAW). */
+/* The least-squares law factorises an m x m matrix on the stack of cov_step
+ * (about 4 n (n + 1) + 20 n bytes, n = COV_MAX_BASIS: 540 for n = 9); a
+ * build without it (0) refuses the law (COV_ERR_LAW). */
 #ifndef COV_WITH_LEAST_SQUARES
 #define COV_WITH_LEAST_SQUARES 1
 #endif
