@@ -164,6 +164,8 @@ def test_too_many_neighbours_is_an_error_and_changes_nothing() -> None:
         ({"gamma": -0.1}, "gamma"),
         ({"forget_shift": 0}, "forget_shift"),
         ({"forget_shift": 21}, "forget_shift"),
+        ({"law": 4}, "unknown learning law"),
+        ({"data_weight": 3}, "unknown data weighting"),
     ],
 )
 def test_bad_configuration_is_rejected_with_its_reason(change: dict[str, object],

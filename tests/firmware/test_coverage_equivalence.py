@@ -3,9 +3,11 @@
 Random convex environments, 1-30 robots, random Gaussian bases, gains, grid
 pitches, both integration rules and both consensus weightings.  Each robot
 takes three steps with identical inputs in both implementations (quantised as
-the firmware sees them).  Tolerances are the project's: estimated centroid
-within 1 mm (in a 2.44 m arena), a-hat within 0.1 % relative or 1e-3
-absolute, cell areas within 0.1 %.
+the firmware sees them).  The default law with the default data weighting,
+then every learning law of Sec. 4.7 with every data weighting (short
+windows, so the weighting acts within the steps taken).  Tolerances are
+the project's: estimated centroid within 1 mm (in a 2.44 m arena), a-hat
+within 0.1 % relative or 1e-3 absolute, cell areas within 0.1 %.
 """
 
 from __future__ import annotations
@@ -15,11 +17,13 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from hil.bindings.coverage_core import CoverageRobot
+from hil.problem.coverage_params import Law
 from hil.problem.qformat import FX_ONE, quantise, to_fx
 from hil.reference import coverage as ref
-from tests.support.coverage_cases import Case, cases
+from tests.support.coverage_cases import Case, cases, cases_for_law
 from tests.support.reports import MaxRecorder
 
 REC = MaxRecorder("coverage_equivalence")
@@ -36,7 +40,7 @@ def _report() -> Iterator[None]:
     REC.write()
 
 
-def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
+def _check_robot(case: Case, i: int, rng: np.random.Generator, steps: int = 3) -> None:
     p = case.params
     pos = case.positions[i].copy()
     others = np.delete(case.positions, i, axis=0)
@@ -48,7 +52,8 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
     nb_ref: list[np.ndarray | None] = [np.array(v, dtype=np.float64) / FX_ONE for v in nb_fx]
     core = CoverageRobot(p)
     st = ref.RobotState.initial(p)
-    for _ in range(3):
+    tag = "" if p.law == Law.LMS else f"{p.law.name.lower()}_"
+    for _ in range(steps):
         phi = to_fx(float(ref.phi_hat(p, case.a_true, pos)[0])) / FX_ONE
         out = core.step(pos, phi, others, nb_fx)
         res = ref.step(p, st, pos, phi, others, nb_ref)
@@ -61,21 +66,21 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
         if np.any(ambiguous & (out.voronoi[:n] != res.cell.voronoi)):
             return  # a 1 mm edge decided differently: the step legitimately differs
         dc = float(np.hypot(*(out.waypoint - res.waypoint)))
-        REC.record("centroid_m", dc)
+        REC.record(tag + "centroid_m", dc)
         assert dc <= CENTROID_TOL_M, f"seed {case.seed} robot {i}: centroid off by {dc:.2e} m"
         err = np.abs(out.a_hat - res.a_hat)
         rel = err / np.maximum(np.abs(res.a_hat), 1e-300)
-        REC.record("a_hat_abs", float(err.max()))
-        REC.record("a_hat_rel", float(rel.max()))
+        REC.record(tag + "a_hat_abs", float(err.max()))
+        REC.record(tag + "a_hat_rel", float(rel.max()))
         assert np.all((rel <= AHAT_REL) | (err <= AHAT_ABS)), (
             f"seed {case.seed} robot {i}: a_hat {out.a_hat} vs {res.a_hat}"
         )
         if res.area > 0:
             da = abs(out.cell_area - res.area) / res.area
-            REC.record("area_rel", da)
+            REC.record(tag + "area_rel", da)
             assert da <= AREA_REL, f"seed {case.seed} robot {i}: area {out.cell_area} vs {res.area}"
         if res.sums.mass > 0:
-            REC.record("mass_rel", abs(out.mass - res.sums.mass) / res.sums.mass)
+            REC.record(tag + "mass_rel", abs(out.mass - res.sums.mass) / res.sums.mass)
         assert out.sat_step == 0, f"seed {case.seed} robot {i}: saturated {out.flags}"
         pos = quantise(out.waypoint)
 
@@ -96,3 +101,22 @@ def test_step_matches_reference(case: Case | None) -> None:
     chosen = robots if len(robots) <= 6 else rng.choice(len(robots), 6, replace=False)
     for i in chosen:
         _check_robot(case, int(i), rng)
+
+
+@pytest.mark.parametrize("law", [Law.GRADIENT, Law.LEAST_SQUARES, Law.INSTANT])
+@settings(
+    max_examples=60,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+    derandomize=True,
+)
+@given(data=st.data())
+def test_law_step_matches_reference(law: Law, data: st.DataObject) -> None:
+    case = data.draw(cases_for_law(law))
+    if case is None:
+        return
+    rng = np.random.default_rng(case.seed)
+    robots = range(case.positions.shape[0])
+    chosen = robots if len(robots) <= 3 else rng.choice(len(robots), 3, replace=False)
+    for i in chosen:
+        _check_robot(case, int(i), rng, steps=5)

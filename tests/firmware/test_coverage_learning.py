@@ -14,11 +14,13 @@ though each robot alone sees too little to learn a (Theorem 4.2).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from hil.bindings.coverage_core import CoverageRobot
-from hil.problem.coverage_params import CoverageParams, Weighting, grid_basis, square
+from hil.problem.coverage_params import CoverageParams, Law, Weighting, grid_basis, square
 from hil.problem.qformat import FX_ONE, quantise, to_fx
 from hil.reference import coverage as ref
 
@@ -117,6 +119,46 @@ def test_without_consensus_each_robot_learns_only_what_it_sees() -> None:
     parameters a robot's strip does not reach unlearnt."""
     worst = run_reference(params(1.0, 0.0, Weighting.BINARY), seed=3)
     assert worst[-1] > 0.1 * worst[0], f"{worst[0]:.3g} -> {worst[-1]:.3g}"
+
+
+# The other laws of Sec. 4.7 (firmware/docs/learning.md): the same
+# contraction, with every basis of the same width so that the least-squares
+# law's norm |C (a_i - a)| is a multiple of |a_i - a|.  (law, the largest
+# error after STEPS / at the start with consensus, and without)
+LAWS = [
+    (Law.GRADIENT, 1e-2, 0.5),       # measured 3.4e-3 and 0.87
+    (Law.LEAST_SQUARES, 1e-4, 0.5),  # measured 3e-7 (firmware 7e-5) and 0.71
+    (Law.INSTANT, 1e-2, 0.5),        # measured 2.9e-3 and 0.84
+]
+# The firmware's least-squares step solves for the Q16.16-rounded data
+# exactly, so its fixed point moves with that rounding by more than the
+# gradient laws' (1e-5 of |a| rather than 1e-3 absolute; measured 2.0e-3).
+LS_FW_GROWTH = 1e-5 * float(np.linalg.norm(a_true()))
+
+
+@pytest.mark.parametrize(("law", "fall", "alone"), LAWS)
+def test_law_reference_largest_error_never_grows_and_vanishes(law: Law, fall: float,
+                                                              alone: float) -> None:
+    p = replace(params(1.0, 0.1, Weighting.BINARY), law=law)
+    worst = run_reference(p, seed=3)
+    assert np.diff(worst).max() <= 1e-9 * worst[0]
+    assert worst[-1] < fall * worst[0], f"{worst[0]:.3g} -> {worst[-1]:.3g}"
+    basic = run_reference(replace(p, zeta=0.0), seed=3)
+    assert np.diff(basic).max() <= 1e-9 * basic[0]
+    assert basic[-1] < basic[0], "the basic law learns something"
+    assert basic[-1] > 0.1 * basic[0] and basic[-1] < 1.0 * basic[0]
+    assert worst[-1] < alone * basic[-1], "consensus learns what one robot cannot"
+
+
+@pytest.mark.parametrize(("law", "fall", "alone"), LAWS)
+def test_law_firmware_largest_error_never_grows_and_vanishes(law: Law, fall: float,
+                                                             alone: float) -> None:
+    del alone
+    p = replace(params(1.0, 0.1, Weighting.BINARY), law=law)
+    worst = run_firmware(p, seed=3)
+    growth = np.diff(worst).max()
+    assert growth <= (LS_FW_GROWTH if law == Law.LEAST_SQUARES else 1e-3), f"grew by {growth:.3g}"
+    assert worst[-1] < fall * worst[0], f"{worst[0]:.3g} -> {worst[-1]:.3g}"
 
 
 def test_gamma_above_one_is_refused() -> None:

@@ -11,9 +11,10 @@ test shows both that a remedy is needed and that this one works.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from hil.bindings.coverage_core import LAMBDA_LEN, CoverageRobot
-from hil.problem.coverage_params import CoverageParams, grid_basis, square
+from hil.problem.coverage_params import CoverageParams, DataWeight, Law, grid_basis, square
 from hil.problem.qformat import FX_ONE, quantise, to_fx
 from hil.reference import coverage as ref
 from tests.support.reports import MaxRecorder
@@ -26,10 +27,12 @@ SIDE = 2.44
 GAMMA_LITERAL = 0.05
 
 
-def sim16_params(forget_shift: int = 12) -> CoverageParams:
+def sim16_params(forget_shift: int = 12, law: Law = Law.LMS,
+                 data_weight: DataWeight = DataWeight.UNIFORM_FORGET) -> CoverageParams:
     mu, sig = grid_basis(SIDE, 3, 0.37)
     return CoverageParams(env=square(SIDE), mu=mu, sigma=sig, gamma=1.0, zeta=0.1, a_min=1.0,
-                          pitch=0.02, forget_shift=forget_shift).quantised()
+                          pitch=0.02, forget_shift=forget_shift, law=law,
+                          data_weight=data_weight).quantised()
 
 
 def a_true() -> np.ndarray:
@@ -75,18 +78,17 @@ def test_literal_update_diverges_without_the_remedy() -> None:
     assert ah.max() > 5.0 * a.max()
 
 
-def test_hundred_thousand_steps_no_overflow_no_saturation_bounded() -> None:
-    p = sim16_params()
+def long_run(p: CoverageParams, steps: int, seed: int = 7) -> tuple[list[CoverageRobot], float]:
+    """Three robots for ``steps`` steps with 5 % noise on phi, pushed to new
+    places every 5000 steps; asserts no step saturates.  Returns the robots
+    and the largest a-hat seen."""
     a = a_true()
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(seed)
     n = 3
     robots = [CoverageRobot(p) for _ in range(n)]
     pos = quantise(rng.uniform(0.2, 2.2, size=(n, 2)))
-    n_w = 1 << p.forget_shift
-    lam_bound = n_w * (1 << 30)  # Lambda entries: N_w steps of g g^T <= 1, in Q30
-    phi_max = float(ref.phi_hat(p, a, p.mu).max()) * 1.1
     a_max_seen = 0.0
-    for t in range(STEPS):
+    for t in range(steps):
         if t % 5000 == 4999:
             # a disturbance (robots pushed) keeps the data changing
             pos = quantise(rng.uniform(0.2, 2.2, size=(n, 2)))
@@ -102,13 +104,31 @@ def test_hundred_thousand_steps_no_overflow_no_saturation_bounded() -> None:
             nxt[i] = pos[i] + 0.5 * d
             a_max_seen = max(a_max_seen, float(out.a_hat.max()))
         pos = quantise(nxt)
+    return robots, a_max_seen
+
+
+def check_bounded(p: CoverageParams, robots: list[CoverageRobot], steps: int) -> float:
+    """Lambda and lambda within their format bounds, a-hat >= a_min; returns
+    Lambda's largest entry as a fraction of its bound."""
+    a = a_true()
+    n_w = 1 << p.forget_shift
+    lam_bound = n_w * (1 << 30)  # Lambda entries: N_w steps of g g^T <= 1, in Q30
+    phi_max = float(ref.phi_hat(p, a, p.mu).max()) * 1.1
     for r in robots:
         assert r.saturations == 0
         st = r.state
         assert all(0 <= st.Lambda[k] <= lam_bound for k in range(LAMBDA_LEN))
         assert all(0 <= st.lambda_[k] <= n_w * phi_max * FX_ONE for k in range(9))
-        assert st.steps == STEPS
+        assert st.steps == steps
         assert np.all(r.a_hat >= p.a_min)
+    return max(max(r.state.Lambda[k] for k in range(LAMBDA_LEN)) for r in robots) / lam_bound
+
+
+def test_hundred_thousand_steps_no_overflow_no_saturation_bounded() -> None:
+    p = sim16_params()
+    a = a_true()
+    robots, a_max_seen = long_run(p, STEPS)
+    frac = check_bounded(p, robots, STEPS)
     # bounded: with 5 % noise on phi no estimate passes the largest true
     # parameter by more than 1 % (measured: 200.39 of 200)
     assert a_max_seen < 1.01 * a.max()
@@ -116,6 +136,40 @@ def test_hundred_thousand_steps_no_overflow_no_saturation_bounded() -> None:
     rec.record("steps", STEPS)
     rec.record("a_hat_max", a_max_seen)
     rec.record("saturations", sum(r.saturations for r in robots))
-    rec.record("Lambda_max_fraction_of_bound",
-               max(max(r.state.Lambda[k] for k in range(LAMBDA_LEN)) for r in robots) / lam_bound)
+    rec.record("Lambda_max_fraction_of_bound", frac)
+    rec.write()
+
+
+LAW_STEPS = 20_000  # about five windows of N_w = 4096 steps
+
+
+@pytest.mark.parametrize(("law", "data_weight", "a_over", "rel_err"), [
+    # The least-squares law (the fragile one in the thesis): its
+    # P = (Lambda + K K^T / 2 + eps C^2)^-1 is rebuilt from the bounded
+    # Lambda every step, so it is bounded by 1/eps in peak units.  It fits
+    # the 5 % noise at the few places a settled robot samples, where the
+    # gradient laws barely move: a-hat overshoots more (measured 210.9 ..
+    # 213.2 of 200) and the final error is larger (measured <= 0.050).
+    (Law.LEAST_SQUARES, DataWeight.UNIFORM_FORGET, 1.1, 0.1),
+    (Law.LEAST_SQUARES, DataWeight.EXPONENTIAL, 1.1, 0.1),
+    (Law.LEAST_SQUARES, DataWeight.WINDOW, 1.1, 0.1),
+    (Law.GRADIENT, DataWeight.UNIFORM_FORGET, 1.05, 0.01),  # measured 200.4, 4e-4
+    # (4.45) keeps no data: with gamma = 1 each step fits the last noisy
+    # sample (measured 240.5 of 200, final error <= 0.047)
+    (Law.INSTANT, DataWeight.UNIFORM_FORGET, 1.3, 0.1),
+])
+def test_laws_long_run_no_saturation_bounded(law: Law, data_weight: DataWeight,
+                                             a_over: float, rel_err: float) -> None:
+    p = sim16_params(law=law, data_weight=data_weight)
+    robots, a_max_seen = long_run(p, LAW_STEPS)
+    frac = check_bounded(p, robots, LAW_STEPS)
+    assert a_max_seen < a_over * a_true().max(), f"a-hat reached {a_max_seen:.4g}"
+    # and it has learnt: the final estimates are near a
+    for r in robots:
+        rel = float(np.linalg.norm(r.a_hat - a_true()) / np.linalg.norm(a_true()))
+        assert rel < rel_err, f"relative parameter error {rel:.3g}"
+    rec = MaxRecorder(f"coverage_longrun_{law.name.lower()}_{data_weight.name.lower()}")
+    rec.record("steps", LAW_STEPS)
+    rec.record("a_hat_max", a_max_seen)
+    rec.record("Lambda_max_fraction_of_bound", frac)
     rec.write()

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from shapely.geometry import Point, Polygon
 
-from hil.problem.coverage_params import CoverageParams, Integration, Weighting
+from hil.problem.coverage_params import CoverageParams, DataWeight, Integration, Law, Weighting
 from hil.problem.qformat import quantise
 
 FArray = npt.NDArray[np.float64]
@@ -55,7 +55,9 @@ def _robots(rng: np.random.Generator, env: FArray, n: int, min_sep: float) -> FA
 
 
 def make_case(
-    seed: int, n_robots: int, integration: Integration, weighting: Weighting
+    seed: int, n_robots: int, integration: Integration, weighting: Weighting,
+    law: Law = Law.LMS, data_weight: DataWeight = DataWeight.UNIFORM_FORGET,
+    forget_shift: int = 12,
 ) -> Case | None:
     rng = np.random.default_rng(seed)
     env = _convex_env(rng)
@@ -86,6 +88,9 @@ def make_case(
         pitch=float(rng.choice([0.01, 0.02, 0.05])),
         weighting=weighting,
         integration=integration,
+        law=law,
+        data_weight=data_weight,
+        forget_shift=forget_shift,
     ).quantised()
     return Case(params=params, positions=pos, a_true=a_true, seed=seed)
 
@@ -97,3 +102,19 @@ cases = st.builds(
     integration=st.sampled_from(list(Integration)),
     weighting=st.sampled_from(list(Weighting)),
 )
+
+
+def cases_for_law(law: Law) -> st.SearchStrategy[Case | None]:
+    """As ``cases`` with the learning law fixed, every data weighting, and
+    windows of 2, 4 or 4096 steps (so that a few steps already forget or
+    close the window)."""
+    return st.builds(
+        make_case,
+        seed=st.integers(0, 2**32 - 1),
+        n_robots=st.integers(1, 30),
+        integration=st.sampled_from(list(Integration)),
+        weighting=st.sampled_from(list(Weighting)),
+        law=st.just(law),
+        data_weight=st.sampled_from(list(DataWeight)),
+        forget_shift=st.sampled_from([1, 2, 12]),
+    )
