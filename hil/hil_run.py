@@ -471,7 +471,9 @@ class HilRun(Lockstep[Robot]):
             and abs(p.gamma - q.gamma) < tol and abs(p.zeta - q.zeta) < tol
             and abs(p.a_min - q.a_min) < tol and abs(p.pitch - q.pitch) < tol
             and p.weighting == q.weighting and p.forget_shift == q.forget_shift
-            and p.integration == q.integration)
+            and p.integration == q.integration
+            # the node has no learning-law parameter yet: it runs the default
+            and p.law == q.law and p.data_weight == q.data_weight)
         for other in self.robots:  # every configured node holds the same
             if other.alive and other.params:
                 match = match and all(other.params.get(k) == v for k, v in self.want.items())

@@ -15,8 +15,9 @@
 #                          slower, same values)
 #   GEO_MAX_VERTS 32       a cell has <= 16 + 16 vertices
 #   COV_WITH_LEAST_SQUARES 0  no least-squares learning law (its factorisation
-#                          needs ~0.6 KB more stack than the node has; the
-#                          node refuses the law with COV_ERR_LAW)
+#                          takes the deepest stack path to 1,200 B, over the
+#                          1,136 B test_node_stack allows; the node refuses
+#                          the law with COV_ERR_LAW)
 
 NODE_DEFS := -DCOV_GRID_MAX=128 -DCOV_MAX_BASIS=9 -DCOV_MAX_NEIGHBOURS=16 -DCOV_LINE_SEEDS=2 \
     -DGEO_MAX_VERTS=32 -DCOV_WITH_LEAST_SQUARES=0
