@@ -81,7 +81,7 @@ from hil.lockstep.lockstep import (
 )
 from hil.lockstep.progress import Progress
 from hil.lockstep.supervisor import NODE_BINARY
-from hil.problem.coverage_params import MAX_ENV_VERTS
+from hil.problem.coverage_params import MAX_ENV_VERTS, Law
 from hil.reference import coverage as ref
 from hil.scenarios import node_params
 from hil.scenarios import scenario as scen
@@ -479,7 +479,6 @@ class HilRun(Lockstep[Robot]):
             and abs(p.a_min - q.a_min) < tol and abs(p.pitch - q.pitch) < tol
             and p.weighting == q.weighting and p.forget_shift == q.forget_shift
             and p.integration == q.integration
-            # the node has no learning-law parameter yet: it runs the default
             and p.law == q.law and p.data_weight == q.data_weight)
         for other in self.robots:  # every configured node holds the same
             if other.alive and other.params:
@@ -849,6 +848,12 @@ def main(argv: list[str] | None = None) -> int:
         sc = scen.with_hil_overrides(scen.load_coverage(args.scenario), args.inject)
     except scen.ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    if sc.params.law == Law.LEAST_SQUARES:
+        print(f"error: {sc.name}: controller.law = \"least_squares\": the SwarmBot node is "
+              "built without the least-squares law (COV_WITH_LEAST_SQUARES=0 in mk/node.mk: its "
+              "solve does not fit the Cortex-M3 stack); make demo runs it on the core",
+              file=sys.stderr)
         return 2
     if args.pace is not None and not (math.isfinite(args.pace) and args.pace > 0):
         print(f"error: --pace: expected a number > 0, got {args.pace}", file=sys.stderr)

@@ -42,6 +42,8 @@ void sb_default_settings(sb_settings_t *s)
     s->weighting = COV_WEIGHT_BINARY;
     s->forget_shift = 12U;
     s->integration = COV_INTEGRATE_STRIPS;
+    s->law = COV_LAW_LMS;
+    s->data_weight = COV_DATA_UNIFORM_FORGET;
     s->uni.k_v = FX_ONE;
     s->uni.k_w = 2 * FX_ONE;
     s->uni.v_max = 13107;   /* 0.2 m/s */
@@ -73,6 +75,8 @@ static void config_from(cov_config_t *c, const sb_settings_t *s)
     c->weighting = (uint8_t)s->weighting;
     c->forget_shift = (uint8_t)s->forget_shift;
     c->integration = (uint8_t)s->integration;
+    c->law = (uint8_t)s->law;
+    c->data_weight = (uint8_t)s->data_weight;
 }
 
 static void clear_neighbours(sb_node_t *n)

@@ -51,6 +51,8 @@ typedef struct {
     uint32_t weighting;
     uint32_t forget_shift;
     uint32_t integration;
+    uint32_t law;            /* enum cov_law */
+    uint32_t data_weight;    /* enum cov_data_weight */
     uni_params_t uni;
     uint32_t period_ms;      /* control step period */
     uint32_t motor_ms;       /* motor command period */

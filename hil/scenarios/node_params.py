@@ -33,8 +33,9 @@ CONFIG = dict(zip(
                  "NODE_PERIOD_MS", "NODE_MOTOR_MS", "NODE_POSE_TO_MS", "NODE_PHI_TO_MS",
                  "NODE_NB_TO_MS", "NODE_TELEM"), strict=True))
 NODE_PERIOD_MS = CONFIG["node_period_ms"]
-COV_WEIGHTING, COV_FORGET, COV_INTEGRATION, ENV_N, BAS_M = SPEC.require(
-    "COV_WEIGHTING", "COV_FORGET", "COV_INTEGRATION", "ENV_N", "BAS_M")
+COV_WEIGHTING, COV_FORGET, COV_INTEGRATION, COV_LAW, COV_DATA_WEIGHT, ENV_N, BAS_M = SPEC.require(
+    "COV_WEIGHTING", "COV_FORGET", "COV_INTEGRATION", "COV_LAW", "COV_DATA_WEIGHT", "ENV_N",
+    "BAS_M")
 
 
 def _q(v: float) -> float:
@@ -62,6 +63,8 @@ def wanted(p: CoverageParams, cfg: HilConfig) -> dict[str, float]:
     out[COV_WEIGHTING] = float(int(p.weighting))
     out[COV_FORGET] = float(p.forget_shift)
     out[COV_INTEGRATION] = float(int(p.integration))
+    out[COV_LAW] = float(int(p.law))
+    out[COV_DATA_WEIGHT] = float(int(p.data_weight))
     out.update(environment_params(p.env))
     for k in range(p.m):
         out[BAS_X[k]] = _q(p.mu[k, 0])

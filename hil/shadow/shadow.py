@@ -30,7 +30,14 @@ from typing import IO, Any
 import numpy as np
 import numpy.typing as npt
 
-from hil.problem.coverage_params import EDGE_EPS_M, CoverageParams, Integration, Weighting
+from hil.problem.coverage_params import (
+    EDGE_EPS_M,
+    CoverageParams,
+    DataWeight,
+    Integration,
+    Law,
+    Weighting,
+)
 from hil.problem.qformat import FX_ONE
 from hil.reference import coverage as ref
 from hil.scenarios import node_params as npar
@@ -66,6 +73,8 @@ def params_from_node(values: dict[str, float]) -> CoverageParams:
         weighting=Weighting(int(values[npar.COV_WEIGHTING])),
         forget_shift=int(values[npar.COV_FORGET]),
         integration=Integration(int(values[npar.COV_INTEGRATION])),
+        law=Law(int(values[npar.COV_LAW])),
+        data_weight=DataWeight(int(values[npar.COV_DATA_WEIGHT])),
     )
 
 
@@ -81,7 +90,8 @@ def same_params(p: CoverageParams, q: CoverageParams) -> bool:
             and bool(np.array_equal(p.sigma, q.sigma)) and p.gamma == q.gamma
             and p.zeta == q.zeta and p.a_min == q.a_min and p.pitch == q.pitch
             and p.weighting == q.weighting and p.forget_shift == q.forget_shift
-            and p.integration == q.integration)
+            and p.integration == q.integration and p.law == q.law
+            and p.data_weight == q.data_weight)
 
 
 @dataclass

@@ -23,7 +23,9 @@ from covwire import can_db, can_stream
 from hil.analysis.run_record import validate
 from hil.boards import swarmbot_frames as frames
 from hil.hil_run import HilResult, HilRun, HilSetupError
+from hil.hil_run import main as hil_main
 from hil.links.link_can import EmulatedCanBus, frame_bits
+from hil.problem.coverage_params import Law
 from hil.scenarios import node_params
 from hil.scenarios import scenario as scen
 from tests.node.harness import build_node
@@ -837,3 +839,28 @@ def test_a_gain_changed_mid_run_is_shadow_checked_with_the_new_gain(
     res = _hooked(_scenario(6), tmp_path / "gain-ignored", 12, {2000: _gain_change})
     rc = res.summary["reference_check"]
     assert res.exit_code == 1 and not rc["passed"] and rc["failures"] > 0
+
+
+@pytest.mark.parametrize("law", [Law.GRADIENT, Law.INSTANT])
+def test_a_scenario_law_runs_on_the_nodes_and_is_shadow_checked(tmp_path: Path,
+                                                                law: Law) -> None:
+    """controller.law reaches every node as COV_LAW; the shadow check reads
+    the law back from the nodes' echoes and re-runs every step with it."""
+    sc = _scenario()
+    sc = replace(sc, params=replace(sc.params, law=law))
+    res = _run(sc, tmp_path / law.name, 8, udp=None)
+    s = res.summary
+    assert res.exit_code == 0 and s["node_params_match_scenario"] is True
+    assert s["reference_check"]["passed"] and s["reference_check"]["steps_compared"] == 16 * 8
+    m = s["metrics"]
+    assert m["param_error_final"] < m["param_error_initial"]
+
+
+def test_least_squares_is_refused_by_the_swarmbot_hil(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    toml = (Path(scen.__file__).parent / "swarmbot-sim16.toml").read_text()
+    path = tmp_path / "ls.toml"
+    path.write_text(toml.replace("\ngamma = 1.0\n", "\ngamma = 1.0\nlaw = \"least_squares\"\n"))
+    assert hil_main(["--scenario", str(path), "--steps", "2", "--out", str(tmp_path / "o"),
+                     "--udp", "", "--no-progress"]) == 2
+    assert "built without the least-squares law" in capsys.readouterr().err
