@@ -21,6 +21,9 @@ uses a gradient.
 
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
@@ -37,6 +40,7 @@ from hil.reference.camera_scenarios import (
     quad3_failures,
     quad10_nonconvex,
 )
+from hil.reference.camera_sim import simulate
 
 STAGE = 200
 
@@ -64,6 +68,31 @@ def quad3() -> CoreRun:
 @pytest.fixture(scope="module")
 def quad3_conservative() -> CoreRun:
     return _quad3_core(CONSERVATIVE)
+
+
+@dataclass(frozen=True)
+class Quad3:
+    """One §6.4 run of either implementation, H in prior units (÷ w)."""
+
+    which: str
+    states: FloatArray
+    alive: np.ndarray
+    h: FloatArray
+
+
+@functools.cache
+def _quad3_of(which: str, conservative: bool) -> Quad3:
+    rule = CONSERVATIVE if conservative else StepRule()
+    sc = quad3_failures(STAGE)
+    if which == "firmware":
+        run = _quad3_core(rule)
+        return Quad3(which, run.states, run.alive, run.cost)
+    ref = simulate(sc.initial, sc.env, sc.camera, sc.phi, Discretisation(), rule, 3 * STAGE,
+                   removals=sc.removals)
+    return Quad3(which, ref.states, ref.alive, ref.cost / sc.camera.w)
+
+
+BOTH = pytest.mark.parametrize("which", ["firmware", "reference"])
 
 
 def _fd_gradient(states: FloatArray, i: int) -> FloatArray:
@@ -169,26 +198,6 @@ def test_quad3_cost_never_increases_between_failures(quad3: CoreRun) -> None:
         assert h[end] < 0.99 * h[a]
 
 
-def test_quad3_failures_make_h_jump_then_the_others_reconfigure(quad3: CoreRun) -> None:
-    sc = quad3_failures(STAGE)
-    h = quad3.cost
-    assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
-    assert covered_fraction(quad3.states[STAGE - 1], sc.env, sc.camera) > 0.9
-    for t in (STAGE, 2 * STAGE):
-        jump = h[t] - h[t - 1]
-        assert jump > 0.1 * h[t - 1]  # losing a camera uncovers Q
-        fall = h[t] - h[t + STAGE - 1]
-        assert fall > 0.1 * jump  # the others move to recover some of it
-        live = quad3.alive[t]
-        moved = np.linalg.norm(quad3.states[t + STAGE - 1][live] - quad3.states[t][live], axis=1)
-        assert moved.min() > 0.05  # every survivor reconfigured
-        # converged in H (within 0.1 % of the stage's final value) in < 100 updates
-        slow = np.flatnonzero(h[t : t + STAGE] > h[t + STAGE - 1] * (1 + 1e-3))
-        assert slow.size == 0 or slow.max() < 100
-    slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
-    assert slow0.max() < 100
-
-
 def test_quad3_conservative_rule_cost_non_increasing_up_to_discretisation(
     quad3_conservative: CoreRun,
 ) -> None:
@@ -222,19 +231,42 @@ def test_quad3_conservative_rule_cost_non_increasing_up_to_discretisation(
         assert h[end] < 0.99 * h[a]
 
 
-def test_quad3_conservative_rule_reaches_the_section_6_4_outcomes(
-    quad3_conservative: CoreRun,
-) -> None:
-    """The §6.4 outcomes on the fixed-point core with CONSERVATIVE: H jumps
-    at each failure and then falls as the survivors reconfigure, and the
-    last robot re-centres (within 2 cm of the brute-force optimum and of
-    the centre).  Slower than the default in stage 1 (H within 0.1 % of the
-    stage's final value after ~123 updates instead of ~35), a little slower
-    in stages 2 and 3 (~33 and ~27 updates instead of ~27 and ~25).
-    """
+@BOTH
+def test_quad3_failures_make_h_jump_then_the_others_reconfigure(which: str) -> None:
+    """§6.4 with the adaptive default, on the fixed-point core and on the
+    reference: H jumps when a camera fails, the survivors all move and
+    recover part of it, each stage converging in H within 100 updates."""
     sc = quad3_failures(STAGE)
-    run = quad3_conservative
-    h = run.cost
+    run = _quad3_of(which, conservative=False)
+    h = run.h
+    assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
+    assert covered_fraction(run.states[STAGE - 1], sc.env, sc.camera) > 0.9
+    for t in (STAGE, 2 * STAGE):
+        jump = h[t] - h[t - 1]
+        assert jump > 0.1 * h[t - 1]  # losing a camera uncovers Q
+        fall = h[t] - h[t + STAGE - 1]
+        assert fall > 0.1 * jump  # the others move to recover some of it
+        live = run.alive[t]
+        moved = np.linalg.norm(run.states[t + STAGE - 1][live] - run.states[t][live], axis=1)
+        assert moved.min() > 0.05  # every survivor reconfigured
+        # converged in H (within 0.1 % of the stage's final value) in < 100 updates
+        slow = np.flatnonzero(h[t : t + STAGE] > h[t + STAGE - 1] * (1 + 1e-3))
+        assert slow.size == 0 or slow.max() < 100
+    slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
+    assert slow0.max() < 100
+
+
+@BOTH
+def test_quad3_conservative_rule_reaches_the_section_6_4_outcomes(which: str) -> None:
+    """The §6.4 outcomes with CONSERVATIVE, on the fixed-point core and on
+    the reference: H jumps at each failure and then falls as the survivors
+    reconfigure, and the last robot re-centres (within 2 cm of the
+    brute-force optimum and of the centre).  Slower than the default in
+    stage 1 (H within 0.1 % of the stage's final value after ~121-123
+    updates instead of ~33-35), a little slower in stages 2 and 3."""
+    sc = quad3_failures(STAGE)
+    run = _quad3_of(which, conservative=True)
+    h = run.h
     assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
     assert covered_fraction(run.states[STAGE - 1], sc.env, sc.camera) > 0.9
     for t in (STAGE, 2 * STAGE):
@@ -249,25 +281,23 @@ def test_quad3_conservative_rule_reaches_the_section_6_4_outcomes(
         assert slow.size == 0 or slow.max() < 100
     slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
     assert slow0.max() < 150
-    rule = CONSERVATIVE
+    _assert_last_robot_recentred(run, CONSERVATIVE)
+
+
+@BOTH
+def test_quad3_last_robot_recentres(which: str) -> None:
+    _assert_last_robot_recentred(_quad3_of(which, conservative=False), StepRule())
+
+
+def _assert_last_robot_recentred(run: Quad3, rule: StepRule) -> None:
+    """The last camera ends within 2 cm of the brute-force single-camera
+    optimum and of Q's centre, having been more than 30 cm off it."""
+    sc = quad3_failures(STAGE)
     last = run.states[-1][run.alive[-1]]
     assert last.shape == (1, 3)
     best = minimise_single_camera(sc.env, sc.camera, sc.phi, (rule.z_min, rule.z_max))
     centre = np.array(sc.env.geometry.centroid.coords[0])
     before = run.states[2 * STAGE - 1][run.alive[-1]][0]
-    assert float(np.linalg.norm(before[:2] - centre)) > 0.3  # it was off-centre
-    assert float(np.linalg.norm(last[0] - best.state)) < 0.02
-    assert float(np.linalg.norm(last[0, :2] - centre)) < 0.02
-
-
-def test_quad3_last_robot_recentres(quad3: CoreRun) -> None:
-    sc = quad3_failures(STAGE)
-    rule = StepRule()
-    last = quad3.states[-1][quad3.alive[-1]]
-    assert last.shape == (1, 3)
-    best = minimise_single_camera(sc.env, sc.camera, sc.phi, (rule.z_min, rule.z_max))
-    centre = np.array(sc.env.geometry.centroid.coords[0])
-    before = quad3.states[2 * STAGE - 1][quad3.alive[-1]][0]
     assert float(np.linalg.norm(before[:2] - centre)) > 0.3  # it was off-centre
     assert float(np.linalg.norm(last[0] - best.state)) < 0.02
     assert float(np.linalg.norm(last[0, :2] - centre)) < 0.02

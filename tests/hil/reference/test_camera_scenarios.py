@@ -22,7 +22,6 @@ from hil.reference.camera import (
     gradient,
 )
 from hil.reference.camera_model import FloatArray
-from hil.reference.camera_optimise import minimise_single_camera
 from hil.reference.camera_scenarios import quad3_failures, quad10_nonconvex
 from hil.reference.camera_sim import SimulationResult, simulate
 
@@ -168,74 +167,9 @@ def test_quad3_conservative_rule_cost_non_increasing_up_to_discretisation(
         assert h[end] < 0.99 * h[a]
 
 
-def test_quad3_conservative_rule_reaches_the_section_6_4_outcomes(
-    quad3_conservative: SimulationResult,
-) -> None:
-    """The §6.4 outcomes with CONSERVATIVE: H jumps at each failure and then
-    falls as the survivors reconfigure, and the last robot re-centres.
-
-    Slower than the default in stage 1 (H within 0.1 % of the stage's final
-    value after ~121 updates instead of ~33; the three robots still creep
-    ~1.7 mm per update at its end), a little slower in stages 2 and 3 (~33
-    and ~28 instead of ~26 and ~25).
-    """
-    sc = quad3_failures(STAGE)
-    run = quad3_conservative
-    h = run.cost / sc.camera.w
-    assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
-    assert covered_fraction(run.states[STAGE - 1], sc.env, sc.camera) > 0.9
-    for t in (STAGE, 2 * STAGE):
-        jump = h[t] - h[t - 1]
-        assert jump > 0.1 * h[t - 1]  # losing a camera uncovers Q
-        fall = h[t] - h[t + STAGE - 1]
-        assert fall > 0.1 * jump  # the others reconfigure to recover some
-        live = run.alive[t]
-        moved = np.linalg.norm(run.states[t + STAGE - 1][live] - run.states[t][live], axis=1)
-        assert moved.min() > 0.05  # every survivor reconfigured
-        slow = np.flatnonzero(h[t : t + STAGE] > h[t + STAGE - 1] * (1 + 1e-3))
-        assert slow.size == 0 or slow.max() < 100
-    slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
-    assert slow0.max() < 150
-    rule = CONSERVATIVE
-    last = run.states[-1][run.alive[-1]]
-    assert last.shape == (1, 3)
-    best = minimise_single_camera(sc.env, sc.camera, sc.phi, (rule.z_min, rule.z_max))
-    centre = np.array(sc.env.geometry.centroid.coords[0])
-    before = run.states[2 * STAGE - 1][run.alive[-1]][0]
-    assert float(np.linalg.norm(before[:2] - centre)) > 0.3  # it was off-centre
-    assert float(np.linalg.norm(last[0] - best.state)) < 0.02
-    assert float(np.linalg.norm(last[0, :2] - centre)) < 0.02
-
-
-def test_quad3_failures_make_h_jump_then_fall(quad3: SimulationResult) -> None:
-    sc = quad3_failures(STAGE)
-    h = quad3.cost / sc.camera.w
-    assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
-    for t in (STAGE, 2 * STAGE):
-        jump = h[t] - h[t - 1]
-        assert jump > 0.1 * h[t - 1]  # losing a camera uncovers Q
-        fall = h[t] - h[t + STAGE - 1]
-        assert fall > 0.1 * jump  # the others reconfigure to recover some
-        # Converged in H (within 0.1 % of the stage's final value) in <= 100
-        # updates at 1 Hz.
-        slow = np.flatnonzero(h[t : t + STAGE] > h[t + STAGE - 1] * (1 + 1e-3))
-        assert slow.size == 0 or slow.max() < 100
-    slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
-    assert slow0.max() < 100
-    assert covered_fraction(quad3.states[STAGE - 1], sc.env, sc.camera) > 0.9
-
-
-def test_quad3_last_robot_recentres(quad3: SimulationResult) -> None:
-    sc = quad3_failures(STAGE)
-    rule = StepRule()
-    last = quad3.states[-1][quad3.alive[-1]]
-    assert last.shape == (1, 3)
-    best = minimise_single_camera(sc.env, sc.camera, sc.phi, (rule.z_min, rule.z_max))
-    centre = np.array(sc.env.geometry.centroid.coords[0])
-    before = quad3.states[2 * STAGE - 1][quad3.alive[-1]][0]
-    assert float(np.linalg.norm(before[:2] - centre)) > 0.3  # it was off-centre
-    assert float(np.linalg.norm(last[0] - best.state)) < 0.02
-    assert float(np.linalg.norm(last[0, :2] - centre)) < 0.02
+# The §6.4 outcomes (H's jumps and recovery, the survivors reconfiguring,
+# the last robot re-centring) are one test for the reference and the
+# fixed-point core: tests/firmware/test_camera_behaviour.py.
 
 
 def test_quad10_fields_of_view_spread_and_rise() -> None:
