@@ -25,9 +25,13 @@
  *          spread uniformly over the square (deterministic pseudo-random
  *          points with a minimum spacing), the robot near the middle.
  *
- * Usage: bench_coverage N_NEIGHBOURS PITCH_MM RULE REPS [LAYOUT [RADIUS_MM]]
- *   RULE    strips | centres (or 0 | 1, enum cov_integration)
- *   LAYOUT  ring (default) | swarm
+ * Usage: bench_coverage N_NEIGHBOURS PITCH_MM RULE REPS [LAYOUT [RADIUS_MM [LAW]]]
+ *   RULE       strips | centres (or 0 | 1, enum cov_integration)
+ *   LAYOUT     ring (default) | swarm
+ *   RADIUS_MM  the ring's radius, or - for the default (620)
+ *   LAW        lms (default) | gradient | least_squares | instant (or 0..3,
+ *              enum cov_law); least_squares needs a core built with
+ *              COV_WITH_LEAST_SQUARES 1 (the default)
  *
  * Integer only (it is built with -mgeneral-regs-only like the core), so the
  * set-up part is shared with the Cortex-M3 image (bench/arm/main.c includes
@@ -124,7 +128,11 @@ typedef struct {
     fx_t phi;
 } bench_t;
 
-/* Thesis Sec. 5.3.1 configuration at the given pitch and rule. */
+/* Thesis Sec. 5.3.1 configuration at the given pitch and rule.  The
+ * learning law and data weighting (cfg->law, cfg->data_weight) are the
+ * caller's: bench_config leaves them as they are (0, the defaults, in the
+ * static bench_t), so that the Cortex-M3 image sets the law outside the
+ * code it measures (bench/arm/main.c). */
 static int bench_config(cov_config_t *cfg, int32_t pitch_mm, unsigned rule)
 {
     unsigned ix;
@@ -243,8 +251,10 @@ static void bench_swarm(bench_t *b, unsigned n)
     }
 }
 
-/* Fills b; returns COV_OK or the cov_error of cov_config_init /
- * cov_state_init, or -1 for bad arguments. */
+/* Fills b (b->cfg.law and b->cfg.data_weight as the caller set them);
+ * returns COV_OK or the cov_error of cov_config_init / cov_state_init
+ * (COV_ERR_LAW for an unknown law or one the core was built without), or -1
+ * for bad arguments.  The law changes nothing else of the set-up. */
 static int bench_setup(bench_t *b, unsigned n_nb, int32_t pitch_mm, unsigned rule,
                        unsigned layout, int32_t radius_mm)
 {
@@ -317,12 +327,27 @@ static void print_q16(const char *key, int64_t v)
            (long long)(micro % 1000000));
 }
 
+static const char *const law_names[] = {"lms", "gradient", "least_squares", "instant"};
+
 static int usage(const char *prog)
 {
     fprintf(stderr,
-            "usage: %s N_NEIGHBOURS PITCH_MM strips|centres REPS [ring|swarm [RADIUS_MM]]\n",
+            "usage: %s N_NEIGHBOURS PITCH_MM strips|centres REPS [ring|swarm [RADIUS_MM|- "
+            "[lms|gradient|least_squares|instant]]]\n",
             prog);
     return 2;
+}
+
+/* enum cov_law of a name or its number, or -1. */
+static int parse_law(const char *s)
+{
+    unsigned k;
+    for (k = 0; k < sizeof law_names / sizeof law_names[0]; k++) {
+        if (strcmp(s, law_names[k]) == 0 || (s[0] == (char)('0' + k) && s[1] == '\0')) {
+            return (int)k;
+        }
+    }
+    return -1;
 }
 
 int main(int argc, char **argv)
@@ -333,11 +358,12 @@ int main(int argc, char **argv)
     long radius_mm = BENCH_RING_RADIUS_MM;
     unsigned rule;
     unsigned layout = BENCH_LAYOUT_RING;
+    int law = COV_LAW_LMS;
     long k;
     int rc;
     unsigned j;
 
-    if (argc < 5 || argc > 7) {
+    if (argc < 5 || argc > 8) {
         return usage(argv[0]);
     }
     n_nb = strtol(argv[1], 0, 10);
@@ -359,13 +385,20 @@ int main(int argc, char **argv)
             return usage(argv[0]);
         }
     }
-    if (argc >= 7) {
+    if (argc >= 7 && strcmp(argv[6], "-") != 0) {
         radius_mm = strtol(argv[6], 0, 10);
+    }
+    if (argc >= 8) {
+        law = parse_law(argv[7]);
+        if (law < 0) {
+            return usage(argv[0]);
+        }
     }
     if (n_nb < 0 || n_nb > COV_MAX_NEIGHBOURS || pitch_mm <= 0 || pitch_mm > 2440 || reps < 1 ||
         radius_mm <= 0 || radius_mm > 1200) {
         return usage(argv[0]);
     }
+    bench.cfg.law = (uint8_t)law;
     rc = bench_setup(&bench, (unsigned)n_nb, (int32_t)pitch_mm, rule, layout,
                      (int32_t)radius_mm);
     if (rc != COV_OK) {
@@ -384,6 +417,7 @@ int main(int argc, char **argv)
     printf("layout=%s\n", (layout == BENCH_LAYOUT_RING) ? "ring" : "swarm");
     printf("pitch_mm=%ld\n", pitch_mm);
     printf("rule=%s\n", (rule == COV_INTEGRATE_STRIPS) ? "strips" : "centres");
+    printf("law=%s\n", law_names[law]);
     printf("calls=%ld\n", 1 + reps);
     printf("measured=%ld\n", reps);
     print_q32("cell_area_m2", bench_cell_area2(&bench) / 2);

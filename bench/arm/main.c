@@ -11,8 +11,11 @@
  *
  * Arguments (semihosting command line, QEMU -append):
  *   N_NEIGHBOURS PITCH_MM RULE(0 strips, 1 centres) REPS [LAYOUT(0 ring, 1 swarm)
- *   [CALIB_LOOPS]]
- * Defaults: 16 20 0 10 0 1000000 (CALIB_LOOPS 0 skips the calibration).
+ *   [CALIB_LOOPS [LAW]]]
+ * LAW is the learning law, enum cov_law (0 LMS, 1 gradient, 2 least squares,
+ * 3 instantaneous gradient; an unknown one fails the set-up with
+ * COV_ERR_LAW).
+ * Defaults: 16 20 0 10 0 1000000 0 (CALIB_LOOPS 0 skips the calibration).
  *
  * The measured steps run between calls of bench_mark_begin() and
  * bench_mark_end(), so that an instruction trace (QEMU -d exec with one
@@ -167,7 +170,8 @@ static uint32_t read_sp(void)
     return sp;
 }
 
-int bench_main(void)
+/* The measurement, for the law already in bench.cfg.law. */
+__attribute__((noinline)) static int bench_measure(void)
 {
     int32_t args[6] = {16, 20, 0, 10, 0, 1000000};
     int32_t got[6];
@@ -243,4 +247,20 @@ int bench_main(void)
     put_u64("waypoint_x_q16", (uint64_t)(uint32_t)bench.out.waypoint.x);
     put_u64("waypoint_y_q16", (uint64_t)(uint32_t)bench.out.waypoint.y);
     return 0;
+}
+
+/* Reads the law (the seventh argument) into bench.cfg, then measures.  Kept
+ * out of bench_measure so that its code (the steps' set-up, the timer
+ * readings, the measured loop) is the same whatever the law.  The SysTick
+ * phase at the first reading still depends on every instruction before it,
+ * so any change here can move a per-step figure by one tick over the
+ * measured steps (ARM_REPS 10: 4 instructions, the resolution tools/bench.py
+ * prints). */
+int bench_main(void)
+{
+    int32_t got[7];
+    unsigned law = (get_args(got, 7U) == 7U) ? (unsigned)got[6] : (unsigned)COV_LAW_LMS;
+    bench.cfg.law = (uint8_t)law;
+    put_u64("law", law);
+    return bench_measure();
 }
