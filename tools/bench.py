@@ -10,13 +10,17 @@ Prints Markdown:
    shift=0``) when QEMU is available.
 2. Where the instructions go for 16 neighbours at 0.02 m (callgrind on the
    host; an instruction trace on Cortex-M3).
-3. Code and static RAM of the ARM builds per object (``arm-none-eabi-size``).
-4. Worst-case stack depth of ``cov_step`` and ``cov_config_init`` on
+3. Instructions per step of each learning law (``cov_config_t.law``) for
+   16 neighbours at 0.02 m, host and Cortex-M3, with the share of
+   ``cov_learn`` (inclusive) and the Cortex-M3 figure against the target.
+4. Code and static RAM of the ARM builds per object (``arm-none-eabi-size``).
+5. Worst-case stack depth of ``cov_step`` and ``cov_config_init`` on
    Cortex-M3 from the GCC call-graph files (``-fcallgraph-info=su``) and the
    ``.su`` frame sizes.  Recursion is forbidden: a cycle in the call graph
    makes this program exit non-zero.  Nothing else is asserted.
 
-Run from the repository root: ``.venv/bin/python -m tools.bench``.
+Run from the repository root: ``.venv/bin/python -m tools.bench``
+(``--laws`` prints only the table of the learning laws).
 """
 
 from __future__ import annotations
@@ -57,6 +61,11 @@ RULES = ("strips", "centres")
 HOST_REPS = 20  # measured steps per callgrind run (plus one warm-up)
 ARM_REPS = 10  # measured steps per QEMU run (after one warm-up)
 FOCUS = (16, 20, "strips", "ring")  # the issue's case
+# enum cov_law, in its order (the index is the value); LAWS[0] is the default
+LAWS = ("lms", "gradient", "least_squares", "instant")
+# laws the SwarmBot node's core is built without (mk/node.mk)
+NODE_WITHOUT = {"least_squares": "COV_WITH_LEAST_SQUARES=0"}
+CALIB_LOOPS = 1_000_000  # bench/arm/main.c's default calibration loop
 
 
 # ---------------------------------------------------------------- helpers
@@ -68,6 +77,15 @@ FOCUS = (16, 20, "strips", "ring")  # the issue's case
 
 def fmt_int(v: float) -> str:
     return f"{round(v):,}"
+
+
+def target_ratio(insns: float) -> float:
+    """Instructions per step as a multiple of TARGET_INSNS."""
+    return insns / TARGET_INSNS
+
+
+def target_verdict(insns: float) -> str:
+    return "fits" if insns <= TARGET_INSNS else "does NOT fit"
 
 
 _NUMERIC = re.compile(r"^[-+]?[\d,.]+( %)?$")
@@ -170,8 +188,12 @@ class HostResult:
     profile: Path
 
 
-def callgrind(neighbours: int, pitch_mm: int, rule: str, layout: str, outdir: Path) -> HostResult:
-    prof = outdir / f"callgrind.{neighbours}.{pitch_mm}.{rule}.{layout}.out"
+def callgrind(
+    neighbours: int, pitch_mm: int, rule: str, layout: str, outdir: Path, law: str = LAWS[0]
+) -> HostResult:
+    prof = outdir / f"callgrind.{neighbours}.{pitch_mm}.{rule}.{layout}.{law}.out"
+    # the default law is the program's default: its command line is unchanged
+    law_args = [] if law == LAWS[0] else ["-", law]
     proc = run(
         [
             "valgrind",
@@ -184,6 +206,7 @@ def callgrind(neighbours: int, pitch_mm: int, rule: str, layout: str, outdir: Pa
             rule,
             str(HOST_REPS),
             layout,
+            *law_args,
         ]
     )
     kv = key_values(proc.stdout)
@@ -302,10 +325,14 @@ def qemu_cmd(extra: Sequence[str], append: str) -> list[str]:
     ]
 
 
-def qemu_step(neighbours: int, pitch_mm: int, rule: str, layout: str) -> ArmResult:
+def qemu_step(
+    neighbours: int, pitch_mm: int, rule: str, layout: str, law: str = LAWS[0]
+) -> ArmResult:
     """Instructions per step with -icount shift=0 (1 ns of virtual time per
     instruction), read from SysTick and calibrated on a loop of known length."""
     append = f"{neighbours} {pitch_mm} {RULES.index(rule)} {ARM_REPS} {int(layout == 'swarm')}"
+    if law != LAWS[0]:
+        append += f" {CALIB_LOOPS} {LAWS.index(law)}"
     proc = run(qemu_cmd(["-icount", "shift=0"], append), timeout=300)
     kv = key_values(proc.stdout + "\n" + proc.stderr)
     per_tick = int(kv["calib_insns"]) / int(kv["calib_ticks"])
@@ -322,12 +349,16 @@ DIV_HELPERS = ("__aeabi_ldivmod", "__aeabi_uldivmod")
 
 
 def qemu_profile(
-    neighbours: int, pitch_mm: int, rule: str, layout: str
-) -> tuple[Counter[str], Counter[str]]:
+    neighbours: int, pitch_mm: int, rule: str, layout: str, law: str = LAWS[0]
+) -> tuple[Counter[str], Counter[str], int]:
     """Instructions per function over one measured step, from an exec trace
-    with one guest instruction per translation block; and the calls of the
-    64-bit division helpers by calling function."""
+    with one guest instruction per translation block; the calls of the
+    64-bit division helpers by calling function; and the inclusive count of
+    ``cov_learn`` (from its entry until the trace is back in ``cov_step``,
+    which it never calls)."""
     append = f"{neighbours} {pitch_mm} {RULES.index(rule)} 1 {int(layout == 'swarm')} 0"
+    if law != LAWS[0]:
+        append += f" {LAWS.index(law)}"
     with tempfile.TemporaryDirectory(dir=OUT) as tmp:
         log = Path(tmp) / "exec.log"
         trace = ["-d", "exec,nochain", "-D", str(log)]
@@ -338,6 +369,8 @@ def qemu_profile(
         counts: Counter[str] = Counter()
         div_callers: Counter[str] = Counter()
         inside = False
+        in_learn = False
+        learn = 0
         prev = ""
         with log.open() as fh:
             for line in fh:
@@ -351,6 +384,11 @@ def qemu_profile(
                     break
                 if inside:
                     counts[name] += 1
+                    if name == "cov_learn":
+                        in_learn = True
+                    elif name == "cov_step":
+                        in_learn = False
+                    learn += in_learn
                     if (
                         name in DIV_HELPERS
                         and prev != name
@@ -359,7 +397,125 @@ def qemu_profile(
                     ):
                         div_callers[prev] += 1
                 prev = name
-    return counts, div_callers
+    return counts, div_callers, learn
+
+
+# ---------------------------------------------------------------- learning laws
+
+
+@dataclass
+class LawResult:
+    law: str
+    host: HostResult
+    host_learn: float | None  # inclusive cov_learn instructions per step (callgrind)
+    arm: ArmResult | None
+    arm_learn: int | None  # inclusive cov_learn instructions of one traced step
+    arm_traced: int | None  # all instructions of that traced step
+
+
+def measure_laws(
+    outdir: Path,
+    have_qemu: bool,
+    host_default: HostResult | None = None,
+    arm_default: ArmResult | None = None,
+) -> tuple[list[LawResult], str]:
+    """Every law at FOCUS, host and (when have_qemu) Cortex-M3; the default
+    law's step counts are taken from host_default / arm_default when given
+    (the main table's runs).  Returns the results and a QEMU error, if any."""
+    results: list[LawResult] = []
+    arm_error = ""
+    calls = HOST_REPS + 1
+    for law in LAWS:
+        h = host_default if law == LAWS[0] and host_default is not None else None
+        h = h or callgrind(*FOCUS, outdir, law=law)
+        inc = {n: ir for n, ir, _ in annotate(h.profile, inclusive=True)}
+        host_learn = inc["cov_learn"] / calls if "cov_learn" in inc else None
+        a: ArmResult | None = None
+        arm_learn: int | None = None
+        arm_traced: int | None = None
+        if have_qemu:
+            try:
+                a = arm_default if law == LAWS[0] and arm_default is not None else None
+                a = a or qemu_step(*FOCUS, law=law)
+                prof, _, arm_learn = qemu_profile(*FOCUS, law=law)
+                arm_traced = sum(prof.values())
+            except (RuntimeError, KeyError, ValueError, OSError, subprocess.TimeoutExpired) as exc:
+                arm_error = f"QEMU run failed: {exc}"
+                have_qemu = False
+        results.append(LawResult(law, h, host_learn, a, arm_learn, arm_traced))
+    return results, arm_error
+
+
+def law_report(results: Sequence[LawResult], arm_error: str) -> str:
+    """The learning-law section: a table and what it means for the target."""
+
+    def share(part: float | None, whole: float | None) -> tuple[str, str]:
+        if part is None or not whole:
+            return "-", "-"
+        return fmt_int(part), f"{100 * part / whole:.1f} %"
+
+    rows = []
+    for r in results:
+        row = [f"{r.law} (default)" if r.law == LAWS[0] else r.law]
+        row += [fmt_int(r.host.insns_per_step), *share(r.host_learn, r.host.insns_per_step)]
+        if r.arm is not None:
+            a = r.arm.insns_per_step
+            row += [
+                fmt_int(a),
+                *share(r.arm_learn, r.arm_traced),
+                f"{target_ratio(a):.1f}",
+                target_verdict(a),
+            ]
+        else:
+            row += ["-"] * 5
+        row.append(f"no ({NODE_WITHOUT[r.law]})" if r.law in NODE_WITHOUT else "yes")
+        rows.append(row)
+    header = [
+        "law",
+        "instructions per step (host)",
+        "`cov_learn` (host)",
+        "share (host)",
+        "instructions per step (Cortex-M3)",
+        "`cov_learn` (Cortex-M3)",
+        "share (Cortex-M3)",
+        "x target",
+        f"{TARGET_INSNS:,} target",
+        "in the SwarmBot node",
+    ]
+    lines = [
+        f"## Instructions per step by learning law: {FOCUS[0]} neighbours, "
+        f"{FOCUS[1] / 1000:.2f} m, {FOCUS[2]}, {FOCUS[3]}\n",
+        "The main table's set-up with `cov_config_t.law` set (default data weighting).  "
+        "`cov_learn`: its inclusive instructions per step (callgrind on the host; on "
+        "Cortex-M3 an exec trace of one step, from its entry until back in `cov_step`); "
+        "share: of the whole step.  x target and the verdict: the Cortex-M3 step against "
+        f"the {TARGET_INSNS:,}-instruction budget of one {FOCUS[0]}-neighbour "
+        f"{FOCUS[1] / 1000:.2f} m step (the summary's).\n",
+        table(header, rows),
+        "",
+    ]
+    base = results[0].arm if results else None
+    if base is not None:
+        deltas = [
+            f"{r.law} {100 * (r.arm.insns_per_step / base.insns_per_step - 1):+.1f} %"
+            for r in results[1:]
+            if r.arm is not None
+        ]
+        fits = [
+            r.law for r in results if r.arm is not None and r.arm.insns_per_step <= TARGET_INSNS
+        ]
+        lines.append(
+            f"Cortex-M3 step against {results[0].law}: {', '.join(deltas)}.  "
+            + (
+                f"Within the {TARGET_INSNS:,}-instruction target: {', '.join(fits)}."
+                if fits
+                else f"No law brings the step within the {TARGET_INSNS:,}-instruction target."
+            )
+            + "\n"
+        )
+    if arm_error:
+        lines.append(f"Cortex-M3 figures missing: {arm_error}\n")
+    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------- ARM sizes
@@ -647,6 +803,9 @@ def stack_report(elf: Path | None) -> tuple[str, bool]:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("--no-qemu", action="store_true", help="skip the Cortex-M3 QEMU runs")
+    ap.add_argument(
+        "--laws", action="store_true", help="only the table of the learning laws (16 at 0.02 m)"
+    )
     args = ap.parse_args(argv)
 
     ensure_libraries()
@@ -660,6 +819,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RuntimeError as exc:
         arm_error = f"Cortex-M3 image did not build: {exc}"
         have_qemu = False
+
+    if args.laws:
+        with tempfile.TemporaryDirectory(dir=OUT) as tmp:
+            results, err = measure_laws(Path(tmp), have_qemu)
+        print(law_report(results, arm_error or err))
+        return 0
 
     print("# cov_step benchmark\n")
     print(
@@ -787,7 +952,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print()
         if have_qemu:
             try:
-                prof, divs = qemu_profile(*FOCUS)
+                prof, divs, _ = qemu_profile(*FOCUS)
                 total = sum(prof.values())
                 print(
                     f"Cortex-M3 (QEMU exec trace of one step, {total:,} instructions), self cost:\n"
@@ -817,6 +982,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print()
             except (RuntimeError, OSError, subprocess.TimeoutExpired) as exc:
                 print(f"Cortex-M3 profile failed: {exc}\n")
+
+        law_results, law_error = measure_laws(outdir, bool(arm), host[FOCUS], arm.get(FOCUS))
+        print(law_report(law_results, law_error))
 
     # sizes
     print("## ARM code and static RAM (bytes)\n")
@@ -865,22 +1033,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     # summary
     print("## Summary\n")
     h = host[FOCUS]
-    verdict_host = "fits" if h.insns_per_step <= TARGET_INSNS else "does NOT fit"
+    verdict_host = target_verdict(h.insns_per_step)
     print(
         f"- 16 neighbours, 0.02 m, strips: {fmt_int(h.insns_per_step)} x86-64 instructions "
-        f"per step on the host ({h.insns_per_step / TARGET_INSNS:.1f} x the 40,000 target; "
+        f"per step on the host ({target_ratio(h.insns_per_step):.1f} x the 40,000 target; "
         f"{verdict_host}); cell {h.cell_area:.3f} m^2, {h.grid_squares} grid squares."
     )
     if FOCUS in arm:
         a = arm[FOCUS]
-        verdict = "fits" if a.insns_per_step <= TARGET_INSNS else "does NOT fit"
+        verdict = target_verdict(a.insns_per_step)
         print(
             f"- Cortex-M3 (QEMU): {fmt_int(a.insns_per_step)} instructions per step "
-            f"({a.insns_per_step / TARGET_INSNS:.1f} x the target; {verdict}); roughly "
+            f"({target_ratio(a.insns_per_step):.1f} x the target; {verdict}); roughly "
             f"{a.insns_per_step / CLOCK_HZ * 1000:.1f} ms at 40 MHz if one instruction took "
             f"one cycle (not a timing claim: flash wait states and multi-cycle 64-bit "
             f"operations make the real figure larger)."
         )
+        others = [
+            f"{r.law} {fmt_int(r.arm.insns_per_step)} "
+            f"({target_ratio(r.arm.insns_per_step):.1f} x; {target_verdict(r.arm.insns_per_step)})"
+            for r in law_results[1:]
+            if r.arm is not None
+        ]
+        if others:
+            print(f"- The other learning laws on Cortex-M3: {', '.join(others)}.")
     else:
         print("- Cortex-M3: not measured (see above).")
     cen = host.get((16, 20, "centres", "ring"))
@@ -900,9 +1076,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def run_all() -> int:
-    """Algorithm 1 benchmarks, then Algorithm 2 and the PID (tools/bench_camera.py)."""
-    rc = main()
+def run_all(argv: Sequence[str] | None = None) -> int:
+    """Algorithm 1 benchmarks, then Algorithm 2 and the PID (tools/bench_camera.py);
+    with ``--laws`` only the learning-law table."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    rc = main(args)
+    if "--laws" in args:
+        return rc
     print()
     sys.stdout.flush()
     return rc or bench_camera.main()
