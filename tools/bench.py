@@ -905,10 +905,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print()
         phases = (
             "cov_step",
-            "cell_geometry.constprop.0",
-            "cell_geometry",
-            "learn",
-            "cell_sums",
+            "cov_cell_geometry",
+            "cov_learn",
+            "cov_cell_sums",
             "row_spans",
             "basis_line",
             "basis_shape_d2",
@@ -920,11 +919,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         prow = [(f"`{n}`", fmt_int(ir / calls), f"{pc:.1f} %") for n, ir, pc in incl if n in phases]
         inc = {n: ir for n, ir, _ in incl}
-        learn = (
-            inc.get("cov_step", 0)
-            - inc.get("cell_sums", 0)
-            - inc.get("cell_geometry.constprop.0", inc.get("cell_geometry", 0))
-        )
+        learn = (inc.get("cov_step", 0) - inc.get("cov_cell_sums", 0)
+                 - inc.get("cov_cell_geometry", 0))
         if inc.get("cov_step"):
             prow.insert(
                 1,
