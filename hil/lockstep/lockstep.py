@@ -14,6 +14,7 @@ gives the same run whatever the machine's load.
 from __future__ import annotations
 
 import argparse
+import math
 import select
 import signal
 import socket
@@ -32,6 +33,7 @@ from hil.links.link_can import EmulatedCanBus
 from hil.links.link_serial import PtyLink
 from hil.lockstep.supervisor import NodeReport, Supervisor
 from hil.scenarios import scenario as scen
+from hil.scenarios.scenario_reader import signal_problem
 
 Endpoint = tuple[str, int]
 UDP_DEFAULT: Endpoint = ("127.0.0.1", 14550)
@@ -122,7 +124,13 @@ def fault_arg(text: str) -> scen.Fault:
         raise argparse.ArgumentTypeError(f"{text!r}: expected ROBOT:kill|revive|signal:AT_S"
                                          "[:SIGNAME] with an integer ROBOT and a number "
                                          "AT_S") from None
-    return scen.Fault(robot, parts[1], at_s, parts[3] if len(parts) == 4 else "")
+    if not math.isfinite(at_s) or at_s < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: AT_S must be a time >= 0 s, got {at_s}")
+    sig = parts[3] if len(parts) == 4 else ""
+    problem = signal_problem(parts[1], sig)
+    if problem:
+        raise argparse.ArgumentTypeError(f"{text!r}: SIGNAME: {problem}")
+    return scen.Fault(robot, parts[1], at_s, sig)
 
 
 class Lockstep(Generic[R]):

@@ -171,6 +171,19 @@ FAULT_ACTIONS = ("kill", "revive", "signal")
 _FAULT_KEYS = {"robot", "action", "at_s", "signal"}
 
 
+def signal_problem(action: str, sig: object) -> str | None:
+    """What is wrong with a fault's signal name, or None: a ``signal`` fault
+    needs a signal name such as 'SIGSEGV', the other actions none."""
+    import signal as _signal
+
+    if action == "signal":
+        if not isinstance(sig, str) or not sig.startswith("SIG") or not hasattr(_signal, sig):
+            return f"a signal name such as 'SIGSEGV', got {sig!r}"
+    elif sig:
+        return "no signal unless action = 'signal'"
+    return None
+
+
 def read_faults(r: Reader, h: dict[str, Any], n_robots: int) -> tuple[Fault, ...]:
     """The ``faults`` list of a [hil] table ``h`` (both scenario kinds), in
     time order."""
@@ -190,13 +203,11 @@ def read_faults(r: Reader, h: dict[str, Any], n_robots: int) -> tuple[Fault, ...
         if action not in FAULT_ACTIONS:
             raise r.err(f"{name}.action", f"one of {list(FAULT_ACTIONS)}, got {action!r}")
         sig = f.get("signal", "")
-        if action == "signal":
-            import signal as _signal
-
-            if not isinstance(sig, str) or not hasattr(_signal, sig) or not sig.startswith("SIG"):
-                raise r.err(f"{name}.signal", f"a signal name such as 'SIGSEGV', got {sig!r}")
-        elif "signal" in f:
-            raise r.err(f"{name}.signal", "no signal unless action = 'signal'")
+        problem = signal_problem(str(action), sig if "signal" in f or action == "signal" else "")
+        if problem is None and action != "signal" and "signal" in f:
+            problem = "no signal unless action = 'signal'"
+        if problem:
+            raise r.err(f"{name}.signal", problem)
         faults.append(Fault(robot=r.integer(f, name, "robot", lo=1, hi=n_robots),
                             action=str(action), at_s=r.number(f, name, "at_s", lo=0.0),
                             signal=str(sig)))

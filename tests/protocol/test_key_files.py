@@ -59,3 +59,4 @@ def test_console_key_must_be_private(tmp_path: Path) -> None:
     with pytest.raises(KeyFileError, match=r"--key .*: mode 0644 lets others read it"):
         read_key(key_file(tmp_path, 0o644))
     assert read_key(key_file(tmp_path, 0o600)) == bytes.fromhex(KEY)
+
