@@ -236,8 +236,33 @@ def test_quad3_failures_make_h_jump_then_the_others_reconfigure(which: str) -> N
     """§6.4 with the adaptive default, on the fixed-point core and on the
     reference: H jumps when a camera fails, the survivors all move and
     recover part of it, each stage converging in H within 100 updates."""
+    _assert_failures_recovered(_quad3_of(which, conservative=False), first_stage_updates=100)
+
+
+@BOTH
+def test_quad3_conservative_rule_reaches_the_section_6_4_outcomes(which: str) -> None:
+    """The §6.4 outcomes with CONSERVATIVE, on the fixed-point core and on
+    the reference: H jumps at each failure and then falls as the survivors
+    reconfigure, and the last robot re-centres (within 2 cm of the
+    brute-force optimum and of the centre).  Slower than the default in
+    stage 1 (H within 0.1 % of the stage's final value after ~121-123
+    updates instead of ~33-35), a little slower in stages 2 and 3."""
+    run = _quad3_of(which, conservative=True)
+    _assert_failures_recovered(run, first_stage_updates=150)
+    _assert_last_robot_recentred(run, CONSERVATIVE)
+
+
+@BOTH
+def test_quad3_last_robot_recentres(which: str) -> None:
+    _assert_last_robot_recentred(_quad3_of(which, conservative=False), StepRule())
+
+
+def _assert_failures_recovered(run: Quad3, first_stage_updates: int) -> None:
+    """The three robots cover Q; H jumps by > 10 % when a camera fails, the
+    survivors all move (> 5 cm) and recover > 10 % of the jump; H is within
+    0.1 % of each stage's final value after < 100 updates of stages 2 and 3
+    and < ``first_stage_updates`` of stage 1."""
     sc = quad3_failures(STAGE)
-    run = _quad3_of(which, conservative=False)
     h = run.h
     assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
     assert covered_fraction(run.states[STAGE - 1], sc.env, sc.camera) > 0.9
@@ -253,40 +278,7 @@ def test_quad3_failures_make_h_jump_then_the_others_reconfigure(which: str) -> N
         slow = np.flatnonzero(h[t : t + STAGE] > h[t + STAGE - 1] * (1 + 1e-3))
         assert slow.size == 0 or slow.max() < 100
     slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
-    assert slow0.max() < 100
-
-
-@BOTH
-def test_quad3_conservative_rule_reaches_the_section_6_4_outcomes(which: str) -> None:
-    """The §6.4 outcomes with CONSERVATIVE, on the fixed-point core and on
-    the reference: H jumps at each failure and then falls as the survivors
-    reconfigure, and the last robot re-centres (within 2 cm of the
-    brute-force optimum and of the centre).  Slower than the default in
-    stage 1 (H within 0.1 % of the stage's final value after ~121-123
-    updates instead of ~33-35), a little slower in stages 2 and 3."""
-    sc = quad3_failures(STAGE)
-    run = _quad3_of(which, conservative=True)
-    h = run.h
-    assert h[STAGE - 1] < 0.7 * h[0]  # the three robots cover Q
-    assert covered_fraction(run.states[STAGE - 1], sc.env, sc.camera) > 0.9
-    for t in (STAGE, 2 * STAGE):
-        jump = h[t] - h[t - 1]
-        assert jump > 0.1 * h[t - 1]  # losing a camera uncovers Q
-        fall = h[t] - h[t + STAGE - 1]
-        assert fall > 0.1 * jump  # the others move to recover some of it
-        live = run.alive[t]
-        moved = np.linalg.norm(run.states[t + STAGE - 1][live] - run.states[t][live], axis=1)
-        assert moved.min() > 0.05  # every survivor reconfigured
-        slow = np.flatnonzero(h[t : t + STAGE] > h[t + STAGE - 1] * (1 + 1e-3))
-        assert slow.size == 0 or slow.max() < 100
-    slow0 = np.flatnonzero(h[:STAGE] > h[STAGE - 1] * (1 + 1e-3))
-    assert slow0.max() < 150
-    _assert_last_robot_recentred(run, CONSERVATIVE)
-
-
-@BOTH
-def test_quad3_last_robot_recentres(which: str) -> None:
-    _assert_last_robot_recentred(_quad3_of(which, conservative=False), StepRule())
+    assert slow0.max() < first_stage_updates
 
 
 def _assert_last_robot_recentred(run: Quad3, rule: StepRule) -> None:
