@@ -40,13 +40,7 @@ from hil.reference.camera_scenarios import (
     quad3_failures,
     quad10_nonconvex,
 )
-from hil.reference.camera_sim import simulate
-
-STAGE = 200
-
-#: The conservative step rule (as in tests/hil/reference/test_camera_scenarios.py): the
-#: adaptive rule with its gain capped at its initial value 0.1.
-CONSERVATIVE = StepRule(gain=0.1, gain_max=0.1)
+from tests.support.quad3 import CONSERVATIVE, STAGE, largest_gain, reference_run
 
 
 def _quad3_core(rule: StepRule) -> CoreRun:
@@ -54,10 +48,6 @@ def _quad3_core(rule: StepRule) -> CoreRun:
     problem = quantise_problem(sc.env, sc.camera, sc.phi, Discretisation(), rule)
     return simulate_core(problem, sc.initial, 3 * STAGE, removals=sc.removals)
 
-
-def _largest_gain(rule: StepRule) -> float:
-    """The largest gain ``rule`` can apply (gain_max, or the fixed gain)."""
-    return rule.gain_max if rule.adaptive else rule.gain
 
 
 @pytest.fixture(scope="module")
@@ -87,8 +77,7 @@ def _quad3_of(which: str, conservative: bool) -> Quad3:
     if which == "firmware":
         run = _quad3_core(rule)
         return Quad3(which, run.states, run.alive, run.cost)
-    ref = simulate(sc.initial, sc.env, sc.camera, sc.phi, Discretisation(), rule, 3 * STAGE,
-                   removals=sc.removals)
+    ref = reference_run(rule)
     return Quad3(which, ref.states, ref.alive, ref.cost / sc.camera.w)
 
 
@@ -225,7 +214,7 @@ def test_quad3_conservative_rule_cost_non_increasing_up_to_discretisation(
         end = a + STAGE - 1
         e_max = _stage_end_gradient_error(quad3_conservative, rule, end)
         assert e_max <= 2 * problem.disc.dq, (a, e_max)
-        bound = _largest_gain(problem.rule) * e_max**2
+        bound = largest_gain(problem.rule) * e_max**2
         rises = np.diff(h[a : end + 1])
         assert rises.max() <= bound, (a, int(np.argmax(rises)) + a + 1, rises.max(), bound)
         assert h[end] < 0.99 * h[a]

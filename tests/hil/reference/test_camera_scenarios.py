@@ -24,44 +24,17 @@ from hil.reference.camera import (
 from hil.reference.camera_model import FloatArray
 from hil.reference.camera_scenarios import quad3_failures, quad10_nonconvex
 from hil.reference.camera_sim import SimulationResult, simulate
-
-STAGE = 200
-
-#: The conservative step rule: the adaptive rule with its gain capped at its
-#: initial value 0.1 (x1.1 / x0.5 within [0.02, 0.1]).  The cap removes the
-#: default's overshoots (two robots stepping together with grown gains); the
-#: decrease on a gradient reversal removes fixed-gain k = 0.1's period-2
-#: oscillation.  Slower: stage 1 takes ~120 updates instead of ~33.
-CONSERVATIVE = StepRule(gain=0.1, gain_max=0.1)
-
-
-def _quad3_run(rule: StepRule) -> SimulationResult:
-    sc = quad3_failures(STAGE)
-    return simulate(
-        sc.initial,
-        sc.env,
-        sc.camera,
-        sc.phi,
-        Discretisation(),
-        rule,
-        3 * STAGE,
-        removals=sc.removals,
-    )
-
-
-def _largest_gain(rule: StepRule) -> float:
-    """The largest gain ``rule`` can apply (gain_max, or the fixed gain)."""
-    return rule.gain_max if rule.adaptive else rule.gain
+from tests.support.quad3 import CONSERVATIVE, STAGE, largest_gain, reference_run
 
 
 @pytest.fixture(scope="module")
 def quad3() -> SimulationResult:
-    return _quad3_run(StepRule())
+    return reference_run(StepRule())
 
 
 @pytest.fixture(scope="module")
 def quad3_conservative() -> SimulationResult:
-    return _quad3_run(CONSERVATIVE)
+    return reference_run(CONSERVATIVE)
 
 
 def _fd_gradient(states: FloatArray, i: int) -> FloatArray:
@@ -162,7 +135,7 @@ def test_quad3_conservative_rule_cost_non_increasing_up_to_discretisation(
         e_max = _stage_end_gradient_error(quad3_conservative, end)
         assert e_max <= 1e-2, (a, e_max)
         rises = np.diff(h[a : end + 1])
-        bound = _largest_gain(rule) * e_max**2
+        bound = largest_gain(rule) * e_max**2
         assert rises.max() <= bound, (a, int(np.argmax(rises)) + a + 1, rises.max(), bound)
         assert h[end] < 0.99 * h[a]
 
