@@ -5,7 +5,7 @@
 #                  default to the scenario's)
 #   make test      everything CI runs (firmware build, analysis, pytest)
 #   make firmware  host libraries + Cortex-M3 and ARM7TDMI cross builds
-#   make bench     instruction counts, code/RAM sizes, stack depth, HIL speed
+#   make bench     instruction counts, code/RAM sizes, stack depth, HIL and console speed
 #   make test-slow the long runs behind the `slow` marker
 
 SHELL := /bin/bash
@@ -153,6 +153,7 @@ BENCH_HIL_ROBOTS ?= 16 32 64 128
 bench: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m tools.bench
 	$(PY) -m tools.bench_hil --robots $(BENCH_HIL_ROBOTS)
+	$(PY) -m tools.bench_console
 
 clean:
 	rm -rf $(BUILD)
