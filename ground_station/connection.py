@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -122,9 +123,12 @@ class Replay:
     """Messages of a tlog at ``speed`` times the recorded rate (0: as fast as
     possible); ``next()`` returns (message, recorded time s) or None at the end."""
 
-    def __init__(self, conn: Any, speed: float) -> None:
+    def __init__(self, conn: Any, speed: float,
+                 clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
         self.conn = conn
         self.speed = speed
+        self.clock, self.sleep = clock, sleep  # injectable for tests
         self.t0_rec: float | None = None
         self.t0_wall = 0.0
 
@@ -134,10 +138,10 @@ class Replay:
             return None
         t = float(getattr(msg, "_timestamp", 0.0) or 0.0)
         if self.t0_rec is None:
-            self.t0_rec, self.t0_wall = t, time.monotonic()
+            self.t0_rec, self.t0_wall = t, self.clock()
         if self.speed > 0:
             due = self.t0_wall + (t - self.t0_rec) / self.speed
-            delay = due - time.monotonic()
+            delay = due - self.clock()
             if delay > 0:
-                time.sleep(delay)
+                self.sleep(delay)
         return msg, t

@@ -24,13 +24,19 @@ import pytest
 from textual.pilot import Pilot
 
 from covwire import signing
-from ground_station import connection, mapview
+from ground_station import mapview
 from ground_station.__main__ import read_key
 from ground_station.app import HB_STALE_S, RED, Console
 from ground_station.link import Link
 from ground_station.model import SwarmModel
 from ground_station.widgets import RowsView
-from tests.ground_station.conftest import REPO, free_udp_port
+from tests.ground_station.conftest import (
+    REPO,
+    console_endpoint,
+    free_udp_port,
+    udp_bound,
+    wait_until,
+)
 
 REPORT = REPO / "build" / "reports" / "gcs_hil.json"
 N = 16
@@ -53,7 +59,8 @@ def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
         pytest.fail("mavproxy.py is not installed (pyproject.toml dev dependency MAVProxy)")
     key_file = tmp_path / "gcs.key"
     signing.write_key_file(key_file)
-    p_console, p_mavproxy = free_udp_port(), free_udp_port()
+    conn, p_console = console_endpoint()
+    p_mavproxy = free_udp_port()
     env = {**os.environ, "MAVLINK20": "1"}
     mp_out = (tmp_path / "mavproxy.txt").open("w")
     mp = subprocess.Popen([mavproxy, "--master", f"udpin:127.0.0.1:{p_mavproxy}",
@@ -70,7 +77,7 @@ def test_console_commands_a_live_hil_run(tmp_path: Path) -> None:
            "--steps", str(STEPS), "--seed", "2", "--out", str(run_dir),
            "--udp", f"127.0.0.1:{p_console}", "--udp", f"127.0.0.1:{p_mavproxy}",
            "--pace", "1", "--gcs-key", str(key_file), "--no-progress"]
-    conn = connection.open_endpoint(connection.parse(f"udpin:127.0.0.1:{p_console}"))
+    wait_until(lambda: udp_bound(p_mavproxy), 20.0, f"MAVProxy bound to udp port {p_mavproxy}")
     model = SwarmModel()
     app = Console(model, Link(conn, model, key=read_key(key_file)), ack_timeout_s=1.0,
                   retries=2)
@@ -234,12 +241,11 @@ def test_console_short_live_session(tmp_path: Path) -> None:
     command dropped by the harness (no ACK, counted) with the reason on screen."""
     key_file = tmp_path / "gcs.key"
     signing.write_key_file(key_file)
-    port = free_udp_port()
+    conn, port = console_endpoint()
     run_dir = tmp_path / "run"
     hil = [*(HIL_CMD.split() if HIL_CMD else [sys.executable, "-m", "hil.hil_run"]),
            "--steps", "56", "--seed", "4", "--out", str(run_dir), "--udp", f"127.0.0.1:{port}",
            "--pace", "2", "--gcs-key", str(key_file), "--no-progress"]
-    conn = connection.open_endpoint(connection.parse(f"udpin:127.0.0.1:{port}"))
     model = SwarmModel()
     app = Console(model, Link(conn, model, key=read_key(key_file)), ack_timeout_s=0.5,
                   retries=1)
@@ -301,11 +307,10 @@ def test_console_with_the_quad_hil(tmp_path: Path) -> None:
     quad-rotors' phi is compiled in) refused with the reason on screen."""
     key_file = tmp_path / "gcs.key"
     signing.write_key_file(key_file)
-    port = free_udp_port()
+    conn, port = console_endpoint()
     run_dir = tmp_path / "quad"
     hil = [sys.executable, "-m", "hil.hil_quad", "--steps", "150", "--out", str(run_dir),
            "--udp", f"127.0.0.1:{port}", "--gcs-key", str(key_file), "--no-progress"]
-    conn = connection.open_endpoint(connection.parse(f"udpin:127.0.0.1:{port}"))
     model = SwarmModel()
     app = Console(model, Link(conn, model, key=read_key(key_file)), ack_timeout_s=0.5,
                   retries=1)

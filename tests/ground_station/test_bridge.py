@@ -5,8 +5,8 @@ messages for robots handed to the radio, over a real UDP socket pair."""
 from __future__ import annotations
 
 import dataclasses
+import select
 import socket
-import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -74,11 +74,19 @@ def link() -> Any:
     gcs.close()
 
 
+def _wait_readable(sock: socket.socket, timeout: float = 5.0) -> None:
+    """Until a datagram sent to sock is queued on it (loopback delivers at
+    sendto; this is the observable condition, not a guess at a delay)."""
+    ready, _, _ = select.select([sock], [], [], timeout)
+    assert ready, f"nothing arrived on {sock.getsockname()} in {timeout} s"
+
+
 def _exchange(bridge: GcsBridge, run: FakeRun, gcs: socket.socket, harness: socket.socket,
               msgs: list[Any], mav: Any) -> list[Any]:
     for m in msgs:
         gcs.sendto(bytes(m.pack(mav)), harness.getsockname())
-    time.sleep(0.05)
+    if msgs:
+        _wait_readable(harness)
     bridge.poll(run)
     out: list[Any] = []
     parser = mavlink_dialect.mavlink(255, 190)
@@ -155,7 +163,7 @@ def test_signed_commands_act_and_replays_are_refused(link: Any) -> None:
     frame = bytes(arm1.pack(good))
     gcs.sendto(frame, harness.getsockname())
     gcs.sendto(frame, harness.getsockname())
-    time.sleep(0.05)
+    _wait_readable(harness)
     bridge.poll(run)
     assert bridge.counters.replay == 1
     assert run.sent[-1] == (1, "COMMAND_LONG", True) and len(run.sent) == 3
@@ -194,7 +202,7 @@ def test_garbage_counted(link: Any) -> None:
     run = FakeRun([FakeRobot(1)])
     bridge = GcsBridge(harness, [gcs.getsockname()], key=KEY)
     gcs.sendto(b"\xfd\x09hello, not mavlink at all", harness.getsockname())
-    time.sleep(0.05)
+    _wait_readable(harness)
     bridge.poll(run)
     assert bridge.counters.datagrams == 1 and bridge.counters.messages == 0
     assert bridge.counters.bad_frames >= 1

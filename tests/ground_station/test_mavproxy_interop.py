@@ -10,11 +10,10 @@ import os
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from covwire import signing
-from tests.ground_station.conftest import REPO, free_udp_port
+from tests.ground_station.conftest import REPO, free_udp_port, poll_until, udp_bound, wait_until
 
 N_ROBOTS = 16  # swarmbot-sim16
 HARNESS_SYSID = 250
@@ -36,13 +35,22 @@ def test_mavproxy_sees_each_robot_and_the_harness_as_its_own_vehicle(tmp_path: P
                           cwd=tmp_path, stdout=out, stderr=subprocess.STDOUT, env=env,
                           stdin=subprocess.DEVNULL)
     try:
-        time.sleep(1.0)  # MAVProxy's socket is bound before the first datagram
+        wait_until(lambda: udp_bound(port), 20.0, f"MAVProxy bound to udp port {port}")
         hil = subprocess.run([sys.executable, "-m", "hil.hil_run", "--steps", "8", "--seed", "3",
                               "--out", str(tmp_path / "run"), "--udp", f"127.0.0.1:{port}",
                               "--gcs-key", str(key), "--pace", "0.5", "--no-progress"],
                              cwd=REPO, env=env, capture_output=True, text=True, timeout=240)
         assert hil.returncode == 0, hil.stdout + hil.stderr
-        time.sleep(2.0)  # MAVProxy works through what it has received
+        want = {*range(1, N_ROBOTS + 1), HARNESS_SYSID}
+
+        def all_detected() -> bool:
+            out.flush()
+            text = (tmp_path / "mavproxy.txt").read_text()
+            return {int(s) for s in re.findall(r"Detected vehicle (\d+):\d+", text)} >= want
+
+        # MAVProxy works through what it has received: until it names every
+        # system (what is asserted below says which are missing if not)
+        poll_until(all_detected, 20.0)
     finally:
         mp.terminate()
         try:
@@ -52,6 +60,5 @@ def test_mavproxy_sees_each_robot_and_the_harness_as_its_own_vehicle(tmp_path: P
         out.close()
     text = (tmp_path / "mavproxy.txt").read_text()
     detected = {int(s) for s in re.findall(r"Detected vehicle (\d+):\d+", text)}
-    want = {*range(1, N_ROBOTS + 1), HARNESS_SYSID}
     assert detected == want, f"MAVProxy detected {sorted(detected)}, expected {sorted(want)}:\n" \
                              + text[-2000:]

@@ -351,7 +351,10 @@ def test_model_joins_chunked_statustext() -> None:
 
 
 def test_replay_speed(tmp_path: Path) -> None:
-    """A tlog spanning 1 s of recorded time replays in 0.1 s at --speed 10."""
+    """A tlog spanning 1 s of recorded time (11 frames 0.1 s apart) replays in
+    0.1 s at --speed 10 and 0.25 s at 4: each frame is held until its
+    recorded offset / speed on the replay's clock (a fake clock here, so the
+    schedule is checked exactly, not against this machine's load)."""
     mav = mavlink_dialect.mavlink(1, 1)
     log = tmp_path / "one-second.tlog"
     t0 = 1_800_000_000 * 10**6
@@ -359,15 +362,24 @@ def test_replay_speed(tmp_path: Path) -> None:
         for k in range(11):
             frame = bytes(MOD.MAVLink_heartbeat_message(10, 8, 0, 0, 4, 3).pack(mav))
             fh.write(struct.pack(">Q", t0 + k * 100_000) + frame)
-    for speed, want in ((10.0, 0.1), (4.0, 0.25)):
-        rep = connection.Replay(connection.open_endpoint(connection.check_tlog(log)), speed)
-        w0 = time.monotonic()
+    for speed, want in ((10.0, 0.1), (4.0, 0.25), (0.0, 0.0)):
+        now = [100.0]
+        released: list[float] = []
+
+        def sleep(dt: float, now: list[float] = now) -> None:
+            assert dt > 0
+            now[0] += dt
+
+        rep = connection.Replay(connection.open_endpoint(connection.check_tlog(log)), speed,
+                                clock=lambda now=now: now[0], sleep=sleep)
         stamps = []
         while (got := rep.next()) is not None:
             stamps.append(got[1])
-        took = time.monotonic() - w0
+            released.append(now[0] - 100.0)
         assert len(stamps) == 11 and stamps[-1] - stamps[0] == pytest.approx(1.0)
-        assert want <= took < want + 0.08
+        # frame k leaves at k * 0.1 s / speed (all at once at speed 0); 1e-6:
+        # the recorded times are float64 seconds since 1970 (ulp 2.4e-7 s)
+        assert released == pytest.approx([k * want / 10 for k in range(11)], abs=1e-6)
 
 
 def test_serial_link_over_a_pty() -> None:

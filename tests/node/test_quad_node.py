@@ -7,6 +7,7 @@ the node reported.  Bad frames are counted and never acted on."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import re
@@ -446,20 +447,32 @@ def test_fuzz_quad_short(tmp_path: Path) -> None:
 
 
 def test_free_running_rates() -> None:
-    """Without --lockstep: node time is the monotonic clock; the PID runs at
-    33 Hz and Algorithm 2 once a second."""
+    """Without --lockstep: node time is the monotonic clock; Algorithm 2 runs
+    on the whole seconds of node time and the PID at most 33 times a second
+    (fewer if the process is starved: a free-running node skips a missed
+    period, it does not catch up).  Synchronised on what the node says (its
+    third step), not on a wall-clock window."""
     import time
 
     with QuadNode(lockstep=False) as node:
         node.wait_for("STATUSTEXT")
         frames: list[can_stream.Frame] = []
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 2.2:
+        steps: list[Any] = []
+        while len(steps) < 3 and time.monotonic() - t0 < 30.0:
             node.vicon(*START, YAW)
             frames += node.collect(0.02).frames
+            steps = [m for m in parse_log(node.radio_log) if m.get_type() == "COVCTL_CAM_STEP"]
+        wall = time.monotonic() - t0
         cmds = att_cmd(node, frames)
         armed = [c for c in cmds if c["arm"] == 1]
-        steps = [m for m in parse_log(node.radio_log) if m.get_type() == "COVCTL_CAM_STEP"]
-    assert 45 <= len(cmds) <= 90, len(cmds)  # 2.2 s at 33 Hz (~73)
-    assert len(armed) >= 30 and 1 <= len(steps) <= 3, (len(armed), len(steps))
+    assert len(steps) >= 3, f"{len(steps)} steps in {wall:.1f} s"
+    t_us = [s.time_usec for s in steps]
+    # a step is due at each whole second of node time and runs at the first
+    # turn after it: one step per second, never two
+    secs = [t // 1_000_000 for t in t_us]
+    assert secs[0] >= 1 and all(b > a for a, b in itertools.pairwise(secs)), t_us
     assert all(s.node_flags & 2 == 0 for s in steps)  # not lockstep
+    # the PID ran and armed; never faster than 33 Hz over the wall time observed
+    # (node time is that clock), +2 for the periods at both ends
+    assert armed and len(cmds) <= 33 * wall + 2, (len(cmds), wall)

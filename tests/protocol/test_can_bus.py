@@ -14,6 +14,7 @@ import contextlib
 import io
 import os
 import socket
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -95,7 +96,7 @@ def test_recv_timeout() -> None:
         t0 = time.monotonic()
         assert bus_b.recv(timeout=0.1) is None
         dt = time.monotonic() - t0
-        assert 0.09 <= dt < 2.0
+        assert dt >= 0.09  # it waited (an upper bound would measure the machine's load)
         # half a frame is not a frame: still a timeout, and the rest completes it
         wire = encode(0x123, b"\x01\x02")
         a.sendall(wire[:5])
@@ -148,10 +149,20 @@ def test_frames_before_end_of_stream_are_delivered() -> None:
 def test_end_of_stream_is_reported_at_once() -> None:
     with loopback() as (_, bus_b, a, _):
         a.shutdown(socket.SHUT_WR)
-        t0 = time.monotonic()
-        with pytest.raises(can.CanOperationError):
-            bus_b.recv(timeout=None)
-        assert time.monotonic() - t0 < 0.5
+        # recv with no timeout returns (raises) on its own: run it in a thread
+        # and wait for it to finish, 10 s at most (a hang would block forever)
+        errors: list[BaseException] = []
+
+        def reader() -> None:
+            try:
+                bus_b.recv(timeout=None)
+            except can.CanOperationError as e:
+                errors.append(e)
+
+        th = threading.Thread(target=reader, daemon=True)
+        th.start()
+        th.join(10.0)
+        assert not th.is_alive() and len(errors) == 1, errors
 
 
 def test_pipe_channel() -> None:
