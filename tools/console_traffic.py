@@ -13,7 +13,7 @@ import time
 from typing import Any
 
 from covwire import mavlink_dialect, ned
-from hil.scenarios import scenario
+from hil.scenarios import node_params, scenario
 
 Q16 = 65536
 SIDE = 2.44
@@ -29,12 +29,13 @@ def robot_xy(i: int, n: int, t: float) -> tuple[float, float]:
 
 def param_frames(mav: Any, mod: Any) -> list[bytes]:
     p = _sim16().params
+    np_ = node_params
     vals = {"ENV_N": float(len(p.env)), "BAS_M": float(p.m)}
     for k, (x, y) in enumerate(p.env):
-        vals[f"ENV_X{k}"], vals[f"ENV_Y{k}"] = float(x), float(y)
+        vals[np_.ENV_X[k]], vals[np_.ENV_Y[k]] = float(x), float(y)
     for k in range(p.m):
-        vals[f"BAS_X{k}"], vals[f"BAS_Y{k}"] = float(p.mu[k, 0]), float(p.mu[k, 1])
-        vals[f"BAS_S{k}"] = float(p.sigma[k])
+        vals[np_.BAS_X[k]], vals[np_.BAS_Y[k]] = float(p.mu[k, 0]), float(p.mu[k, 1])
+        vals[np_.BAS_S[k]] = float(p.sigma[k])
     return [bytes(mod.MAVLink_param_value_message(n.encode(), v, 9, len(vals), j).pack(mav))
             for j, (n, v) in enumerate(vals.items())]
 
