@@ -11,8 +11,8 @@
  *   pitch  rad, positive = nose up (aerospace): accelerates BACKWARDS, so a
  *          forward acceleration needs a negative pitch;
  *   yaw_rate  rad/s, positive counter-clockwise seen from above (the
- *          East-North-Up sense of the thesis's yaw); the flight-controller
- *          boundary converts to its own (NED: clockwise) sense;
+ *          East-North-Up sense of the thesis's yaw); FC_ATT_CMD carries it
+ *          in this sense unconverted (protocol/quadrotor_fc.dbc, quad.c);
  *   thrust normalised collective thrust, 1.0 = the hover thrust m g.
  * Inputs: the waypoint and the Vicon pose, both (x East, y North, z Up, yaw
  * counter-clockwise from East) in Q16.16 m and rad.
