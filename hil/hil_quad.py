@@ -87,6 +87,12 @@ NODE_MAX_VERTS = quad_params.MAX_VERTS
 RULE_PARAMS = quad_params.RULE
 
 
+def vicon_of(cfg: scam.QuadHilConfig, seed: int) -> Vicon:
+    """A run's Vicon, with the [hil] table's injected noise, latency and dropout."""
+    return Vicon(noise=cfg.vicon_noise, yaw_noise=cfg.vicon_yaw_noise,
+                 latency_ms=cfg.vicon_latency_ms, dropout=cfg.vicon_dropout, seed=seed)
+
+
 @dataclass(kw_only=True)
 class QuadRobot(LinkedRobot):
     """One quad-rotor's harness-side state: its links and flight controller."""
@@ -120,8 +126,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
                                velocity_noise_std=sc.velocity_noise_std, seed=seed)
         for i in range(n):  # hovering at the start, until the first command lands
             self.world.command(i, AttitudeCommand(thrust=sc.hover, armed=True, t_s=0.0))
-        self.vicon = Vicon(self.cfg.vicon_noise, self.cfg.vicon_yaw_noise,
-                           self.cfg.vicon_latency_ms, self.cfg.vicon_dropout, seed)
+        self.vicon = vicon_of(self.cfg, seed)
         self.relay = NeighbourRelay(sc.comm_range, seed)
         self.latest: dict[int, ViconFix] = {}
         self.robots = [QuadRobot(rid=i + 1, bus=EmulatedCanBus(i + 1, self.cfg.can_bitrate,

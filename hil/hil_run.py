@@ -102,6 +102,19 @@ ID_IR_AHAT_TX = can_db.frame_id("IR_AHAT_TX", "swarmbot_ir")
 ID_LIGHT = can_db.frame_id("LIGHT_PHI", "swarmbot_light")
 
 
+def swarmbot_sensors(cfg: scen.HilConfig, field: TrueField,
+                     seed: int) -> tuple[OverheadCamera, IrRing, LightSensor]:
+    """A run's overhead camera, IR ring and light sensor, with the [hil]
+    table's injected noise, latency and loss."""
+    camera = OverheadCamera(noise=cfg.camera_noise, heading_noise=cfg.camera_heading_noise,
+                            latency_ms=cfg.camera_latency_ms, dropout=cfg.camera_dropout,
+                            seed=seed)
+    ir = IrRing(range_m=cfg.ir_range, range_noise=cfg.ir_range_noise,
+                bearing_noise=cfg.ir_bearing_noise, loss=cfg.ir_loss, seed=seed)
+    light = LightSensor(field, noise=cfg.light_noise, seed=seed)
+    return camera, ir, light
+
+
 @dataclass(kw_only=True)
 class Robot(LinkedRobot):
     """One SwarmBot's harness-side state."""
@@ -150,11 +163,7 @@ class HilRun(Lockstep[Robot]):
         self.world = UnicycleWorld(env=sc.params.env, poses=np.column_stack([start, headings]),
                                    wheel_max=self.cfg.wheel_max,
                                    actuator_noise=self.cfg.actuator_noise, seed=seed)
-        self.camera = OverheadCamera(self.cfg.camera_noise, self.cfg.camera_heading_noise,
-                                     self.cfg.camera_latency_ms, self.cfg.camera_dropout, seed)
-        self.ir = IrRing(self.cfg.ir_range, self.cfg.ir_range_noise, self.cfg.ir_bearing_noise,
-                         self.cfg.ir_loss, seed)
-        self.light = LightSensor(self.field, self.cfg.light_noise, seed)
+        self.camera, self.ir, self.light = swarmbot_sensors(self.cfg, self.field, seed)
         self.robots = [Robot(rid=i + 1, bus=EmulatedCanBus(i + 1, self.cfg.can_bitrate,
                                                            loss=self.cfg.can_loss, seed=seed,
                                                            listener=self.can_log))
