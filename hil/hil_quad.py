@@ -60,9 +60,11 @@ from hil.lockstep.lockstep import (
     Lockstep,
     add_run_arguments,
     print_crashes,
+    print_instructions,
     run_options,
 )
 from hil.lockstep.progress import Progress
+from hil.lockstep.qemu_node import TargetError
 from hil.lockstep.supervisor import REPO
 from hil.problem.qformat import FX_ONE
 from hil.reference.camera import StepRule, cost_grid, covered_fraction
@@ -106,7 +108,8 @@ class QuadHilRun(Lockstep[QuadRobot]):
                  binary: Path = QUAD_BINARY, faults: Sequence[scen.Fault] = (),
                  udp: Endpoint | Sequence[Endpoint] | None = UDP_DEFAULT, progress: bool = True,
                  extra_args: dict[int, Sequence[str]] | None = None,
-                 cost_stride: int = 1, injected: Sequence[str] = ()) -> None:
+                 cost_stride: int = 1, injected: Sequence[str] = (),
+                 target: str = "host") -> None:
         self.sc = sc
         self.cfg = sc.hil
         self.out = out
@@ -120,7 +123,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
         out.mkdir(parents=True, exist_ok=True)
         self._check_node_problem()
         n = sc.n_robots
-        self._init_links(out, seed, n, binary, extra_args, udp)
+        self._init_links(out, seed, n, binary, extra_args, udp, target)
         self.world = QuadWorld(pos=sc.start[:, :3].copy(), yaw=sc.start[:, 3].copy(),
                                drag=sc.drag, hover=sc.hover,
                                velocity_noise_std=sc.velocity_noise_std, seed=seed)
@@ -487,6 +490,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
             "thesis_section": self.sc.thesis_section,
             "seed": self.seed,
             "steps": self.steps,
+            "target": self.target,
             "sim_time_s": sim_time,
             "tick_ms": self.cfg.tick_ms,
             "environment": {"polygons": self.sc.env.polygons},
@@ -505,6 +509,8 @@ class QuadHilRun(Lockstep[QuadRobot]):
             "reference_check": {**sh, "passed": bool(sh["passed"])},
             "nodes": {
                 "binary": str(self.sup.binary),
+                "target": self.target,
+                "instructions_per_step": self.instruction_block(self.period_ms),
                 "params_set": self.params_set,
                 "events": self.events,
                 "crashes": [c.as_dict() for c in unscheduled],
@@ -565,7 +571,8 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
           f"{len(s['nodes']['crashes'])} crashed, {len(s['nodes']['events'])} fault events, "
           f"{s['nodes']['params_set']} parameters set")
     print(f"  real-time factor      {mt['real_time_factor']:.1f} x "
-          f"(wall {mt['wall_time_s']:.1f} s)")
+          f"(wall {mt['wall_time_s']:.1f} s, target {s['target']})")
+    print_instructions(s)
     for k, st in enumerate(mt["stages"]):
         tail = ""
         if "removed_robot" in st:
@@ -617,12 +624,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     try:
-        run = QuadHilRun(sc, o.out, o.seed, o.steps, binary=args.binary, faults=args.fault,
-                         udp=o.udp, injected=args.inject, progress=not args.no_progress)
+        run = QuadHilRun(sc, o.out, o.seed, o.steps, binary=o.binary or QUAD_BINARY,
+                         faults=args.fault, udp=o.udp, injected=args.inject,
+                         progress=not args.no_progress, target=o.target)
+    except (TargetError, FileNotFoundError) as e:
+        print(f"error: {sc.name} on target {o.target}: {e}", file=sys.stderr)
+        return 2
+    try:
         run.gcs_bridge.key = o.gcs_key
         res = run.run()
     except (HilSetupError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {e}" + (f" (target {o.target})" if o.target != "host" else ""),
+              file=sys.stderr)
         return 2
     print_summary(res.summary, o.out)
     return res.exit_code

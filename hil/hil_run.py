@@ -77,9 +77,11 @@ from hil.lockstep.lockstep import (
     Lockstep,
     add_run_arguments,
     print_crashes,
+    print_instructions,
     run_options,
 )
 from hil.lockstep.progress import Progress
+from hil.lockstep.qemu_node import TargetError
 from hil.lockstep.supervisor import NODE_BINARY
 from hil.problem.coverage_params import MAX_ENV_VERTS, Law
 from hil.reference import coverage as ref
@@ -133,7 +135,7 @@ class HilRun(Lockstep[Robot]):
                  udp: Endpoint | Sequence[Endpoint] | None = UDP_DEFAULT,
                  progress: bool = True, metric_stride: int = 5,
                  require_params: bool = True, pace: float | None = None,
-                 injected: Sequence[str] = ()) -> None:
+                 injected: Sequence[str] = (), target: str = "host") -> None:
         if sc.a_true is None and not sc.lights:
             raise ValueError(f"{sc.path}: the HIL needs a known true phi (sensory.a or "
                              "sensory.lights)")
@@ -155,7 +157,7 @@ class HilRun(Lockstep[Robot]):
         self.progress_on = progress
         out.mkdir(parents=True, exist_ok=True)
         n = sc.n_robots
-        self._init_links(out, seed, n, binary, extra_args, udp)
+        self._init_links(out, seed, n, binary, extra_args, udp, target)
         self.want = node_params.wanted(sc.params.quantised(), self.cfg)
         start = sc.start_positions(seed)
         rng = np.random.default_rng([seed, 0x4EAD])
@@ -690,6 +692,7 @@ class HilRun(Lockstep[Robot]):
             "thesis_section": self.sc.thesis_section,
             "seed": self.seed,
             "steps": self.steps,
+            "target": self.target,
             "sim_time_s": sim_time,
             "tick_ms": self.cfg.tick_ms,
             "environment": {"polygons": [self.sc.params.env.tolist()],
@@ -714,6 +717,8 @@ class HilRun(Lockstep[Robot]):
             "reference_check": {**sh, "passed": bool(sh["passed"])},
             "nodes": {
                 "binary": str(self.sup.binary),
+                "target": self.target,
+                "instructions_per_step": self.instruction_block(self.period_ms),
                 "events": self.events,
                 "crashes": [c.as_dict() for c in unscheduled],
                 "stopped": [c.as_dict() for c in self.crashes if c.scheduled]
@@ -802,7 +807,8 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  nodes                 {len(s['robots'])} started, {alive} alive at the end, "
           f"{len(s['nodes']['crashes'])} crashed, {len(s['nodes']['events'])} fault events")
     print(f"  real-time factor      {mt['real_time_factor']:.1f} x "
-          f"(wall {mt['wall_time_s']:.1f} s)")
+          f"(wall {mt['wall_time_s']:.1f} s, target {s['target']})")
+    print_instructions(s)
     print(f"  dist. to true centr.  {mt['true_centroid_dist_initial_m']:.4f} -> "
           f"{mt['true_centroid_dist_final_m']:.4f} m")
     print(f"  dist. to est. centr.  {mt['est_centroid_dist_initial_m']:.4f} -> "
@@ -872,14 +878,20 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    run = HilRun(sc, o.out, o.seed, o.steps, binary=args.binary, faults=args.fault, udp=o.udp,
-                 progress=not args.no_progress, metric_stride=args.metric_stride,
-                 pace=args.pace, injected=args.inject)
+    try:
+        run = HilRun(sc, o.out, o.seed, o.steps, binary=o.binary or NODE_BINARY,
+                     faults=args.fault, udp=o.udp, progress=not args.no_progress,
+                     metric_stride=args.metric_stride, pace=args.pace, injected=args.inject,
+                     target=o.target)
+    except (TargetError, FileNotFoundError) as e:
+        print(f"error: {sc.name} on target {o.target}: {e}", file=sys.stderr)
+        return 2
     run.gcs_bridge.key = o.gcs_key
     try:
         res = run.run()
     except HilSetupError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {e}" + (f" (target {o.target})" if o.target != "host" else ""),
+              file=sys.stderr)
         return 2
     print_summary(res.summary, o.out)
     return res.exit_code

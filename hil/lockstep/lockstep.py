@@ -9,6 +9,12 @@ nodes, scheduled faults.
 The harness owns simulated time (as PX4's SITL lockstep does): a tick is
 done when every live node has answered its SYSTEM_TIME, so the same seed
 gives the same run whatever the machine's load.
+
+The nodes run on a target (``--target``): ``host`` processes or their
+``cortex-m3`` images under QEMU (hil/lockstep/qemu_node.py), the same to
+everything here but for one thing a target may add: an instruction counter,
+read just before a control step's tick is written and just after the node
+has answered it (:meth:`Lockstep.instruction_block`).
 """
 
 from __future__ import annotations
@@ -27,10 +33,12 @@ from pathlib import Path
 from typing import Any, Generic, TypeVar
 
 import can
+import numpy as np
 
 from covwire import mav_fast, mavlink_dialect, signing
 from hil.links.link_can import EmulatedCanBus
 from hil.links.link_serial import PtyLink
+from hil.lockstep.qemu_node import CM3_IMAGES, TARGETS
 from hil.lockstep.supervisor import NodeReport, Supervisor
 from hil.scenarios import scenario as scen
 from hil.scenarios.scenario_reader import signal_problem
@@ -46,6 +54,11 @@ SIGNING_TIMESTAMP0 = 10**11  # the harness's first signing timestamp (10 us unit
 LOCKSTEP_ECHOES = frozenset({"SYSTEM_TIME", "TIMESYNC"})
 #: sent first of a tick's burst to the UDP endpoints
 UDP_FIRST = frozenset({"HEARTBEAT", "STATUSTEXT", "COMMAND_ACK"})
+#: a node's report of a control step (the tick it answers is a step's)
+STEP_MESSAGES = frozenset({"COVCTL_STEP", "COVCTL_CAM_STEP"})
+#: the clock the instruction counts are set against (CPI 1 assumed): the
+#: SwarmBot's 40 MHz ARM
+BOARD_HZ = 40_000_000
 
 
 class HilSetupError(RuntimeError):
@@ -142,7 +155,7 @@ class Lockstep(Generic[R]):
 
     def _init_links(self, out: Path, seed: int, n: int, binary: Path,
                     extra_args: dict[int, Sequence[str]] | None,
-                    udp: Endpoint | Sequence[Endpoint] | None) -> None:
+                    udp: Endpoint | Sequence[Endpoint] | None, target: str = "host") -> None:
         self.mod = mavlink_dialect.load()
         self.gcs = mavlink_dialect.mavlink(255, 190)
         # commands (PARAM_SET) are signed with the run's key, derived from its
@@ -151,7 +164,11 @@ class Lockstep(Generic[R]):
         self.key_file = out / "nodes" / "run.key"
         self.gcs_cmd = mavlink_dialect.mavlink(255, 190)
         signing.enable(self.gcs_cmd, self.key, timestamp=SIGNING_TIMESTAMP0)
-        self.sup = Supervisor(out, binary=binary, extra_args=dict(extra_args or {}))
+        self.sup = Supervisor(out, binary=binary, extra_args=dict(extra_args or {}),
+                              target=target)
+        self.target = target
+        # per robot: instructions of each control step's tick (targets that count)
+        self.step_instructions: dict[int, list[int]] = {}
         signing.write_key_file(self.key_file, self.key)
         for i in range(n):  # a run begins with blank node storage (signing timestamps)
             (out / "nodes" / f"robot{i + 1}.nv").unlink(missing_ok=True)
@@ -286,10 +303,11 @@ class Lockstep(Generic[R]):
         """One more message of a node, for the run's own bookkeeping."""
 
     def _collect(self, pending: dict[int, R], done: Callable[[Any], bool],
-                 what: str) -> dict[int, list[Any]]:
+                 what: str, answered: Callable[[R], None] | None = None) -> dict[int, list[Any]]:
         """Reads every node of ``pending`` (master fd -> robot) until one of
-        its messages satisfies ``done``; crashed nodes are reported, a node
-        silent for ACK_TIMEOUT_S is killed as hung.  Records what arrived."""
+        its messages satisfies ``done`` (then ``answered(robot)``, at once);
+        crashed nodes are reported, a node silent for ACK_TIMEOUT_S is
+        killed as hung.  Records what arrived."""
         msgs: dict[int, list[Any]] = {r.rid: [] for r in pending.values()}
         deadline = time.monotonic() + ACK_TIMEOUT_S
         t_s = self.t_ms / 1000.0
@@ -302,6 +320,8 @@ class Lockstep(Generic[R]):
                 msgs[r.rid] += got
                 if any(done(m) for m in got):
                     del pending[fd]
+                    if answered is not None:
+                        answered(r)
             for rep in self.sup.poll(t_s):
                 self._crashed(rep)
                 pending = {fd: x for fd, x in pending.items() if x.rid != rep.robot}
@@ -341,13 +361,59 @@ class Lockstep(Generic[R]):
         echo, by robot id."""
         self._can_read()
         pending: dict[int, R] = {}
+        period = getattr(self, "period_ms", 0)
+        metered = self.sup.counts_instructions and period > 0 and t_ms % period == 0
+        before: dict[int, int | None] = {}
+        after: dict[int, int | None] = {}
         for r in self.robots:
             if r.alive and r.radio is not None:
                 self._send(r, self.mod.MAVLink_system_time_message(0, t_ms), control=True)
+                if metered:  # the node is idle: everything of the tick is still to come
+                    before[r.rid] = self.sup.instructions(r.rid)
                 r.radio.flush()
                 pending[r.radio.master] = r
-        return self._collect(pending, lambda m: m.get_type() == "SYSTEM_TIME"
-                             and m.time_boot_ms == t_ms, "tick")
+        msgs = self._collect(
+            pending, lambda m: m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == t_ms, "tick",
+            (lambda r: after.__setitem__(r.rid, self.sup.instructions(r.rid))) if metered
+            else None)
+        for rid, n1 in after.items():
+            n0 = before.get(rid)
+            if n0 is not None and n1 is not None and any(
+                    m.get_type() in STEP_MESSAGES for m in msgs.get(rid, ())):
+                self.step_instructions.setdefault(rid, []).append(n1 - n0)
+        return msgs
+
+    def instruction_block(self, period_ms: int) -> dict[str, Any] | None:
+        """Instructions per control step, per node, from the target's counter
+        (None for a target without one): min, median, max over the steps,
+        and the median's share of the control period on a BOARD_HZ core
+        executing one instruction per cycle.  A step's count runs from just
+        before its tick's radio bytes (pose, SYSTEM_TIME) are written to
+        just after the node's answer is read: parsing them, the control
+        step, the telemetry and CAN frames it sends, and the SysTick
+        interrupts and idle-loop turns in that window."""
+        if not self.sup.counts_instructions:
+            return None
+        cycles = BOARD_HZ * period_ms / 1000.0
+        per = []
+        for rid in sorted(self.step_instructions):
+            v = np.array(self.step_instructions[rid], dtype=np.int64)
+            per.append({"robot": rid, "steps": len(v), "min": int(v.min()),
+                        "median": float(np.median(v)), "max": int(v.max()),
+                        "period_share": float(np.median(v)) / cycles})
+        allv = np.array([n for x in self.step_instructions.values() for n in x], dtype=np.int64)
+        return {
+            "counter": "QEMU icount (-icount shift=0): instructions executed by the node",
+            "window": "from just before a control step's tick is written to the node until "
+                      "its answer is read: the tick's input, the step, its output",
+            "board_hz": BOARD_HZ, "cpi_assumed": 1, "period_ms": period_ms,
+            "min": int(allv.min()) if allv.size else None,
+            "median": float(np.median(allv)) if allv.size else None,
+            "max": int(allv.max()) if allv.size else None,
+            "period_share_median": float(np.median(allv)) / cycles if allv.size else None,
+            "period_share_max": float(allv.max()) / cycles if allv.size else None,
+            "per_node": per,
+        }
 
     def _close_links(self) -> None:
         """At the end of a run: radios, nodes, buses and logs closed."""
@@ -371,7 +437,13 @@ def add_run_arguments(ap: argparse.ArgumentParser, *, scenario: str, binary: Pat
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--steps", type=int, default=None, help=f"{steps_help} (default: the "
                     "scenario's)")
-    ap.add_argument("--binary", type=Path, default=binary)
+    ap.add_argument("--target", choices=TARGETS, default="host",
+                    help="what runs each node: its host build (default) or its Cortex-M3 image "
+                    "under qemu-system-arm -M mps2-an385 -icount shift=0")
+    ap.add_argument("--binary", type=Path, default=None,
+                    help=f"the node program (default: {binary.name}'s host build for --target "
+                    "host, its Cortex-M3 image for cortex-m3)")
+    ap.set_defaults(host_binary=binary)
     ap.add_argument("--fault", type=fault_arg, action="append", default=[],
                     help="ROBOT:kill|revive|signal:AT_S[:SIGNAME] (repeatable)")
     ap.add_argument("--udp", action="append", default=None,
@@ -396,6 +468,8 @@ class RunOptions:
     udp: list[Endpoint]
     gcs_key: bytes | None
     out: Path
+    target: str = "host"
+    binary: Path | None = None  # the node program for the target
 
 
 def run_options(args: argparse.Namespace, name: str, n_robots: int, seed: int,
@@ -414,9 +488,35 @@ def run_options(args: argparse.Namespace, name: str, n_robots: int, seed: int,
             gcs_key = signing.read_private_key_file(args.gcs_key)
         except (OSError, ValueError) as e:
             raise ValueError(f"--gcs-key {args.gcs_key}: {e}") from None
+    target = getattr(args, "target", "host")
+    binary = args.binary
+    if binary is None:
+        host = getattr(args, "host_binary", None)
+        binary = host if target == "host" else CM3_IMAGES[node_program(host)]
     return RunOptions(seed=seed if args.seed is None else args.seed, steps=steps,
                       udp=parse_endpoints(args.udp), gcs_key=gcs_key,
-                      out=args.out or Path("runs") / f"hil-{name}")
+                      out=args.out or Path("runs") / f"hil-{name}", target=target,
+                      binary=binary)
+
+
+def node_program(host_binary: Path | None) -> str:
+    """The node program a host binary is (its name: swarmbot, quad)."""
+    name = host_binary.name if host_binary is not None else ""
+    if name not in CM3_IMAGES:
+        raise ValueError(f"no Cortex-M3 image of the node program {name!r} (known: "
+                         f"{', '.join(sorted(CM3_IMAGES))})")
+    return name
+
+
+def print_instructions(summary: dict[str, Any]) -> None:
+    """The summary's line for the instructions per control step (targets
+    that count them)."""
+    ins = summary["nodes"].get("instructions_per_step")
+    if not ins or ins.get("median") is None:
+        return
+    print(f"  instructions / step   {ins['min']:,} / {ins['median']:,.0f} / {ins['max']:,} "
+          f"(min / median / max); median {ins['period_share_median'] * 100:.2f} % of the "
+          f"{ins['period_ms']} ms period at {ins['board_hz'] / 1e6:.0f} MHz, CPI 1 assumed")
 
 
 def print_crashes(summary: dict[str, Any]) -> None:

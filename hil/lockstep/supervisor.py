@@ -1,19 +1,29 @@
-"""Spawns and supervises the node processes of a HIL run: one SwarmBot host
-build (``make firmware`` -> build/node/host/swarmbot) per robot, given its
-radio pty and CAN stream as inherited descriptors, its storage file and
-(optionally) a key file.  Kills and restarts nodes on schedule; a node that
-exits on its own is reported with its exit status and output (stderr kept
-in the run directory), never ignored."""
+"""Spawns and supervises the node processes of a HIL run: one per robot,
+given its radio pty and CAN stream as inherited descriptors, its storage
+file and (optionally) a key file.  Kills and restarts nodes on schedule; a
+node that exits on its own is reported with its exit status and output
+(stderr kept in the run directory), never ignored.
+
+The target says what a node process is: ``host``, the node program's host
+build (``make firmware`` -> build/node/host/swarmbot) with those as options;
+``cortex-m3``, QEMU running its Cortex-M3 image (build/node/cortex-m3/
+swarmbot.elf) on the same descriptors (hil/lockstep/qemu_node.py), whose
+instruction counter :meth:`Supervisor.instructions` reads.  Nothing above
+the supervisor depends on which."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import signal
+import socket
 import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from hil.lockstep import qemu_node
+from hil.lockstep.qemu_node import Qmp, TargetError
 
 REPO = Path(__file__).resolve().parents[2]
 NODE_BINARY = REPO / "build" / "node" / "host" / "swarmbot"
@@ -47,6 +57,8 @@ class NodeProcess:
     proc: subprocess.Popen[bytes]
     log_path: Path
     starts: int = 1
+    qmp: Qmp | None = None  # cortex-m3: QEMU's monitor
+    storage: Path | None = None
 
 
 @dataclass
@@ -58,11 +70,24 @@ class Supervisor:
     reports: list[NodeReport] = field(default_factory=list)
     starts: dict[int, int] = field(default_factory=dict)
     env: dict[str, str] = field(default_factory=dict)  # added to the nodes' environment
+    target: str = "host"  # what runs a node: "host" (the binary) or "cortex-m3" (QEMU)
 
     def __post_init__(self) -> None:
+        qemu_node.check_target(self.target, self.binary)
         if not self.binary.is_file():
-            raise FileNotFoundError(f"{self.binary}: no node binary (run `make firmware`)")
+            what = "node binary" if self.target == "host" else f"{self.target} node image"
+            raise FileNotFoundError(f"{self.binary}: no {what} (run `make firmware`)")
+        if self.target != "host" and (self.env or any(self.extra_args.values())):
+            raise TargetError(f"the {self.target} node image takes no command-line options or "
+                              "environment (its configuration is its NVRAM): "
+                              f"extra arguments {dict(self.extra_args)}, environment "
+                              f"{self.env} cannot be given")
         (self.rundir / "nodes").mkdir(parents=True, exist_ok=True)
+
+    @property
+    def counts_instructions(self) -> bool:
+        """Whether :meth:`instructions` reads the nodes' instruction counters."""
+        return self.target == "cortex-m3"
 
     def start(self, robot: int, radio_fd: int, can_fd: int,
               key_file: Path | None = None, lockstep: bool = True, armed: bool = True,
@@ -74,10 +99,14 @@ class Supervisor:
         n = self.starts.get(robot, 0) + 1
         self.starts[robot] = n
         log = self.rundir / "nodes" / f"robot{robot}.stderr"
+        storage = storage or self.rundir / "nodes" / f"robot{robot}.nv"
+        if self.target == "cortex-m3":
+            return self._start_qemu(robot, n, log, radio_fd, can_fd, key_file, lockstep, armed,
+                                    storage)
         args = [str(self.binary), "--id", str(robot), "--radio", f"fd:{radio_fd}",
                 "--can", f"fd:{can_fd}", *(["--lockstep"] if lockstep else []),
                 *(["--armed"] if armed else []),
-                "--storage", str(storage or self.rundir / "nodes" / f"robot{robot}.nv")]
+                "--storage", str(storage)]
         if key_file is not None:
             args += ["--key-file", str(key_file)]
         args += list(self.extra_args.get(robot, ()))
@@ -91,6 +120,62 @@ class Supervisor:
         node = NodeProcess(robot, proc, log, n)
         self.nodes[robot] = node
         return node
+
+    def _start_qemu(self, robot: int, n: int, log: Path, radio_fd: int, can_fd: int,
+                    key_file: Path | None, lockstep: bool, armed: bool,
+                    storage: Path) -> NodeProcess:
+        """The node's image under QEMU: the boot configuration and key in its
+        NVRAM with its storage file (qemu_node.nvram_image), the radio pty
+        and CAN stream as UART0 and UART1, QMP on a socket of its own."""
+        from covwire import signing
+
+        key = signing.read_private_key_file(key_file) if key_file is not None else None
+        stored = storage.read_bytes() if storage.exists() else b""
+        boot = self.rundir / "nodes" / f"robot{robot}.boot.nv"  # holds the key: owner only
+        fd = os.open(boot, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(qemu_node.nvram_image(stored, robot, lockstep=lockstep, armed=armed,
+                                           insecure=False, key=key))
+        mine, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+        args = qemu_node.qemu_command(self.binary, boot, radio_fd, can_fd, theirs.fileno())
+        try:
+            with log.open("ab") as fh:
+                fh.write(f"--- start {n}: {' '.join(args)}\n".encode())
+                fh.flush()
+                proc = subprocess.Popen(args, pass_fds=(radio_fd, can_fd, theirs.fileno()),
+                                        stdin=subprocess.DEVNULL, stdout=fh, stderr=fh)
+        finally:
+            theirs.close()
+        node = NodeProcess(robot, proc, log, n, qmp=Qmp(mine), storage=storage)
+        self.nodes[robot] = node
+        return node
+
+    def instructions(self, robot: int) -> int | None:
+        """Instructions the robot's node has executed since it started, for a
+        target that counts them (cortex-m3: QEMU's icount), else None; None
+        too when the node does not answer."""
+        node = self.nodes.get(robot)
+        if node is None or node.qmp is None:
+            return None
+        try:
+            return node.qmp.icount()
+        except (OSError, TimeoutError, ConnectionError, RuntimeError, ValueError):
+            return None
+
+    def _save_storage(self, node: NodeProcess) -> None:
+        """cortex-m3: the NVRAM back to the storage file before the node is
+        killed (a host node writes its file as it goes); not for a node that
+        is stopped (SIGSTOP) or does not answer."""
+        if node.qmp is None or node.storage is None or node.proc.poll() is not None \
+                or qemu_node.stopped(node.proc.pid):
+            return
+        try:
+            nv = node.qmp.save_nvram(self.rundir / "nodes" / f"robot{node.robot}.save.nv")
+        except (OSError, TimeoutError, ConnectionError, RuntimeError, ValueError):
+            return
+        fd = os.open(node.storage, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(qemu_node.storage_of(nv))
 
     def output(self, robot: int) -> str:
         node = self.nodes.get(robot)
@@ -116,10 +201,16 @@ class Supervisor:
         return out
 
     def _ended(self, robot: int, t_s: float, rc: int, scheduled: bool) -> NodeReport:
+        out = self.output(robot)
+        node = self.nodes.pop(robot)
+        if node.qmp is not None:
+            node.qmp.close()
+            # QEMU ends cleanly on SIGTERM, SIGINT, SIGHUP, which kill a host node
+            by = qemu_node.terminated_by(out) if rc == 0 else None
+            rc = -by if by is not None else rc
         sig = signal.Signals(-rc).name if rc < 0 else ""
-        rep = NodeReport(robot, t_s, rc, sig, scheduled, self.output(robot))
+        rep = NodeReport(robot, t_s, rc, sig, scheduled, out)
         self.reports.append(rep)
-        del self.nodes[robot]
         return rep
 
     def kill(self, robot: int, t_s: float, sig: int = signal.SIGKILL,
@@ -127,6 +218,8 @@ class Supervisor:
         node = self.nodes.get(robot)
         if node is None:
             return None
+        if sig == signal.SIGKILL:
+            self._save_storage(node)
         with contextlib.suppress(ProcessLookupError):
             node.proc.send_signal(sig)
         try:
@@ -147,6 +240,9 @@ class Supervisor:
         """Ends every node (the harness closes the radio links first, so they
         exit on their own; stragglers are killed)."""
         for _robot, node in list(self.nodes.items()):
+            if node.qmp is not None:  # QEMU does not end with its radio link
+                node.qmp.close()
+                node.proc.kill()
             try:
                 node.proc.wait(timeout=5)
             except subprocess.TimeoutExpired:

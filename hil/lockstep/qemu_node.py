@@ -1,0 +1,205 @@
+"""A node as its Cortex-M3 image under QEMU (the supervisor's ``cortex-m3``
+target): ``qemu-system-arm -M mps2-an385 -icount shift=0`` runs the image
+``make firmware`` builds (build/node/cortex-m3/<program>.elf), with the same
+two descriptors the host node process gets on its command line:
+
+* UART0 (the radio) is the robot's radio pty: the slave the harness passes
+  down, reopened by QEMU as ``/dev/fd/N`` (a ``serial`` chardev);
+* UART1 (the CAN stream, can_stream.h framing) is the robot's end of the CAN
+  emulator's socket pair (a ``socket`` chardev on the inherited ``fd=N``).
+
+The harness above the supervisor cannot tell the two targets apart: the same
+pty, the same socket (QEMU takes a CAN byte only when UART1 is free, so the
+emulator's "read by the node" count, TIOCOUTQ, means what it means for the
+host node), the same process to poll, signal and kill.
+
+What the host node gets as options (hal_host.c) the image gets from its
+non-volatile storage (hal_cm3.c), as a flashing tool would write it: a boot
+record (system id, lockstep, armed, insecure) and the signing key, loaded
+into the NVRAM region by ``-device loader`` together with the robot's storage
+file (the host node's ``--storage``, same layout: signing timestamp and
+settings records).  When the harness kills a node on schedule, the NVRAM is
+saved back to that file first (QMP ``stop`` and ``pmemsave``), so a revived
+node boots with what it had stored, as a host node reopens its file.
+
+QMP (on a third inherited socket) also reads QEMU's instruction counter
+(``query-replay``: instructions executed so far, icount), which the lockstep
+uses for the instructions per control step (hil/lockstep/lockstep.py).
+With ``-icount shift=0`` the count is exact and the node's virtual clock
+runs at one instruction per nanosecond; with ``sleep=on`` (QEMU's default)
+an idle node's virtual time follows wall time, which does not matter in
+lockstep (node time is the harness's SYSTEM_TIME).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import re
+import select
+import shutil
+import socket
+import struct
+import time
+from pathlib import Path
+from typing import Any
+
+from pymavlink.generator.mavcrc import x25crc
+
+REPO = Path(__file__).resolve().parents[2]
+QEMU = "qemu-system-arm"
+MACHINE = "mps2-an385"
+ICOUNT = "shift=0"
+TARGETS = ("host", "cortex-m3")
+#: the Cortex-M3 image of each node program (mk/node.mk, mk/quad.mk)
+CM3_IMAGES = {
+    "swarmbot": REPO / "build" / "node" / "cortex-m3" / "swarmbot.elf",
+    "quad": REPO / "build" / "node" / "cortex-m3" / "quad.elf",
+}
+# hal_cm3.c and mps2_an385.ld: the NVRAM region and the records in it
+NVRAM_ADDR = 0x20100000
+NVRAM_SIZE = 1024
+KEY_OFF = 0x300
+KEY_MAGIC = 0x2159454B  # "KEY!"
+BOOT_OFF = 0x340
+BOOT_MAGIC = 0x544F4F42  # "BOOT"
+#: QEMU ends on these cleanly (exit status 0, "terminating on signal N"); a
+#: host node is killed by them
+_QEMU_TERMINATED = re.compile(r"terminating on signal (\d+)")
+QMP_TIMEOUT_S = 10.0
+
+
+class TargetError(RuntimeError):
+    """A target cannot run what was asked of it (names what is missing)."""
+
+
+def store_record(magic: int, data: bytes) -> bytes:
+    """A node_store record (node_store.c): magic, length, CRC-16/X.25 over
+    magic, length and data; then the data."""
+    head = struct.pack("<IH", magic, len(data))
+    return head + struct.pack("<H", x25crc(head + data).crc) + data
+
+
+def nvram_image(storage: bytes, sysid: int, *, lockstep: bool, armed: bool, insecure: bool,
+                key: bytes | None) -> bytes:
+    """The node's NVRAM: its storage (the host node's storage file, 1 KB:
+    records below 0x300) with the boot record and the key written in."""
+    if not 1 <= sysid <= 250:
+        raise ValueError(f"system id {sysid}: expected 1..250")
+    img = bytearray(storage[:NVRAM_SIZE].ljust(NVRAM_SIZE, b"\0"))
+    img[KEY_OFF:] = bytes(NVRAM_SIZE - KEY_OFF)
+    if key is not None:
+        if len(key) != 32:
+            raise ValueError("a MAVLink signing key is 32 bytes")
+        rec = store_record(KEY_MAGIC, key)
+        img[KEY_OFF:KEY_OFF + len(rec)] = rec
+    rec = store_record(BOOT_MAGIC, bytes([sysid, int(lockstep), int(armed), int(insecure)]))
+    img[BOOT_OFF:BOOT_OFF + len(rec)] = rec
+    return bytes(img)
+
+
+def storage_of(nvram: bytes) -> bytes:
+    """The storage file's content from a saved NVRAM: the provisioning
+    records (key, boot) left out, as the host node's file never has them."""
+    return bytes(nvram[:KEY_OFF]).ljust(NVRAM_SIZE, b"\0")
+
+
+def check_target(target: str, image: Path) -> None:
+    """Raises TargetError when ``target`` cannot run ``image`` here."""
+    if target not in TARGETS:
+        raise TargetError(f"no target {target!r} (expected one of {', '.join(TARGETS)})")
+    if target == "cortex-m3" and shutil.which(QEMU) is None:
+        raise TargetError(f"{QEMU} not found, which runs the {image.name} image "
+                          "(apt-get install qemu-system-arm)")
+
+
+def qemu_command(image: Path, nvram: Path, radio_fd: int, can_fd: int, qmp_fd: int) -> list[str]:
+    return [
+        QEMU, "-M", MACHINE, "-nographic", "-monitor", "none", "-icount", ICOUNT,
+        "-kernel", str(image),
+        "-device", f"loader,file={nvram},addr={NVRAM_ADDR:#x},force-raw=on",
+        "-chardev", f"serial,id=radio,path=/dev/fd/{radio_fd}", "-serial", "chardev:radio",
+        "-chardev", f"socket,id=can,fd={can_fd}", "-serial", "chardev:can",
+        "-chardev", f"socket,id=qmp,fd={qmp_fd}", "-mon", "chardev=qmp,mode=control",
+    ]
+
+
+def terminated_by(output: str) -> int | None:
+    """The signal QEMU says it ended on (SIGTERM, SIGINT, SIGHUP), if any."""
+    m = _QEMU_TERMINATED.search(output)
+    return int(m.group(1)) if m else None
+
+
+def stopped(pid: int) -> bool:
+    """Whether a process is stopped (SIGSTOP): its QMP does not answer."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] in ("T", "t")
+
+
+class Qmp:
+    """A QEMU's QMP monitor on a connected socket (line-delimited JSON)."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.buf = b""
+        self.ready = False
+
+    def _line(self, deadline: float) -> dict[str, Any]:
+        while b"\n" not in self.buf:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self.sock], [], [], left)[0]:
+                raise TimeoutError("QMP: no answer")
+            data = self.sock.recv(65536)
+            if not data:
+                raise ConnectionError("QMP: QEMU closed the monitor")
+            self.buf += data
+        line, self.buf = self.buf.split(b"\n", 1)
+        return dict(json.loads(line))
+
+    def _handshake(self, deadline: float) -> None:
+        while "QMP" not in self._line(deadline):
+            pass
+        self.ready = True
+        self.execute("qmp_capabilities", timeout=max(0.0, deadline - time.monotonic()))
+
+    def execute(self, name: str, timeout: float = QMP_TIMEOUT_S, **arguments: Any) -> Any:
+        """A command's return value; raises on an error answer or timeout."""
+        deadline = time.monotonic() + timeout
+        if not self.ready:
+            self._handshake(deadline)
+        msg: dict[str, Any] = {"execute": name}
+        if arguments:
+            msg["arguments"] = arguments
+        self.sock.sendall(json.dumps(msg).encode() + b"\n")
+        while True:
+            ans = self._line(deadline)
+            if "return" in ans:
+                return ans["return"]
+            if "error" in ans:
+                raise RuntimeError(f"QMP {name}: {ans['error'].get('desc', ans['error'])}")
+            # an event: not the answer
+
+    def icount(self) -> int:
+        """Instructions the guest has executed (``-icount``)."""
+        return int(self.execute("query-replay")["icount"])
+
+    def save_nvram(self, path: Path) -> bytes:
+        """Stops the guest and returns its NVRAM (pmemsave to ``path``,
+        created owner-only first: it holds the signing key)."""
+        self.execute("stop")
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        os.close(fd)
+        try:
+            self.execute("pmemsave", val=NVRAM_ADDR, size=NVRAM_SIZE, filename=str(path))
+            return path.read_bytes()
+        finally:
+            with contextlib.suppress(OSError):
+                path.unlink()
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.sock.close()
