@@ -153,9 +153,9 @@ class Supervisor:
     def instructions(self, robot: int) -> int | None:
         """Instructions the robot's node has executed since it started, for a
         target that counts them (cortex-m3: QEMU's icount), else None; None
-        too when the node does not answer."""
+        too when the node is stopped (SIGSTOP) or does not answer."""
         node = self.nodes.get(robot)
-        if node is None or node.qmp is None:
+        if node is None or node.qmp is None or qemu_node.stopped(node.proc.pid):
             return None
         try:
             return node.qmp.icount()
