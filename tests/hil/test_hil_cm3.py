@@ -8,6 +8,7 @@ host node processes get.
   COVCTL_STEP and COVCTL_AHAT among them), the same final poses, and so the
   same run record (tlog, CAN log, time series).  No message names the
   target, so nothing is left out of the comparison.
+* The same for the quad-rotor node's image (quad3-failures, short).
 * Faults (kill and revive, a signal that kills, a node that hangs) are
   reported as for host nodes, and the run is the same as on the host.
 * Instructions per control step (QEMU's instruction counter) in
@@ -229,6 +230,32 @@ def test_nvram_image_carries_boot_record_key_and_storage() -> None:
     assert qemu_node.terminated_by("anything else") is None
     with pytest.raises(ValueError, match=r"1\.\.250"):
         qemu_node.nvram_image(b"", 251, lockstep=True, armed=True, insecure=False, key=None)
+
+
+def test_quad3_on_cortex_m3_as_on_the_host(tmp_path: Path) -> None:
+    """The quad-rotor node's image: quad3-failures with its two removals
+    brought forward (3 s stages), the same run as on the host."""
+    from hil.hil_quad import QUAD_BINARY, QuadHilRun
+    from tests.hil.test_hil_quad import short_quad3
+
+    assert make("quad-host", "quad-cm3").returncode == 0
+    require_tool(qemu_node.QEMU)
+    sc = short_quad3(tmp_path, stage_s=3)
+    res = {t: QuadHilRun(sc, tmp_path / t, sc.seed, sc.steps, progress=False, udp=None,
+                         binary=QUAD_BINARY if t == "host" else CM3_IMAGES["quad"],
+                         target=t).run() for t in ("host", "cortex-m3")}
+    host, cm3 = res["host"], res["cortex-m3"]
+    assert cm3.exit_code == host.exit_code == 0
+    assert cm3.summary["removals"] == host.summary["removals"]
+    assert len(host.summary["removals"]) == 2
+    a, b = tlog_messages(host.out / "mavlink.tlog"), tlog_messages(cm3.out / "mavlink.tlog")
+    assert sum(1 for x in a if x[2] == "COVCTL_CAM_STEP") > 0
+    assert a == b
+    assert [r["final_pose"] for r in host.summary["robots"]] == \
+        [r["final_pose"] for r in cm3.summary["robots"]]
+    ins = cm3.summary["nodes"]["instructions_per_step"]
+    assert ins["period_ms"] == 1000 and ins["min"] > 10_000
+    assert host.summary["nodes"]["instructions_per_step"] is None
 
 
 @pytest.mark.slow
