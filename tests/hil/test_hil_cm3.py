@@ -16,7 +16,9 @@ host node processes get.
 * What the target cannot do is an error naming the scenario and what is
   missing, never a run on the host instead.
 
-Skipped when qemu-system-arm is missing, except under CI (fails there).
+A missing qemu-system-arm fails these tests (tools/install-deps.sh installs
+it), or skips them with COVCTL_ALLOW_MISSING_TOOLS=1 (tests/firmware/
+build_helpers.py).
 """
 
 from __future__ import annotations
@@ -193,6 +195,7 @@ def test_what_the_target_cannot_run_is_an_error(tmp_path: Path,
                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     """No image, no QEMU, host-only node options: an error naming the
     scenario and what is missing, and no node started on the host."""
+    _cm3_image()
     args = ["--scenario", "swarmbot-sim16", "--steps", "1", "--target", "cortex-m3",
             "--udp", "", "--no-progress"]
     assert hil_main([*args, "--out", str(tmp_path / "a"),
