@@ -523,6 +523,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
             "links": self._links(sim_time),
         }
         write_summary(self.out, summary)
+        self.write_instructions(self.out / "instructions.csv")
         self._series(poses)
         title = f"{self.sc.name}: HIL, {len(self.robots)} nodes, {self.steps} steps, " \
                 f"seed {self.seed}"

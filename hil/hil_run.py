@@ -728,6 +728,7 @@ class HilRun(Lockstep[Robot]):
             "links": self._links(sim_time),
         }
         write_summary(self.out, summary)
+        self.write_instructions(self.out / "instructions.csv")
         self._series(setup, run, metrics)
         title = f"{self.sc.name}: HIL, {len(self.robots)} nodes, {self.steps} steps, " \
                 f"seed {self.seed}"

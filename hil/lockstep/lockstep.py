@@ -13,8 +13,8 @@ gives the same run whatever the machine's load.
 The nodes run on a target (``--target``): ``host`` processes or their
 ``cortex-m3`` images under QEMU (hil/lockstep/qemu_node.py), the same to
 everything here but for one thing a target may add: an instruction counter,
-read just before a control step's tick is written and just after the node
-has answered it (:meth:`Lockstep.instruction_block`).
+read on the idle nodes after the tick before a control step's and after
+the step's (:meth:`Lockstep.instruction_block`, instructions.csv).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ import numpy as np
 from covwire import mav_fast, mavlink_dialect, signing
 from hil.links.link_can import EmulatedCanBus
 from hil.links.link_serial import PtyLink
-from hil.lockstep.qemu_node import CM3_IMAGES, TARGETS
+from hil.lockstep.qemu_node import CM3_IMAGES, TARGETS, step_count
 from hil.lockstep.supervisor import NodeReport, Supervisor
 from hil.scenarios import scenario as scen
 from hil.scenarios.scenario_reader import signal_problem
@@ -169,6 +169,10 @@ class Lockstep(Generic[R]):
         self.target = target
         # per robot: instructions of each control step's tick (targets that count)
         self.step_instructions: dict[int, list[int]] = {}
+        # (robot, t_ms, instructions, icount difference, SysTick wake-ups, idle cost)
+        self.step_counts: list[tuple[int, int, int, int, int, float]] = []
+        # robot -> (its node's start, counter reading, idle cost) at the tick before a step's
+        self._count_start: dict[int, tuple[int, tuple[int, int], float]] = {}
         signing.write_key_file(self.key_file, self.key)
         for i in range(n):  # a run begins with blank node storage (signing timestamps)
             (out / "nodes" / f"robot{i + 1}.nv").unlink(missing_ok=True)
@@ -303,11 +307,10 @@ class Lockstep(Generic[R]):
         """One more message of a node, for the run's own bookkeeping."""
 
     def _collect(self, pending: dict[int, R], done: Callable[[Any], bool],
-                 what: str, answered: Callable[[R], None] | None = None) -> dict[int, list[Any]]:
+                 what: str) -> dict[int, list[Any]]:
         """Reads every node of ``pending`` (master fd -> robot) until one of
-        its messages satisfies ``done`` (then ``answered(robot)``, at once);
-        crashed nodes are reported, a node silent for ACK_TIMEOUT_S is
-        killed as hung.  Records what arrived."""
+        its messages satisfies ``done``; crashed nodes are reported, a node
+        silent for ACK_TIMEOUT_S is killed as hung.  Records what arrived."""
         msgs: dict[int, list[Any]] = {r.rid: [] for r in pending.values()}
         deadline = time.monotonic() + ACK_TIMEOUT_S
         t_s = self.t_ms / 1000.0
@@ -320,8 +323,6 @@ class Lockstep(Generic[R]):
                 msgs[r.rid] += got
                 if any(done(m) for m in got):
                     del pending[fd]
-                    if answered is not None:
-                        answered(r)
             for rep in self.sup.poll(t_s):
                 self._crashed(rep)
                 pending = {fd: x for fd, x in pending.items() if x.rid != rep.robot}
@@ -361,37 +362,66 @@ class Lockstep(Generic[R]):
         echo, by robot id."""
         self._can_read()
         pending: dict[int, R] = {}
-        period = getattr(self, "period_ms", 0)
-        metered = self.sup.counts_instructions and period > 0 and t_ms % period == 0
-        before: dict[int, int | None] = {}
-        after: dict[int, int | None] = {}
         for r in self.robots:
             if r.alive and r.radio is not None:
                 self._send(r, self.mod.MAVLink_system_time_message(0, t_ms), control=True)
-                if metered:  # the node is idle: everything of the tick is still to come
-                    before[r.rid] = self.sup.instructions(r.rid)
                 r.radio.flush()
                 pending[r.radio.master] = r
-        msgs = self._collect(
-            pending, lambda m: m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == t_ms, "tick",
-            (lambda r: after.__setitem__(r.rid, self.sup.instructions(r.rid))) if metered
-            else None)
-        for rid, n1 in after.items():
-            n0 = before.get(rid)
-            if n0 is not None and n1 is not None and any(
-                    m.get_type() in STEP_MESSAGES for m in msgs.get(rid, ())):
-                self.step_instructions.setdefault(rid, []).append(n1 - n0)
+        msgs = self._collect(pending, lambda m: m.get_type() == "SYSTEM_TIME"
+                             and m.time_boot_ms == t_ms, "tick")
+        if self.sup.counts_instructions:
+            self._count_instructions(t_ms, msgs)
         return msgs
+
+    def _count_instructions(self, t_ms: int, msgs: dict[int, list[Any]]) -> None:
+        """Reads the counters of the idle nodes (every one has answered the
+        tick) after the tick before each control step's and after the
+        step's: a step's count is what its node did in between (the step
+        tick's CAN frames, pose and SYSTEM_TIME read, the step, its
+        telemetry and CAN frames sent), less the idle-loop turns its SysTick
+        woke meanwhile (qemu_node.step_count, at the cost measured once per
+        node start on the idle node)."""
+        period = int(getattr(self, "period_ms", 0))
+        tick = int(getattr(getattr(self, "cfg", None), "tick_ms", 0))
+        if period <= 0 or tick <= 0:
+            return
+        alive = [r for r in self.robots if r.alive]
+        if (t_ms + tick) % period == 0:
+            costs = self.sup.idle_costs([r.rid for r in alive])
+            self._count_start = {}
+            for r in alive:
+                c = self.sup.counter(r.rid)
+                if c is not None and r.rid in costs:
+                    self._count_start[r.rid] = (r.starts, c, costs[r.rid])
+        elif t_ms % period == 0:
+            for r in alive:
+                start = self._count_start.pop(r.rid, None)
+                c1 = self.sup.counter(r.rid)
+                if start is None or c1 is None or start[0] != r.starts or not any(
+                        m.get_type() in STEP_MESSAGES for m in msgs.get(r.rid, ())):
+                    continue
+                _, c0, cost = start
+                n = step_count(c0, c1, cost)
+                self.step_instructions.setdefault(r.rid, []).append(n)
+                self.step_counts.append((r.rid, t_ms, n, c1[0] - c0[0], c1[1] - c0[1], cost))
+
+    def write_instructions(self, path: Path) -> None:
+        """Every step's count as CSV, for a target that counts them: robot,
+        t_s, instructions (the node's work), and what they come from: the
+        instruction counter's difference, the SysTick wake-ups in the
+        window and the idle cost of one."""
+        if not self.sup.counts_instructions:
+            return
+        path.write_text("robot,t_s,instructions,icount_delta,systick_wakes,idle_cost\n" + "".join(
+            f"{r},{t / 1000.0:.3f},{n},{d},{w},{c:.1f}\n"
+            for r, t, n, d, w, c in sorted(self.step_counts)))
 
     def instruction_block(self, period_ms: int) -> dict[str, Any] | None:
         """Instructions per control step, per node, from the target's counter
         (None for a target without one): min, median, max over the steps,
-        and the median's share of the control period on a BOARD_HZ core
-        executing one instruction per cycle.  A step's count runs from just
-        before its tick's radio bytes (pose, SYSTEM_TIME) are written to
-        just after the node's answer is read: parsing them, the control
-        step, the telemetry and CAN frames it sends, and the SysTick
-        interrupts and idle-loop turns in that window."""
+        and their share of the control period on a BOARD_HZ core executing
+        one instruction per cycle (counted as :meth:`_count_instructions`
+        says)."""
         if not self.sup.counts_instructions:
             return None
         cycles = BOARD_HZ * period_ms / 1000.0
@@ -402,11 +432,16 @@ class Lockstep(Generic[R]):
                         "median": float(np.median(v)), "max": int(v.max()),
                         "period_share": float(np.median(v)) / cycles})
         allv = np.array([n for x in self.step_instructions.values() for n in x], dtype=np.int64)
+        costs = [c for *_, c in self.step_counts]
         return {
-            "counter": "QEMU icount (-icount shift=0): instructions executed by the node",
-            "window": "from just before a control step's tick is written to the node until "
-                      "its answer is read: the tick's input, the step, its output",
+            "counter": "QEMU icount (-icount shift=0): instructions executed by the node, less "
+                       "its idle loop's SysTick wake-ups",
+            "window": "the control step's tick: from the node's answer to the tick before to "
+                      "its answer to the step's (the tick's CAN frames, pose and SYSTEM_TIME "
+                      "read, the step, its telemetry and CAN frames sent)",
+            "idle_wakeup_instructions": float(np.median(costs)) if costs else None,
             "board_hz": BOARD_HZ, "cpi_assumed": 1, "period_ms": period_ms,
+            "per_step": "instructions.csv",
             "min": int(allv.min()) if allv.size else None,
             "median": float(np.median(allv)) if allv.size else None,
             "max": int(allv.max()) if allv.size else None,

@@ -28,7 +28,13 @@ uses for the instructions per control step (hil/lockstep/lockstep.py).
 With ``-icount shift=0`` the count is exact and the node's virtual clock
 runs at one instruction per nanosecond; with ``sleep=on`` (QEMU's default)
 an idle node's virtual time follows wall time, which does not matter in
-lockstep (node time is the harness's SYSTEM_TIME).
+lockstep (node time is the harness's SYSTEM_TIME), but it wakes the idle
+node on every SysTick (1 kHz) for a turn of its event loop that finds
+nothing to do, more of them the longer the harness takes to read the
+counter.  So a reading is the pair (icount, SysTick interrupts so far: the
+HAL's ``ms_ticks``, read from guest memory at its address in the image's
+symbol table), and :func:`step_count` takes the idle turns out at their
+cost measured on the idle node (Supervisor.idle_costs).
 """
 
 from __future__ import annotations
@@ -68,6 +74,9 @@ BOOT_MAGIC = 0x544F4F42  # "BOOT"
 #: host node is killed by them
 _QEMU_TERMINATED = re.compile(r"terminating on signal (\d+)")
 QMP_TIMEOUT_S = 10.0
+#: the HAL's SysTick interrupt count (hal_cm3.c), a 32-bit word in RAM
+TICKS_SYMBOL = "ms_ticks"
+IDLE_CALIBRATION_S = 0.05  # wall time the idle node is watched for idle_cost
 
 
 class TargetError(RuntimeError):
@@ -103,6 +112,36 @@ def storage_of(nvram: bytes) -> bytes:
     """The storage file's content from a saved NVRAM: the provisioning
     records (key, boot) left out, as the host node's file never has them."""
     return bytes(nvram[:KEY_OFF]).ljust(NVRAM_SIZE, b"\0")
+
+
+def elf_symbol(path: Path, name: str) -> int:
+    """The address of a symbol of an ELF32 little-endian image (its .symtab),
+    e.g. a static variable of the HAL.  KeyError when it has none."""
+    data = path.read_bytes()
+    if data[:4] != b"\x7fELF" or data[4] != 1 or data[5] != 1:
+        raise ValueError(f"{path}: not a 32-bit little-endian ELF image")
+    shoff, = struct.unpack_from("<I", data, 0x20)
+    shentsize, shnum = struct.unpack_from("<HH", data, 0x2E)
+    sections = [struct.unpack_from("<IIIIIIIIII", data, shoff + k * shentsize)
+                for k in range(shnum)]
+    want = name.encode()
+    for sh in sections:
+        if sh[1] != 2:  # SHT_SYMTAB
+            continue
+        strtab = sections[sh[6]]  # sh_link
+        for off in range(sh[4], sh[4] + sh[5], 16):  # Elf32_Sym: 16 bytes
+            st_name, st_value = struct.unpack_from("<II", data, off)
+            at = strtab[4] + st_name
+            if data[at:at + len(want) + 1] == want + b"\0":
+                return int(st_value)
+    raise KeyError(f"{path}: no symbol {name}")
+
+
+def step_count(start: tuple[int, int], end: tuple[int, int], idle_cost: float) -> int:
+    """Instructions between two readings (icount, SysTick interrupts) less
+    the idle event-loop turns the interrupts between them woke (at
+    ``idle_cost`` instructions each): the work the node did."""
+    return round((end[0] - start[0]) - (end[1] - start[1]) * idle_cost)
 
 
 def check_target(target: str, image: Path) -> None:
@@ -166,7 +205,8 @@ class Qmp:
         self.ready = True
         self.execute("qmp_capabilities", timeout=max(0.0, deadline - time.monotonic()))
 
-    def execute(self, name: str, timeout: float = QMP_TIMEOUT_S, **arguments: Any) -> Any:
+    def execute(self, name: str, arguments: dict[str, Any] | None = None,
+                timeout: float = QMP_TIMEOUT_S) -> Any:
         """A command's return value; raises on an error answer or timeout."""
         deadline = time.monotonic() + timeout
         if not self.ready:
@@ -187,6 +227,16 @@ class Qmp:
         """Instructions the guest has executed (``-icount``)."""
         return int(self.execute("query-replay")["icount"])
 
+    def read_word(self, addr: int) -> int:
+        """A 32-bit word of guest memory (the monitor's ``xp``)."""
+        text = self.execute("human-monitor-command", {"command-line": f"xp /1wx {addr:#x}"})
+        return int(str(text).rsplit(":", 1)[1].split()[0], 16)
+
+    def reading(self, ticks_addr: int) -> tuple[int, int]:
+        """(instructions executed, SysTick interrupts taken) so far."""
+        ticks = self.read_word(ticks_addr)
+        return self.icount(), ticks
+
     def save_nvram(self, path: Path) -> bytes:
         """Stops the guest and returns its NVRAM (pmemsave to ``path``,
         created owner-only first: it holds the signing key)."""
@@ -194,7 +244,8 @@ class Qmp:
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         os.close(fd)
         try:
-            self.execute("pmemsave", val=NVRAM_ADDR, size=NVRAM_SIZE, filename=str(path))
+            self.execute("pmemsave", {"val": NVRAM_ADDR, "size": NVRAM_SIZE,
+                                      "filename": str(path)})
             return path.read_bytes()
         finally:
             with contextlib.suppress(OSError):

@@ -8,7 +8,7 @@ The target says what a node process is: ``host``, the node program's host
 build (``make firmware`` -> build/node/host/swarmbot) with those as options;
 ``cortex-m3``, QEMU running its Cortex-M3 image (build/node/cortex-m3/
 swarmbot.elf) on the same descriptors (hil/lockstep/qemu_node.py), whose
-instruction counter :meth:`Supervisor.instructions` reads.  Nothing above
+instruction counter :meth:`Supervisor.counter` reads.  Nothing above
 the supervisor depends on which."""
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import os
 import signal
 import socket
 import subprocess
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,7 @@ from hil.lockstep import qemu_node
 from hil.lockstep.qemu_node import Qmp, TargetError
 
 REPO = Path(__file__).resolve().parents[2]
+_QMP_ERRORS = (OSError, TimeoutError, ConnectionError, RuntimeError, ValueError)
 NODE_BINARY = REPO / "build" / "node" / "host" / "swarmbot"
 
 
@@ -59,6 +61,7 @@ class NodeProcess:
     starts: int = 1
     qmp: Qmp | None = None  # cortex-m3: QEMU's monitor
     storage: Path | None = None
+    idle_cost: float | None = None  # cortex-m3: instructions per idle SysTick wake-up
 
 
 @dataclass
@@ -83,11 +86,16 @@ class Supervisor:
                               f"extra arguments {dict(self.extra_args)}, environment "
                               f"{self.env} cannot be given")
         (self.rundir / "nodes").mkdir(parents=True, exist_ok=True)
+        self.ticks_addr: int | None = None  # cortex-m3: the HAL's SysTick count
+        if self.target == "cortex-m3":
+            with contextlib.suppress(KeyError, ValueError, OSError):
+                self.ticks_addr = qemu_node.elf_symbol(self.binary, qemu_node.TICKS_SYMBOL)
 
     @property
     def counts_instructions(self) -> bool:
-        """Whether :meth:`instructions` reads the nodes' instruction counters."""
-        return self.target == "cortex-m3"
+        """Whether :meth:`counter` reads the nodes' instruction counters (a
+        cortex-m3 image with its symbol table)."""
+        return self.target == "cortex-m3" and self.ticks_addr is not None
 
     def start(self, robot: int, radio_fd: int, can_fd: int,
               key_file: Path | None = None, lockstep: bool = True, armed: bool = True,
@@ -150,17 +158,47 @@ class Supervisor:
         self.nodes[robot] = node
         return node
 
-    def instructions(self, robot: int) -> int | None:
-        """Instructions the robot's node has executed since it started, for a
-        target that counts them (cortex-m3: QEMU's icount), else None; None
-        too when the node is stopped (SIGSTOP) or does not answer."""
+    def _qmp(self, robot: int) -> Qmp | None:
+        """A node's QMP when the node is there to answer (not stopped)."""
         node = self.nodes.get(robot)
-        if node is None or node.qmp is None or qemu_node.stopped(node.proc.pid):
+        if node is None or node.qmp is None or self.ticks_addr is None \
+                or node.proc.poll() is not None or qemu_node.stopped(node.proc.pid):
+            return None
+        return node.qmp
+
+    def counter(self, robot: int) -> tuple[int, int] | None:
+        """(instructions executed, SysTick interrupts taken) by the robot's
+        node since it started, for a target that counts them (cortex-m3:
+        QEMU's icount and the HAL's tick count), else None; None too when
+        the node is stopped (SIGSTOP) or does not answer."""
+        qmp = self._qmp(robot)
+        if qmp is None or self.ticks_addr is None:
             return None
         try:
-            return node.qmp.icount()
-        except (OSError, TimeoutError, ConnectionError, RuntimeError, ValueError):
+            return qmp.reading(self.ticks_addr)
+        except _QMP_ERRORS:
             return None
+
+    def idle_costs(self, robots: Sequence[int]) -> dict[int, float]:
+        """Instructions per idle SysTick wake-up of each robot's node (the
+        interrupt and one idle turn of its event loop; qemu_node.step_count
+        takes them out of a count), measured once per node start, all of
+        ``robots`` together (they must be idle: no input on the way)."""
+        todo = {r: q for r in robots if (q := self._qmp(r)) is not None
+                and self.nodes[r].idle_cost is None}
+        first: dict[int, tuple[int, int]] = {}
+        for r, q in todo.items():
+            with contextlib.suppress(*_QMP_ERRORS):
+                first[r] = q.reading(self.ticks_addr or 0)
+        if first:
+            time.sleep(qemu_node.IDLE_CALIBRATION_S)
+        for r, a in first.items():
+            with contextlib.suppress(*_QMP_ERRORS):
+                b = todo[r].reading(self.ticks_addr or 0)
+                if b[1] > a[1]:
+                    self.nodes[r].idle_cost = (b[0] - a[0]) / (b[1] - a[1])
+        return {r: c for r in robots if (n := self.nodes.get(r)) is not None
+                and (c := n.idle_cost) is not None}
 
     def _save_storage(self, node: NodeProcess) -> None:
         """cortex-m3: the NVRAM back to the storage file before the node is
@@ -171,7 +209,7 @@ class Supervisor:
             return
         try:
             nv = node.qmp.save_nvram(self.rundir / "nodes" / f"robot{node.robot}.save.nv")
-        except (OSError, TimeoutError, ConnectionError, RuntimeError, ValueError):
+        except _QMP_ERRORS:
             return
         fd = os.open(node.storage, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         with os.fdopen(fd, "wb") as fh:

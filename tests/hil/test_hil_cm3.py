@@ -118,6 +118,15 @@ def test_cortex_m3_instructions_per_step_in_the_summary(pair: dict[str, HilResul
     assert ins["min"] == min(p["min"] for p in ins["per_node"])
     assert ins["max"] == max(p["max"] for p in ins["per_node"])
     assert ins["period_share_max"] == pytest.approx(ins["max"] / 20e6)
+    assert 100 < ins["idle_wakeup_instructions"] < 1000
+    rows = (pair["cortex-m3"].out / "instructions.csv").read_text().splitlines()
+    assert rows[0] == "robot,t_s,instructions,icount_delta,systick_wakes,idle_cost"
+    assert len(rows) == 1 + 16 * STEPS
+    for row in rows[1:]:
+        _robot, _t, n, delta, wakes, cost = row.split(",")
+        # the idle turns out (the cost is written to 0.1 instruction)
+        assert abs(int(n) - (int(delta) - int(wakes) * float(cost))) <= int(wakes) * 0.05 + 1
+    assert not (pair["host"].out / "instructions.csv").exists()
 
 
 def test_faults_on_cortex_m3_as_on_the_host(tmp_path: Path) -> None:
