@@ -244,6 +244,19 @@ def test_nvram_image_carries_boot_record_key_and_storage() -> None:
         qemu_node.nvram_image(b"", 251, lockstep=True, armed=True, insecure=False, key=None)
 
 
+def test_counter_reading_pieces() -> None:
+    """The HAL's tick count found in the image's symbol table (as binutils'
+    nm has it), and a count less its idle wake-ups."""
+    image = _cm3_image()
+    nm = run([require_tool("arm-none-eabi-nm"), str(image)])
+    want = next(int(x.split()[0], 16) for x in nm.stdout.splitlines()
+                if x.split()[-1] == qemu_node.TICKS_SYMBOL)
+    assert qemu_node.elf_symbol(image, qemu_node.TICKS_SYMBOL) == want
+    with pytest.raises(KeyError, match="no symbol"):
+        qemu_node.elf_symbol(image, "no_such_symbol")
+    assert qemu_node.step_count((1_000, 7), (251_000, 17), 290.0) == 250_000 - 2_900
+
+
 def test_quad3_on_cortex_m3_as_on_the_host(tmp_path: Path) -> None:
     """The quad-rotor node's image: quad3-failures with its two removals
     brought forward (3 s stages), the same run as on the host."""
