@@ -7,6 +7,11 @@
 #   make firmware  host libraries + Cortex-M3 and ARM7TDMI cross builds
 #   make bench     instruction counts, code/RAM sizes, stack depth, HIL and console speed
 #   make test-slow the long runs behind the `slow` marker
+#   make herd-sim  Ch. 7 synthetic herd: OUT=dir [AGENTS=3] [SAMPLES=4000] [SEED=n]
+#                  -> tracks.csv (t,id,lat,lon), truth.json
+#   make herd-id   Ch. 7 identification (Algorithms 3, 4): DATA=tracks.csv|nmea-folder
+#                  OUT=dir [SPACING=75] -> identified.json, summary.json, figures
+#   make herd-synth Ch. 7 Algorithm 5: MODEL=dir/identified.json OUT=dir [SEED=n] [SAMPLES=n]
 
 SHELL := /bin/bash
 PYTHON ?= python3
@@ -132,16 +137,16 @@ check-float: $(BUILD)/cortex-m3/libcovctl.a $(BUILD)/arm7tdmi/libcovctl.a
 
 # ---------------------------------------------------------------- tests
 test: $(STAMP_DEPS) $(STAMP_VENV) firmware
-	$(PY) -m ruff check hil ground_station tests tools covwire
-	$(PY) -m mypy hil tools ground_station covwire
+	$(PY) -m ruff check hil ground_station tests tools covwire herd
+	$(PY) -m mypy hil tools ground_station covwire herd
 	$(PY) -m pytest -q
 
 test-slow: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m pytest -q -m slow
 
 lint: $(STAMP_VENV)
-	$(PY) -m ruff check hil ground_station tests tools covwire
-	$(PY) -m mypy hil tools ground_station covwire
+	$(PY) -m ruff check hil ground_station tests tools covwire herd
+	$(PY) -m mypy hil tools ground_station covwire herd
 
 # ---------------------------------------------------------------- main job
 demo: $(STAMP_DEPS) $(STAMP_VENV) firmware
