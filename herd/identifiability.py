@@ -12,6 +12,8 @@ difference of the two is known.  Measured here, per agent:
   and with its columns scaled to unit length;
 * ``canonical_corr``: cosine of the smallest principal angle between the
   social columns and the others (1: some social force is exactly a field);
+* ``split_cond``: (1 + c) / (1 - c) for that correlation c, the condition
+  number of the two blocks' Gram matrix along their closest directions;
 * ``split_se``: the standard error of the social part of the force along the
   track (from s^2 (Phi^T Phi)^{-1}), RMS over the track, relative to the RMS
   of the whole fitted force; the environment part's is the same to first
@@ -22,18 +24,16 @@ difference of the two is known.  Measured here, per agent:
   RMS of the whole fitted force: what an error in that curve does to the
   animal.
 
-* ``split_cond``: (1 + c) / (1 - c) for that correlation c, the condition
-  number of the two blocks' Gram matrix along their closest directions.
-
 The verdict: the split is identifiable when ``split_se`` <= SPLIT_SE, the
 social columns are no closer to the others than CANON_MAX (a correlation
 of 0.99, 8.1 deg: nearer than that, the standard error's premise that the
 model is exact matters, since a small misfit of the field or a bias of a_i
 is magnified 1 / sin(angle) times into the split) and the scaled condition
 <= COND_MAX; a pair curve when the split is and its ``curve_se`` <= SPLIT_SE.
-Measured on the synthetic herds (tests/herd): the tight herd of 3 animals
-has c of 0.995 and its split misses the truth by twice its standard error,
-the loose herd c of 0.98 and a split as close as its standard error says.
+Measured on the synthetic herds (tests/herd, seed 1): the tight herd of 3
+has c of 0.9968-0.9990 and a split off by 6-34 % of the force against a
+standard error of 8-15 %; the loose herd c of 0.857-0.974 and a split off by
+at most 6 % against 2-4 %.
 """
 
 from __future__ import annotations
@@ -41,7 +41,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import subspace_angles
 
 from herd.identify_batch import Fit
 from herd.model import Array
@@ -92,9 +91,23 @@ class Identifiability:
         }
 
 
+def canonical_correlation(gram: Array, block: slice) -> float:
+    """Largest canonical correlation between the columns in ``block`` and the
+    rest, from the Gram matrix of the (scaled) columns: the largest singular
+    value of L_A^-1 G_AB L_B^-T (L the Cholesky factors of the blocks)."""
+    idx = np.arange(gram.shape[0])
+    a = idx[block]
+    b = np.setdiff1d(idx, a)
+    la = np.linalg.cholesky(gram[np.ix_(a, a)])
+    lb = np.linalg.cholesky(gram[np.ix_(b, b)])
+    m = np.linalg.solve(la, gram[np.ix_(a, b)])
+    m = np.linalg.solve(lb, m.T).T
+    return float(min(1.0, np.linalg.svd(m, compute_uv=False)[0]))
+
+
 def _rows_se(phi: Array, cov: Array, n: int) -> Array:
     """Per step, sqrt of the summed variance of the East and North rows."""
-    v = np.einsum("ij,jk,ik->i", phi, cov, phi)
+    v = ((phi @ cov) * phi).sum(axis=1)
     out: Array = np.sqrt(np.maximum(v[:n] + v[n:], 0.0))
     return out
 
@@ -113,10 +126,7 @@ def assess(fit: Fit, split_se: float = SPLIT_SE, canon_max: float = CANON_MAX,
         e = b["env"]
         soc_se = float(np.sqrt(np.mean(_rows_se(reg.phi[:, s], fit.cov_theta[s, s], n) ** 2)))
         env_se = float(np.sqrt(np.mean(_rows_se(reg.phi[:, e], fit.cov_theta[e, e], n) ** 2)))
-        scaled = reg.phi / fit.scale
-        rest = np.hstack([scaled[:, :s.start], scaled[:, s.stop:]])
-        ang = subspace_angles(scaled[:, s], rest)
-        canon = float(np.cos(ang.min()))
+        canon = canonical_correlation(fit.gram, s)
     else:
         soc_se, env_se, canon = 0.0, 0.0, 0.0
     rel = soc_se / f_rms if f_rms > 0 else float("inf")
@@ -131,7 +141,7 @@ def assess(fit: Fit, split_se: float = SPLIT_SE, canon_max: float = CANON_MAX,
         idx = [b["theta1"].start + c, b["theta2"].start + c]
         cov = fit.cov_theta[np.ix_(idx, idx)]
         g = np.stack([np.ones_like(grid), -1.0 / grid], axis=1)
-        se = np.sqrt(np.einsum("ij,jk,ik->i", g, cov, g)).max() / k
+        se = np.sqrt(((g @ cov) * g).sum(axis=1)).max() / k
         se_rel = float(se / f_rms) if f_rms > 0 else float("inf")
         curves.append(PairCurve(other, lo, hi, se_rel, bool(split_ok and se_rel <= split_se)))
     whole_rel = whole_se / f_rms if f_rms > 0 else float("inf")

@@ -1,12 +1,15 @@
 """Algorithm 3: batch least squares (7.16) for each agent, the residual
 (7.17) as the estimate of w_i, and Q_i its empirical covariance.
 
-theta* = (Phi^T Phi)^{-1} Phi^T Y is computed by the SVD of Phi with its
-columns scaled to unit length (the same minimiser when Phi^T Phi is
-invertible, without squaring the condition number: the Gaussian columns are
-~1e-5, the velocity column ~0.3).  cond(Phi^T Phi) is reported both for Phi
-as (7.15) builds it and for the scaled columns; the second is the one that
-says whether the data determine the parameters.
+theta* = (Phi^T Phi)^{-1} Phi^T Y as (7.16) writes it, solved with Phi's
+columns scaled to unit length (D = diag of the column norms:
+theta* = D^-1 (G)^-1 D^-1 Phi^T Y with G = D^-1 Phi^T Phi D^-1, by the
+eigen-decomposition of G): the same minimiser, without the Gaussian columns
+(~1e-5) and the velocity column (~0.3) making the matrix needlessly
+ill-conditioned.  cond(Phi^T Phi) is reported both for Phi as (7.15) builds
+it and for the scaled columns (cond(G)); the second is the one that says
+whether the data determine the parameters.  A G with condition above
+COND_SINGULAR (where the normal equations lose all but 4 digits) is refused.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from herd.model import AgentModel, Array
 from herd.regressors import Regression
 
 MIN_RATIO = 2.0          # equations per parameter, at least
-SINGULAR = 1e-12         # smallest / largest singular value of the scaled Phi
+COND_SINGULAR = 1e12     # cond(G) beyond which the parameters are not determined
 
 
 class IdentifyError(ValueError):
@@ -33,21 +36,14 @@ class Fit:
     residual: Array       # (N, 2): w-hat per step, East and North
     noise_cov: Array      # (2, 2)
     scale: Array          # column norms of Phi
-    singular: Array       # singular values of the scaled Phi
+    gram: Array           # G = D^-1 Phi^T Phi D^-1 (unit diagonal)
+    cond_scaled: float    # cond(G)
+    cond_raw: float       # cond(Phi^T Phi)
     cov_theta: Array      # (p, p): s^2 (Phi^T Phi)^{-1}, s^2 = RSS / (2N - p)
 
     @property
     def rss(self) -> float:
         return float((self.residual ** 2).sum())
-
-    @property
-    def cond_scaled(self) -> float:
-        return float((self.singular[0] / self.singular[-1]) ** 2)
-
-    @property
-    def cond_raw(self) -> float:
-        s = np.linalg.svd(self.reg.phi, compute_uv=False)
-        return float((s[0] / s[-1]) ** 2)
 
     def part(self, block: str) -> Array:
         """(N, 2) what one block of parameters adds along the track:
@@ -77,21 +73,25 @@ def fit(reg: Regression, min_ratio: float = MIN_RATIO) -> Fit:
     if np.any(scale == 0):
         dead = np.flatnonzero(scale == 0).tolist()
         raise IdentifyError(f"agent {reg.agent}: regressor columns {dead} are all zero")
-    u, s, vt = np.linalg.svd(phi / scale, full_matrices=False)
-    if s[-1] < SINGULAR * s[0]:
+    raw = phi.T @ phi
+    gram = raw / np.outer(scale, scale)
+    lam, vec = np.linalg.eigh(gram)
+    cond = float(lam[-1] / lam[0]) if lam[0] > 0 else float("inf")
+    if not cond <= COND_SINGULAR:
         raise IdentifyError(f"agent {reg.agent}: Phi^T Phi is singular (scaled condition"
-                            f" {(s[0] / s[-1]) ** 2:.3g}): the data do not determine the"
-                            f" parameters; widen the basis spacing")
-    beta = vt.T @ ((u.T @ y) / s)
-    theta = beta / scale
+                            f" {cond:.3g} > {COND_SINGULAR:.0e}): the data do not determine"
+                            f" the parameters; widen the basis spacing")
+    inv = (vec / lam) @ vec.T
+    theta = (inv @ ((phi.T @ y) / scale)) / scale
     res = y - phi @ theta
     n_eq, p = phi.shape
     s2 = float(res @ res) / (n_eq - p)
-    cov_beta = (vt.T / s ** 2) @ vt
-    cov_theta = s2 * cov_beta / np.outer(scale, scale)
+    cov_theta = s2 * inv / np.outer(scale, scale)
+    ev = np.linalg.eigvalsh(raw)
     w = reg.rows_at(res)
-    return Fit(reg=reg, theta=theta, residual=w, noise_cov=np.cov(w.T), scale=scale,
-               singular=s, cov_theta=cov_theta)
+    return Fit(reg=reg, theta=theta, residual=w, noise_cov=np.cov(w.T), scale=scale, gram=gram,
+               cond_scaled=cond, cond_raw=float(ev[-1] / ev[0]) if ev[0] > 0 else float("inf"),
+               cov_theta=cov_theta)
 
 
 def agent_model(f: Fit, whiteness: dict[str, dict[str, float]] | None = None) -> AgentModel:

@@ -53,17 +53,21 @@ def column_units(reg: Regression) -> Array:
     return units
 
 
-def _first_full_rank(phi_u: Array, phi_v: Array, cond_max: float = 1e8) -> int:
+def _first_full_rank(phi_u: Array, phi_v: Array, cond_max: float = 1e6) -> int:
     """The first step count (2p, 4p, 8p, ... or all) whose rows determine
-    every parameter: scaled cond(Phi0^T Phi0) <= cond_max."""
+    every parameter: cond(Phi0^T Phi0) with unit-length columns <= cond_max."""
     n, p = phi_u.shape
     k = 2 * p
+    gram = np.zeros((p, p))
+    done = 0
     while k < n:
-        A = np.vstack([phi_u[:k], phi_v[:k]])
-        A = A / np.maximum(np.sqrt((A ** 2).sum(axis=0)), 1e-300)
-        s = np.linalg.svd(A, compute_uv=False)
-        if s[-1] > 0 and (s[0] / s[-1]) ** 2 <= cond_max:
-            return k
+        gram += phi_u[done:k].T @ phi_u[done:k] + phi_v[done:k].T @ phi_v[done:k]
+        done = k
+        d = np.sqrt(np.diag(gram))
+        if np.all(d > 0):
+            ev = np.linalg.eigvalsh(gram / np.outer(d, d))
+            if ev[0] > 0 and ev[-1] / ev[0] <= cond_max:
+                return k
         k *= 2
     return n
 
@@ -95,17 +99,17 @@ def rls(reg: Regression, lam: float = 1.0, init: str = "batch", n0: int | None =
     hist = np.zeros((n, p))
     innov = np.zeros((n, 2))
     hist[:start] = beta * units
-    eye = np.eye(2)
+    rows = np.stack([phi_u, phi_v], axis=1)          # (N, 2, p): phi^tau
+    ys = np.stack([y_u, y_v], axis=1)
     for k in range(start, n):
-        ph = np.stack([phi_u[k], phi_v[k]])
-        y = np.array([y_u[k], y_v[k]])
-        Pp = P @ ph.T
-        S = lam * eye + ph @ Pp
-        K = np.linalg.solve(S, Pp.T).T
-        e = y - ph @ beta
-        beta = beta + K @ e
-        P = (P - K @ S @ K.T) / lam
-        P = 0.5 * (P + P.T)
+        ph = rows[k]
+        M = P @ ph.T                                  # P phi^T, (p, 2)
+        s11, s12, s22 = lam + ph[0] @ M[:, 0], ph[0] @ M[:, 1], lam + ph[1] @ M[:, 1]
+        det = s11 * s22 - s12 * s12
+        s_inv = np.array([[s22, -s12], [-s12, s11]]) / det
+        e = ys[k] - ph @ beta
+        beta = beta + M @ (s_inv @ e)                 # K = M S^-1
+        P = (P - M @ s_inv @ M.T) / lam
         hist[k] = beta * units
         innov[k] = e
     return RlsResult(theta=beta * units, P=np.asarray(P, dtype=float), history=hist,
