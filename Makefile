@@ -10,7 +10,7 @@
 #   make herd-sim  Ch. 7 synthetic herd: OUT=dir [AGENTS=3] [SAMPLES=4000] [SEED=n]
 #                  -> tracks.csv (t,id,lat,lon), truth.json
 #   make herd-id   Ch. 7 identification (Algorithms 3, 4): DATA=tracks.csv|nmea-folder
-#                  OUT=dir [SPACING=75] -> identified.json, summary.json, figures
+#                  OUT=dir [SPACING=100] -> identified.json, summary.json, figures
 #   make herd-synth Ch. 7 Algorithm 5: MODEL=dir/identified.json OUT=dir [SEED=n] [SAMPLES=n]
 
 SHELL := /bin/bash

@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 
 from herd.model import Array
 
-SPACING = 75.0       # m; suits the synthetic herd's 100 m loop (herd/README.md)
+SPACING = 100.0      # m (sigma 67 m); suits the synthetic herd's 100 m loop (herd/README.md)
 SIGMA_OF_SPACING = 2.0 / 3.0
 
 

@@ -72,17 +72,22 @@ def describe(model: HerdModel, run: Run) -> dict[str, Any]:
     }
 
 
-def write(out: Path, agents: int = 3, samples: int = 4000, seed: int = 1,
-          preset: str = "tight", nmea: bool = False) -> dict[str, Any]:
-    model, run = herd_run(agents, samples, seed, preset)
+def write_run(out: Path, model: HerdModel, run: Run, nmea: bool = False) -> None:
+    """tracks.csv, truth.json (and nmea/) of a simulated herd."""
     out.mkdir(parents=True, exist_ok=True)
     frame = Frame(model.lat0, model.lon0)
     lat, lon = frame.to_geodetic(run.pos)
-    t: Array = np.arange(samples, dtype=float) * model.dt
+    t: Array = np.arange(run.pos.shape[0], dtype=float) * model.dt
     write_csv(out / "tracks.csv", model.ids, t, lat, lon)
     save(with_truth_whiteness(model, run), out / "truth.json")
     if nmea:
         write_nmea_dir(out / "nmea", model.ids, EPOCH + t, lat, lon)
+
+
+def write(out: Path, agents: int = 3, samples: int = 4000, seed: int = 1,
+          preset: str = "tight", nmea: bool = False) -> dict[str, Any]:
+    model, run = herd_run(agents, samples, seed, preset)
+    write_run(out, model, run, nmea)
     summ = {"agents": agents, "samples": samples, "seed": seed, "preset": preset,
             "dt": model.dt, "frame": {"lat0": model.lat0, "lon0": model.lon0},
             "parameters": "herd/synthetic.py (herd/README.md)", "herd": describe(model, run)}

@@ -57,24 +57,24 @@ SIGMA = 50.0
 LOOP_R = 100.0
 OUTER_R = 170.0
 INNER_R = 35.0
-PUSH = 0.08
-RADIAL = 0.04
+PUSH = 0.055
+RADIAL = 0.03
 START = (LOOP_R, 0.0)
 START_SPREAD = 20.0
 
 
 @dataclass(frozen=True)
 class Preset:
-    a: tuple[float, float] = (0.70, 0.85)
+    a: tuple[float, float] = (0.80, 0.90)
     scale: tuple[float, float] = (0.8, 1.2)
-    theta1: tuple[float, float] = (0.05, 0.10)
+    theta1: tuple[float, float] = (0.035, 0.07)
     dstar: tuple[float, float] = (10.0, 25.0)
-    noise: tuple[float, float] = (0.03, 0.05)
+    noise: tuple[float, float] = (0.025, 0.04)
 
 
 PRESETS = {
     "tight": Preset(),
-    "loose": Preset(scale=(0.6, 1.4), theta1=(0.005, 0.015)),
+    "loose": Preset(scale=(0.6, 1.4), theta1=(0.0035, 0.01)),
 }
 
 

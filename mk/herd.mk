@@ -3,7 +3,7 @@
 #   make herd-sim OUT=dir [AGENTS=3] [SAMPLES=4000] [SEED=1] [PRESET=tight|loose] [NMEA=1]
 #       the synthetic herd: OUT/tracks.csv (t,id,lat,lon), OUT/truth.json,
 #       OUT/summary.json (NMEA=1: OUT/nmea/<id>.nmea too)
-#   make herd-id DATA=tracks.csv|nmea-folder OUT=dir [SPACING=75] [ORIGIN=lat,lon]
+#   make herd-id DATA=tracks.csv|nmea-folder OUT=dir [SPACING=100] [ORIGIN=lat,lon]
 #       Algorithms 3 and 4: OUT/identified.json, summary.json, bad_rows.csv,
 #       tracks_enu.csv and the figures
 #   make herd-synth MODEL=dir/identified.json OUT=dir [SEED=1] [SAMPLES=n]
