@@ -2,6 +2,7 @@
 statement, also those inside functions and under ``TYPE_CHECKING``):
 
 * ground_station/ imports nothing of hil/; covwire/ nothing of either;
+  herd/ (Chapter 7) nothing of hil/, ground_station/ or covwire/;
 * a hil sub-package imports only from itself and the sub-packages before
   it in ``hil.LOOP``, never from one after it or from a program;
 * every module of hil/ is in a sub-package of ``hil.LOOP`` or is one of
@@ -77,6 +78,12 @@ def test_ground_station_imports_no_harness() -> None:
 def test_covwire_imports_neither_harness_nor_console() -> None:
     bad = [f"{_where(p)}:{ln}: {name}" for p in _sources("covwire")
            for ln, name in _imports(p) if _top(name) in ("hil", "ground_station")]
+    assert not bad, "\n".join(bad)
+
+
+def test_herd_imports_no_other_room() -> None:
+    bad = [f"{_where(p)}:{ln}: {name}" for p in _sources("herd")
+           for ln, name in _imports(p) if _top(name) in ("hil", "ground_station", "covwire")]
     assert not bad, "\n".join(bad)
 
 
