@@ -286,7 +286,8 @@ def test_quad3_on_cortex_m3_as_on_the_host(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_sim16_full_run_on_cortex_m3_as_on_the_host(tmp_path: Path) -> None:
     """swarmbot-sim16 as the scenario has it (16 robots, 500 steps) on the
-    boards' images: every step shadow-checked, and the run the host gives."""
+    boards' images: every step shadow-checked, and the run the host gives
+    (48 min on a 2-core machine, nearly all of it the cortex-m3 run)."""
     res = {t: _run(t, tmp_path / t, scen.load_coverage("swarmbot-sim16").steps)
            for t in ("host", "cortex-m3")}
     s = res["cortex-m3"].summary
