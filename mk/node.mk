@@ -18,9 +18,13 @@
 #                          takes the deepest stack path to 1,200 B, over the
 #                          1,136 B test_node_stack allows; the node refuses
 #                          the law with COV_ERR_LAW)
+#   COV_WITH_CONTINUOUS 0  no continuous mode of Sec. 4.8 and no cell grid
+#                          (they cost ~5.7 KB of code and 32 B of RAM; the
+#                          node refuses them with COV_ERR_MODE and
+#                          COV_ERR_CELL_GRID)
 
 NODE_DEFS := -DCOV_GRID_MAX=128 -DCOV_MAX_BASIS=9 -DCOV_MAX_NEIGHBOURS=16 -DCOV_LINE_SEEDS=2 \
-    -DGEO_MAX_VERTS=32 -DCOV_WITH_LEAST_SQUARES=0
+    -DGEO_MAX_VERTS=32 -DCOV_WITH_LEAST_SQUARES=0 -DCOV_WITH_CONTINUOUS=0
 # (mk/protocol.mk is read after this file: name the generated files here.)
 GEN ?= $(BUILD)/gen
 NODE_GEN_HDR := $(GEN)/mavlink/c/covctl/mavlink.h $(GEN)/can/swarmbot_ir.h $(GEN)/can/swarmbot_light.h $(GEN)/can/swarmbot_motor.h \

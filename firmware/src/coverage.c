@@ -47,7 +47,7 @@ int cov_cell(const cov_config_t *cfg, cov_work_t *work, cov_vec_t pos, const fx_
     }
     out->flags = 0U;
     cov_cell_geometry(cfg, work, pos, nb, n_nb, out, sat);
-    cov_cell_sums(cfg, work, pos, a_hat, out, sat);
+    cov_cell_sums(cfg, work, pos, a_hat, out, 0, sat);
     return COV_OK;
 }
 
@@ -65,9 +65,16 @@ int cov_step(const cov_config_t *cfg, cov_state_t *st, cov_work_t *work, cov_vec
         return rc;
     }
     out->flags = 0U;
-    cov_cell_geometry(cfg, work, pos, nb, n_nb, out, &sat);
-    cov_learn(cfg, st, pos, phi, nb, n_nb, out, &sat);
-    cov_cell_sums(cfg, work, pos, st->a_hat, out, &sat);
+#if COV_WITH_CONTINUOUS
+    if (cfg->mode == COV_MODE_CONTINUOUS) {
+        cov_step_continuous(cfg, st, work, pos, phi, nb, n_nb, out, &sat);
+    } else
+#endif
+    {
+        cov_cell_geometry(cfg, work, pos, nb, n_nb, out, &sat);
+        cov_learn(cfg, st, pos, phi, nb, n_nb, out, &sat);
+        cov_cell_sums(cfg, work, pos, st->a_hat, out, 0, &sat);
+    }
     if (sat != 0U) {
         out->flags |= COV_FLAG_SATURATED;
     }

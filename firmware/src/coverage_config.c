@@ -38,13 +38,32 @@ static void sum_order_init(cov_config_t *cfg)
     }
 }
 
-/* The learning law and data weighting are known (and the law compiled in). */
+/* The mode is known (and compiled in), and gamma and zeta are in its range
+ * (gamma in [0, 1], or [0, COV_CONT_GAMMA_MAX] in the continuous mode). */
+static int mode_and_gains(const cov_config_t *cfg)
+{
+    if (cfg->mode > COV_MODE_CONTINUOUS ||
+        (cfg->mode == COV_MODE_CONTINUOUS && !COV_WITH_CONTINUOUS)) {
+        return COV_ERR_MODE;
+    }
+    if (cfg->gamma < 0 || cfg->zeta < 0 ||
+        cfg->gamma > ((cfg->mode == COV_MODE_CONTINUOUS) ? COV_CONT_GAMMA_MAX : FX_ONE)) {
+        return COV_ERR_GAIN;
+    }
+    return COV_OK;
+}
+
+/* The learning law and data weighting are known (and the law compiled in;
+ * the continuous mode takes the integral law of (4.13)/(4.22) only). */
 static int learning_options(const cov_config_t *cfg)
 {
     if (cfg->law > COV_LAW_INSTANT) {
         return COV_ERR_LAW;
     }
     if (cfg->law == COV_LAW_LEAST_SQUARES && !COV_WITH_LEAST_SQUARES) {
+        return COV_ERR_LAW;
+    }
+    if (cfg->mode == COV_MODE_CONTINUOUS && cfg->law != COV_LAW_LMS) {
         return COV_ERR_LAW;
     }
     if (cfg->data_weight > COV_DATA_EXPONENTIAL) {
@@ -120,8 +139,9 @@ int cov_config_init(cov_config_t *cfg)
         b->line_h = cfg->pitch;
     }
     cov_seeds_init(cfg, xmin, xmax, ymin, ymax);
-    if (cfg->gamma < 0 || cfg->gamma > FX_ONE || cfg->zeta < 0) {
-        return COV_ERR_GAIN;
+    rc = mode_and_gains(cfg);
+    if (rc != COV_OK) {
+        return rc;
     }
     if (cfg->a_min <= 0) {
         return COV_ERR_AMIN;
@@ -136,6 +156,9 @@ int cov_config_init(cov_config_t *cfg)
         return COV_ERR_INTEGRATION;
     }
     rc = learning_options(cfg);
+    if (rc == COV_OK) {
+        rc = cov_continuous_config(cfg, xmax - xmin, ymax - ymin);
+    }
     if (rc == COV_OK) {
         cfg->magic = COV_MAGIC;
     }

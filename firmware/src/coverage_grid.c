@@ -53,12 +53,30 @@ static void column_sums(const cov_config_t *cfg, cov_work_t *w, unsigned j, fx_t
     }
 }
 
+#if COV_WITH_CONTINUOUS
+/* The moments of basis j (coverage_internal.h) from its lattice sums S, SX,
+ * SY (Q24 per square; SX, SY in column and row offsets from the square
+ * (kmin, rlo)), the local pitch hl, the centre (x0, y0) of that square
+ * relative to the robot (local frame, Q(16+s)) and h^2 (Q32 m^2). */
+static void lattice_moments(cov_moments_t *mom, unsigned j, int64_t S, int64_t SX, int64_t SY,
+                            int64_t hl, int64_t x0, int64_t y0, unsigned s, int64_t h2,
+                            uint32_t *sat)
+{
+    /* sum f g (q - p) in Q32 m per square: SX hl + S x0, Q(40 + s) -> Q32 */
+    int64_t tx = fx_mul64_shift(SX, hl, 8U + s, sat) + fx_mul64_shift(S, x0, 8U + s, sat);
+    int64_t ty = fx_mul64_shift(SY, hl, 8U + s, sat) + fx_mul64_shift(S, y0, 8U + s, sat);
+    mom->s[j] = fx_mul64_shift(S, h2, 24U, sat);
+    mom->gx[j] = fx_mul64_shift(tx, h2, 32U, sat);
+    mom->gy[j] = fx_mul64_shift(ty, h2, 32U, sat);
+}
+#endif
+
 /* Fills out->mass, centroid, waypoint, grid_squares, pitch_used from the
  * cell in w->local (frame shift w->shift) and a_hat.  The lattice geometry
  * (which squares, what fractions) is worked out in the local frame; the
  * basis values at the square centres in absolute Q16.16. */
 void cov_cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, const fx_t *a_hat,
-                   cov_output_t *out, uint32_t *sat)
+                   cov_output_t *out, cov_moments_t *mom, uint32_t *sat)
 {
     const geo_poly_t *c = &w->local;
     unsigned s = w->shift;
@@ -85,11 +103,29 @@ void cov_cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, const 
 
     out->mass = 0;
     out->grid_squares = 0U;
+#if COV_WITH_CONTINUOUS
+    out->pitch_used = (cfg->cell_grid != 0U) ? 0 : h;
+    if (mom != 0) {
+        for (i = 0; i < COV_MAX_BASIS; i++) {
+            mom->s[i] = 0;
+            mom->gx[i] = 0;
+            mom->gy[i] = 0;
+        }
+    }
+#else
     out->pitch_used = h;
+    (void)mom; /* only the continuous mode asks for moments */
+#endif
     if (c->n == 0U) {
         cov_waypoint_empty(cfg, pos, out, sat);
         return;
     }
+#if COV_WITH_CONTINUOUS
+    if (cfg->cell_grid != 0U) {
+        cov_cell_grid_sums(cfg, w, pos, a_hat, out, mom, sat);
+        return;
+    }
+#endif
     xmin = xmax = c->v[0].x;
     ymin = ymax = c->v[0].y;
     for (k = 1; k < c->n; k++) {
@@ -157,6 +193,12 @@ void cov_cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, const 
             SY += (int64_t)r * t;
             SX += cov_shr_round_pos(gyf * w->rsx[r], 20U); /* Q24 */
         }
+#if COV_WITH_CONTINUOUS
+        if (mom != 0) {
+            lattice_moments(mom, j, S, SX, SY, hl, corner.x + kmin * hl + hl / 2,
+                            corner.y + rlo * hl + hl / 2, s, (int64_t)h * h, sat);
+        }
+#endif
         bpk = cov_peak(cfg, a_hat, j, sat);
         M += fx_mul64_shift(bpk, S, 24U, sat); /* Q24 * Q24 -> Q24 */
         LX += fx_mul64_shift(bpk, SX, 24U, sat);

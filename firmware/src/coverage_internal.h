@@ -13,10 +13,18 @@
  *   coverage_waypoint.c  centroid and waypoint from the sums, the fallbacks
  *   coverage_learning.c  the learning law: Lambda, lambda, the a-hat update
  *                        with consensus and projection; cov_state_init
+ *   coverage_cellgrid.c  the cell grid rule (cell_grid > 0): sums at the
+ *                        midpoints of the cell's bounding box
+ *   coverage_continuous.c  the continuous mode of Sec. 4.8: its
+ *                        configuration, the F term, the implicit a-hat step
+ *                        (LDL^T solve) and the exponential waypoint
  *
  * A step (cov_step) is cov_cell_geometry, then cov_learn (which reads the
  * Voronoi neighbours and weights the geometry found), then cov_cell_sums
- * with the updated a-hat.  Every function counts saturations in *sat (which
+ * with the updated a-hat.  In the continuous mode it is
+ * cov_step_continuous: cov_cell_geometry, cov_cell_sums with the a-hat of
+ * the start of the step (and the cell's moments), then the data and the
+ * implicit a-hat step.  Every function counts saturations in *sat (which
  * may be NULL where the public API allows it).
  */
 #ifndef COVCTL_COVERAGE_INTERNAL_H
@@ -102,10 +110,35 @@ uint32_t cov_row_spans(const cov_config_t *cfg, cov_work_t *w, cov_vec_t corner,
 
 /* ---------------------------------------------------------------- coverage_grid.c */
 
+/* The cell's moments per basis in g units, over the points the cell sums
+ * use, each with its weight f_q (strip fractions; 1 for the cell grid) and
+ * area element dq:
+ *   s[j]  = sum_q f_q g_j(q) dq             Q32 m^2
+ *   gx[j] = sum_q f_q g_j(q) (q_x - p_x) dq  Q32 m^3 (gy[j] likewise)
+ * (the thesis's G_j = c_j (gx[j], gy[j])).  All 0 for an empty cell or one
+ * with no points; not meaningful when the step flags zero mass (the
+ * continuous step then has no F term). */
+typedef struct {
+    int64_t s[COV_MAX_BASIS];
+    int64_t gx[COV_MAX_BASIS];
+    int64_t gy[COV_MAX_BASIS];
+} cov_moments_t;
+
 /* out->mass, centroid, waypoint, grid_squares, pitch_used from the cell in
- * w (cov_cell_geometry's) and a_hat. */
+ * w (cov_cell_geometry's) and a_hat, by the pitch lattice or, when
+ * cfg->cell_grid > 0, the cell grid; with mom non-NULL, also the moments. */
 void cov_cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, const fx_t *a_hat,
-                   cov_output_t *out, uint32_t *sat);
+                   cov_output_t *out, cov_moments_t *mom, uint32_t *sat);
+
+/* ---------------------------------------------------------------- coverage_cellgrid.c */
+
+#if COV_WITH_CONTINUOUS
+/* cov_cell_sums by the cell grid rule (cfg->cell_grid = n >= 2): the cell
+ * w->local is not empty. */
+void cov_cell_grid_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
+                        const fx_t *a_hat, cov_output_t *out, cov_moments_t *mom,
+                        uint32_t *sat);
+#endif
 
 /* ---------------------------------------------------------------- coverage_waypoint.c */
 
@@ -134,5 +167,49 @@ void cov_waypoint_centroid(const cov_config_t *cfg, fx_t h, int64_t kmin, int64_
  * out->nu and COV_FLAG_NORMALISED in out->flags. */
 void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi,
                const cov_neighbour_t *nb, unsigned n_nb, cov_output_t *out, uint32_t *sat);
+
+#if COV_WITH_CONTINUOUS
+/* The data part of a step: forgetting and this sample g (the basis shapes at
+ * the robot) with measurement phi into Lambda, lambda, by cfg->data_weight.
+ * Returns omega, the sample's weight (0 or 1).  Does not count the step.
+ * (Private to coverage_learning.c in a build without the continuous mode.) */
+int cov_learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g, fx_t phi);
+#endif
+
+/* 1 when cov_learn_data forgets before adding this step's sample: from the
+ * first step (exponential weighting), or once N_w = 2^forget_shift steps are
+ * in (uniform, then forgetting). */
+static inline int cov_data_forgets(const cov_config_t *cfg, const cov_state_t *st)
+{
+    int in_window = st->steps < ((uint32_t)1 << cfg->forget_shift);
+    return (cfg->data_weight == COV_DATA_EXPONENTIAL) ||
+           (cfg->data_weight == COV_DATA_UNIFORM_FORGET && !in_window);
+}
+
+/* Packed upper-triangle index of (j, k), j <= k, for m bases. */
+static inline unsigned cov_lam_index(unsigned m, unsigned j, unsigned k)
+{
+    return j * (2U * m - j + 1U) / 2U + (k - j);
+}
+
+/* 2^62 / round(v / 2^sh) for v > 0, sh = max(0, bitlen(v) - 31): the
+ * normalised reciprocal, 1 / v = result 2^-(62 + sh) with >= 31 significant
+ * bits. */
+int64_t cov_norm_recip(int64_t v, unsigned *sh, uint32_t *sat);
+
+/* ---------------------------------------------------------------- coverage_continuous.c */
+
+/* The continuous mode's and the cell grid's fields of cfg (the rest already
+ * validated, the bases initialised): validates them and fills the derived
+ * ones.  Returns COV_OK or the first cov_error found. */
+int cov_continuous_config(cov_config_t *cfg, fx_t width, fx_t height);
+
+#if COV_WITH_CONTINUOUS
+/* One step of the continuous mode (inputs already checked; see
+ * covctl/coverage.h). */
+void cov_step_continuous(const cov_config_t *cfg, cov_state_t *st, cov_work_t *work,
+                         cov_vec_t pos, fx_t phi, const cov_neighbour_t *nb, unsigned n_nb,
+                         cov_output_t *out, uint32_t *sat);
+#endif
 
 #endif /* COVCTL_COVERAGE_INTERNAL_H */

@@ -8,12 +8,6 @@
 
 #include "int_util.h"
 
-static unsigned lam_index(unsigned m, unsigned j, unsigned k)
-{
-    /* packed upper triangle, j <= k */
-    return j * (2U * m - j + 1U) / 2U + (k - j);
-}
-
 /* fx_mul64_shift with the 32 x 32-bit case inline (the common one in the
  * consensus sums). */
 static int64_t mul_shift(int64_t a, int64_t b, unsigned shift, uint32_t *sat)
@@ -42,10 +36,7 @@ static int64_t mul_pos_shr30(int64_t a, int64_t b, uint32_t *sat)
     return (int64_t)r;
 }
 
-/* 2^62 / round(v / 2^sh) for v > 0, sh = max(0, bitlen(v) - 31): the
- * normalised reciprocal, 1 / v = result 2^-(62 + sh) with >= 31 significant
- * bits. */
-static int64_t norm_recip(int64_t v, unsigned *sh, uint32_t *sat)
+int64_t cov_norm_recip(int64_t v, unsigned *sh, uint32_t *sat)
 {
     int n = int_bit_length((uint64_t)v);
     *sh = n > 31 ? (unsigned)(n - 31) : 0U;
@@ -76,7 +67,7 @@ int cov_state_init(cov_state_t *st, const cov_config_t *cfg)
 
 #if COV_WITH_LEAST_SQUARES
 /* x / D for D > 0 in Q(q) and x in any format (the result in x's), through
- * D's normalised reciprocal inv = norm_recip(D, &sh). */
+ * D's normalised reciprocal inv = cov_norm_recip(D, &sh). */
 static int64_t div_by(int64_t x, int64_t inv, unsigned sh, unsigned q, uint32_t *sat)
 {
     return fx_mul64_shift(x, inv, 62U - q + sh, sat);
@@ -105,7 +96,7 @@ static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int hal
 
     for (j = 0; j < m; j++) {
         for (k = j; k < m; k++) {
-            int64_t a = Lambda[lam_index(m, j, k)];
+            int64_t a = Lambda[cov_lam_index(m, j, k)];
             if (half) {
                 a += cov_shr_round_pos((int64_t)g[j] * g[k], 31U);
             }
@@ -115,7 +106,7 @@ static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int hal
                     dmax = a;
                 }
             }
-            L[lam_index(m, j, k)] = a;
+            L[cov_lam_index(m, j, k)] = a;
         }
     }
     S = int_bit_length((uint64_t)dmax); /* >= 31 - COV_LS_EPS_SHIFT */
@@ -125,30 +116,30 @@ static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int hal
     }
     floor_ = (S > 40) ? fx_rshift_round(eps, (unsigned)(S - 40) + 1U)
                       : (eps * ((int64_t)1 << (40 - S))) / 2;
-    /* LDL^T, column by column; L[lam_index(m, k, j)] (k <= j) holds L_jk */
+    /* LDL^T, column by column; L[cov_lam_index(m, k, j)] (k <= j) holds L_jk */
     for (j = 0; j < m; j++) {
-        int64_t d = L[lam_index(m, j, j)];
+        int64_t d = L[cov_lam_index(m, j, j)];
         for (k = 0; k < j; k++) {
-            v[k] = fx_mul64_shift(L[lam_index(m, k, j)], L[lam_index(m, k, k)], 40U, sat);
-            d -= fx_mul64_shift(L[lam_index(m, k, j)], v[k], 40U, sat);
+            v[k] = fx_mul64_shift(L[cov_lam_index(m, k, j)], L[cov_lam_index(m, k, k)], 40U, sat);
+            d -= fx_mul64_shift(L[cov_lam_index(m, k, j)], v[k], 40U, sat);
         }
         if (d < floor_) {
             d = floor_;
         }
-        L[lam_index(m, j, j)] = d;
-        inv[j] = norm_recip(d, &ish[j], sat);
+        L[cov_lam_index(m, j, j)] = d;
+        inv[j] = cov_norm_recip(d, &ish[j], sat);
         for (i = j + 1U; i < m; i++) {
-            int64_t a = L[lam_index(m, j, i)];
+            int64_t a = L[cov_lam_index(m, j, i)];
             for (k = 0; k < j; k++) {
-                a -= fx_mul64_shift(L[lam_index(m, k, i)], v[k], 40U, sat);
+                a -= fx_mul64_shift(L[cov_lam_index(m, k, i)], v[k], 40U, sat);
             }
-            L[lam_index(m, j, i)] = div_by(a, inv[j], ish[j], 40U, sat);
+            L[cov_lam_index(m, j, i)] = div_by(a, inv[j], ish[j], 40U, sat);
         }
     }
     /* L y = e, D z = y, L^T d = z (in place in e) */
     for (i = 0; i < m; i++) {
         for (k = 0; k < i; k++) {
-            e[i] -= fx_mul64_shift(L[lam_index(m, k, i)], e[k], 40U, sat);
+            e[i] -= fx_mul64_shift(L[cov_lam_index(m, k, i)], e[k], 40U, sat);
         }
     }
     for (i = 0; i < m; i++) {
@@ -156,7 +147,7 @@ static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int hal
     }
     for (i = m; i-- > 0U;) {
         for (k = i + 1U; k < m; k++) {
-            e[i] -= fx_mul64_shift(L[lam_index(m, i, k)], e[k], 40U, sat);
+            e[i] -= fx_mul64_shift(L[cov_lam_index(m, i, k)], e[k], 40U, sat);
         }
     }
     /* the matrix was scaled by 2^(30 - S) (Q40 about 1 against Q30) */
@@ -170,16 +161,20 @@ static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int hal
 /* Data weighting (cov_data_weight) and the sums: forget (uniform-then-forget:
  * once N_w = 2^forget_shift steps are in; exponential: from the start), then
  * add this sample unless the window has closed.  Returns omega, the sample's
- * weight (0 or 1). */
-static int learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g, fx_t phi)
+ * weight (0 or 1).  External for the continuous mode (coverage_continuous.c);
+ * in a build without it, static, so that cov_learn inlines it as before. */
+#if COV_WITH_CONTINUOUS
+int cov_learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g, fx_t phi)
+#else
+static int cov_learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g, fx_t phi)
+#endif
 {
     unsigned m = cfg->m;
     unsigned j;
     unsigned k;
     int in_window = st->steps < ((uint32_t)1 << cfg->forget_shift);
     int omega = (cfg->data_weight != COV_DATA_WINDOW) || in_window;
-    int forget = (cfg->data_weight == COV_DATA_EXPONENTIAL) ||
-                 (cfg->data_weight == COV_DATA_UNIFORM_FORGET && !in_window);
+    int forget = cov_data_forgets(cfg, st);
 
     if (forget) {
         for (k = 0; k < (m * (m + 1U)) / 2U; k++) {
@@ -192,7 +187,7 @@ static int learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g,
     if (omega) {
         for (j = 0; j < m; j++) {
             for (k = j; k < m; k++) {
-                st->Lambda[lam_index(m, j, k)] += cov_shr_round_pos((int64_t)g[j] * g[k], 30U);
+                st->Lambda[cov_lam_index(m, j, k)] += cov_shr_round_pos((int64_t)g[j] * g[k], 30U);
             }
             st->lambda[j] += fx_rshift_round((int64_t)g[j] * phi, 30U);
         }
@@ -218,7 +213,7 @@ static int64_t learn_trace(const cov_config_t *cfg, const cov_state_t *st, const
     for (j = 0; j < m; j++) {
         int64_t c2 = cfg->basis[j].c2; /* c^2, Q32 */
         if (with_lambda) {
-            tr += mul_pos_shr30(c2, st->Lambda[lam_index(m, j, j)], sat); /* Q32 * Q30 -> Q32 */
+            tr += mul_pos_shr30(c2, st->Lambda[cov_lam_index(m, j, j)], sat); /* Q32 * Q30 -> Q32 */
         }
         if (with_sample) {
             tr += mul_pos_shr30(c2, cov_shr_round_pos((int64_t)g[j] * g[j], 30U), sat);
@@ -269,7 +264,7 @@ static void learn_error(const cov_config_t *cfg, const cov_state_t *st, const fx
         }
         e[j] = st->lambda[j] * 256; /* Q16 -> Q24 */
         for (k = 0; k < m; k++) {
-            unsigned idx = (j <= k) ? lam_index(m, j, k) : lam_index(m, k, j);
+            unsigned idx = (j <= k) ? cov_lam_index(m, j, k) : cov_lam_index(m, k, j);
             /* Q30 * Q24 -> Q24; Lambda >= 0 (sums of g g >= 0) and b > 0
              * (c > 0, a-hat >= a_min > 0) unless the state was corrupted */
             if (st->Lambda[idx] >= 0 && b[k] >= 0) {
@@ -300,7 +295,7 @@ static int64_t learn_term(const cov_config_t *cfg, unsigned j, int64_t e_j, int6
     int64_t t;
     if (cfg->law == COV_LAW_LEAST_SQUARES) {
         unsigned shc;
-        int64_t invc = norm_recip(cfg->basis[j].c, &shc, sat);
+        int64_t invc = cov_norm_recip(cfg->basis[j].c, &shc, sat);
         t = fx_mul64_shift(e_j, cfg->gamma, 16U, sat);    /* Q24 */
         return fx_mul64_shift(t, invc, 38U + shc, sat);   /* / c (Q32), Q16 */
     }
@@ -329,9 +324,9 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
         g[j] = basis_shape(&cfg->basis[j], pos, sat);
     }
     /* the gradient laws use this sample's own error when omega > 0 */
-    instant = learn_data(cfg, st, g, phi) && cfg->law != COV_LAW_LMS;
+    instant = cov_learn_data(cfg, st, g, phi) && cfg->law != COV_LAW_LMS;
     tr = learn_trace(cfg, st, g, instant, &den, sat);
-    inv = norm_recip(den, &sh, sat);
+    inv = cov_norm_recip(den, &sh, sat);
     out->nu = (fx_t)fx_mul64_shift(tr, inv, 46U + sh, sat); /* tr / den, Q16 */
     zeta_i = consensus_gain(cfg, nb, n_nb, out, sat);
     for (j = 0; j < m; j++) {

@@ -56,6 +56,35 @@
  * Internally the basis is split as K_j = c_j g_j with g_j in [0, 1] (see
  * covctl/basis.h); Lambda and lambda are kept for g (Q2.30 and Q16.16 sums in
  * int64), and a-hat is kept in the thesis's units (Q16.16).
+ *
+ * The continuous-time controller of Sec. 4.8 (mode = COV_MODE_CONTINUOUS):
+ * u = K (C_hat - p) (4.10), K = k_gain I, and the adaptation (4.13)/(4.22)
+ * with its F term (4.12) and the projection (4.14), advanced by one step of
+ * dt seconds.  Per robot, in this order:
+ *   V_i, w_ij    as above, from the positions (w_ij only for neighbours
+ *                with an a-hat)
+ *   M, L, C_hat  the sums of the cell with the a-hat at the start of the
+ *                step (cell_grid below), C_hat = L / M
+ *   G            = sum_q K(q) (q - p)^T dq (m x 2), F = k_gain G G^T / M
+ *   Lambda, lambda  one sample, omega = 1, under data_weight and
+ *                forget_shift as in the discrete step (count units: the
+ *                thesis's time-weighted Lambda is dt Lambda)
+ *   a_hat        (I (1 + dt zeta d) + dt F + gamma dt^2 Lambda) a_hat+
+ *                  = a_hat + gamma dt^2 lambda + dt zeta sum_j w_ij a_j,
+ *                d = sum_j w_ij: backward Euler in the robot's own terms,
+ *                the neighbours' a_j as broadcast at the start of the step;
+ *                one m x m LDL^T solve; then a_hat+ = max(a_hat+, a_min)
+ *   waypoint     C_hat + (p - C_hat) exp(-k_gain dt) (the exact flow of
+ *                (4.10) for a frozen C_hat); centroid = C_hat
+ * The step is unconditionally stable (the matrix is >= (1 + dt zeta d) I);
+ * firmware/docs/learning.md has the argument and the fixed-point scaling.
+ * law must be COV_LAW_LMS; nu is reported as 0.
+ *
+ * cell_grid (either mode): 0 sums the cell on the pitch lattice (above);
+ * n in 2..COV_CELL_GRID_MAX sums it at the n x n midpoints of the cell's
+ * axis-aligned bounding box that lie in the cell (boundary included), each
+ * with the area element bbox area / n^2 (Sec. 4.8: n = 7).  pitch_used is
+ * then 0 and grid_squares counts the points in the cell.
  */
 #ifndef COVCTL_COVERAGE_H
 #define COVCTL_COVERAGE_H
@@ -175,6 +204,32 @@ enum cov_data_weight {
 #ifndef COV_WITH_LEAST_SQUARES
 #define COV_WITH_LEAST_SQUARES 1
 #endif
+/* The continuous mode and the cell grid (cell_grid > 0) are compiled in when
+ * COV_WITH_CONTINUOUS is 1; a build without them (the SwarmBot node,
+ * mk/node.mk) refuses the mode (COV_ERR_MODE) and a cell grid
+ * (COV_ERR_CELL_GRID), and its cov_config_t has no dt, k_gain or derived
+ * continuous-mode fields (mode and cell_grid remain, in what was padding). */
+#ifndef COV_WITH_CONTINUOUS
+#define COV_WITH_CONTINUOUS 1
+#endif
+
+/* Step modes (cov_config_t.mode). */
+enum cov_mode {
+    COV_MODE_DISCRETE = 0,   /* Algorithm 1 as above (the default) */
+    COV_MODE_CONTINUOUS = 1  /* the controller of Sec. 4.8, one step of dt */
+};
+
+/* Largest cell grid (cell_grid = n: n x n points per cell). */
+#define COV_CELL_GRID_MAX 16
+/* Continuous mode: largest gamma (Q16.16), dt (Q16.16 s) and k_gain
+ * (Q16.16 1/s). */
+#define COV_CONT_GAMMA_MAX FX_FROM_INT(4096)
+#define COV_CONT_DT_MAX FX_ONE
+#define COV_CONT_K_MAX FX_FROM_INT(256)
+/* Continuous mode or a cell grid: Q's bounding box at most this wide and
+ * high (Q16.16 m), so that the cell moments fit their formats. */
+#define COV_CONT_ENV_MAX FX_FROM_INT(256)
+
 /* eps = 2^-COV_LS_EPS_SHIFT: the regularisation of the least-squares law in
  * units of one sample at a basis function's peak. */
 #define COV_LS_EPS_SHIFT 4
@@ -200,7 +255,16 @@ enum cov_error {
     COV_ERR_POSITION = 15,       /* the robot is more than 4096 m from a vertex of Q
                                     (in x or y): outside the step's input range */
     COV_ERR_LAW = 16,            /* unknown law, or not compiled in */
-    COV_ERR_DATA_WEIGHT = 17     /* unknown data weighting */
+    COV_ERR_DATA_WEIGHT = 17,    /* unknown data weighting */
+    COV_ERR_MODE = 18,           /* unknown mode, or the continuous mode not compiled in */
+    COV_ERR_DT = 19,             /* continuous mode: dt outside (0, COV_CONT_DT_MAX] */
+    COV_ERR_K_GAIN = 20,         /* continuous mode: k_gain outside (0, COV_CONT_K_MAX] */
+    COV_ERR_CELL_GRID = 21,      /* cell_grid not 0 or 2..COV_CELL_GRID_MAX, or a cell
+                                    grid not compiled in */
+    COV_ERR_CONT_RANGE = 22      /* continuous mode or a cell grid: Q wider or higher
+                                    than COV_CONT_ENV_MAX; continuous mode: gamma dt^2,
+                                    dt k_gain or dt zeta beyond the step's fixed-point
+                                    range (firmware/docs/learning.md) */
 };
 
 /* Step flags (cov_output_t.flags): what happened, for telemetry. */
@@ -242,7 +306,8 @@ typedef struct {
     uint16_t m;
     cov_vec_t mu[COV_MAX_BASIS];
     fx_t sigma[COV_MAX_BASIS];
-    fx_t gamma;          /* learning gain, Q16.16 */
+    fx_t gamma;          /* learning gain, Q16.16 ([0, 1]; continuous mode
+                            [0, COV_CONT_GAMMA_MAX]) */
     fx_t zeta;           /* consensus gain, Q16.16 */
     fx_t a_min;          /* projection floor, Q16.16 (> 0) */
     fx_t pitch;          /* grid pitch h, Q16.16 m */
@@ -251,6 +316,12 @@ typedef struct {
     uint8_t integration;  /* enum cov_integration */
     uint8_t law;          /* enum cov_law */
     uint8_t data_weight;  /* enum cov_data_weight */
+    uint8_t mode;         /* enum cov_mode */
+    uint8_t cell_grid;    /* 0: the pitch lattice; n in 2..16: n x n points per cell */
+#if COV_WITH_CONTINUOUS
+    fx_t dt;              /* continuous mode: step length, Q16.16 s */
+    fx_t k_gain;          /* continuous mode: K = k_gain I of (4.10), Q16.16 1/s */
+#endif
     /* derived by cov_config_init */
     geo_poly_t q;        /* the environment, CCW, labels GEO_LABEL_ENV */
     cov_basis_t basis[COV_MAX_BASIS];
@@ -262,6 +333,13 @@ typedef struct {
     uint8_t sum_order[COV_MAX_BASIS];
     uint8_t new_x[COV_MAX_BASIS];
     cov_line_seeds_t seeds[COV_MAX_BASIS][2]; /* [basis][axis: 0 x, 1 y] */
+#if COV_WITH_CONTINUOUS
+    /* continuous mode (0 in discrete mode): exact products of the gains */
+    int64_t dt_k;        /* dt k_gain, Q32 */
+    int64_t dt_zeta;     /* dt zeta, Q32 (1/m with edge-length weights) */
+    int64_t gamma_dt2;   /* gamma dt^2, Q48 */
+    fx30_t exp_kdt;      /* exp(-k_gain dt), Q2.30 */
+#endif
     uint32_t magic;
 } cov_config_t;
 
@@ -340,6 +418,15 @@ int cov_cell(const cov_config_t *cfg, cov_work_t *work, cov_vec_t pos,
 /* phi_hat(q) = K(q)^T a_hat in Q16.16. */
 fx_t cov_phi_hat(const cov_config_t *cfg, const fx_t *a_hat, cov_vec_t q,
                  uint32_t *sat);
+
+#if COV_WITH_CONTINUOUS
+/* The continuous step's linear solve (exposed for tests): A x = b for a
+ * symmetric m x m matrix A >= I (packed upper triangle, row by row, Q32 in
+ * int64, entries below 2^58) and b in Q16 (int64), x written over b in Q16,
+ * by an L D L^T factorisation written over A.  Returns COV_OK,
+ * COV_ERR_NULL or COV_ERR_BASIS_COUNT (m outside 1..COV_MAX_BASIS). */
+int cov_spd_solve(unsigned m, int64_t *A, int64_t *x, uint32_t *sat);
+#endif
 
 #ifdef __cplusplus
 }
