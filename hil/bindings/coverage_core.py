@@ -61,6 +61,12 @@ ERROR_NAMES = {
     15: "robot position more than 4096 m from the environment",
     16: "unknown learning law (or not compiled in)",
     17: "unknown data weighting",
+    18: "unknown mode (or the continuous mode not compiled in)",
+    19: "continuous mode: dt must be in (0, 1] s",
+    20: "continuous mode: k_gain must be in (0, 256] 1/s",
+    21: "cell_grid must be 0 or 2..16 (or a cell grid not compiled in)",
+    22: "continuous mode or cell grid: environment wider than 256 m, or gamma dt^2, "
+        "dt k_gain or dt zeta beyond the step's fixed-point range",
 }
 
 
@@ -121,12 +127,21 @@ class Config(C.Structure):
         ("integration", C.c_uint8),
         ("law", C.c_uint8),
         ("data_weight", C.c_uint8),
+        ("mode", C.c_uint8),
+        ("cell_grid", C.c_uint8),
+        ("dt", C.c_int32),
+        ("k_gain", C.c_int32),
         ("q", Poly),
         ("basis", Basis * MAX_BASIS),
         ("origin", Vec),
         ("sum_order", C.c_uint8 * MAX_BASIS),
         ("new_x", C.c_uint8 * MAX_BASIS),
         ("seeds", (LineSeeds * 2) * MAX_BASIS),
+        # continuous mode (the host library is built with COV_WITH_CONTINUOUS)
+        ("dt_k", C.c_int64),
+        ("dt_zeta", C.c_int64),
+        ("gamma_dt2", C.c_int64),
+        ("exp_kdt", C.c_int32),
         ("magic", C.c_uint32),
     ]
 
@@ -255,6 +270,12 @@ def make_config(params: CoverageParams, lib: C.CDLL | None = None) -> Config:
     cfg.integration = int(params.integration)
     cfg.law = int(params.law)
     cfg.data_weight = int(params.data_weight)
+    cfg.mode = int(params.mode)
+    if not 0 <= params.cell_grid <= 255:
+        raise CoreError(f"cov_config_init: {ERROR_NAMES[21]}")
+    cfg.cell_grid = params.cell_grid
+    cfg.dt = to_fx(params.dt)
+    cfg.k_gain = to_fx(params.k_gain)
     rc = lib.cov_config_init(C.byref(cfg))
     if rc != 0:
         raise CoreError(f"cov_config_init: {ERROR_NAMES.get(rc, f'error {rc}')}")

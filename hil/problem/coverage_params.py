@@ -50,11 +50,23 @@ class DataWeight(IntEnum):
     EXPONENTIAL = 2  # forgetting 1 - 1/N_w from the first step
 
 
+class Mode(IntEnum):
+    """The step (coverage.h enum cov_mode)."""
+
+    DISCRETE = 0  # Algorithm 1 (Sec. 5.2)
+    CONTINUOUS = 1  # the controller of Sec. 4.8, one implicit step of dt seconds
+
+
 LAW_NAMES = {"lms": Law.LMS, "gradient": Law.GRADIENT, "least_squares": Law.LEAST_SQUARES,
              "instant": Law.INSTANT}
 DATA_WEIGHT_NAMES = {"uniform_forget": DataWeight.UNIFORM_FORGET, "window": DataWeight.WINDOW,
                      "exponential": DataWeight.EXPONENTIAL}
 LS_EPS = 2.0**-4  # COV_LS_EPS_SHIFT: regularisation, in samples at a basis peak
+CELL_GRID_MAX = 16  # COV_CELL_GRID_MAX: largest n of the n x n cell grid
+CONT_GAMMA_MAX = 4096.0  # COV_CONT_GAMMA_MAX: largest gamma in continuous mode
+CONT_DT_MAX = 1.0  # COV_CONT_DT_MAX, s
+CONT_K_MAX = 256.0  # COV_CONT_K_MAX, 1/s
+CONT_ENV_MAX = 256.0  # COV_CONT_ENV_MAX: Q's extent (m) in continuous mode or with a cell grid
 
 
 @dataclass(frozen=True)
@@ -77,6 +89,14 @@ class CoverageParams:
     integration: Integration = Integration.STRIPS
     law: Law = Law.LMS
     data_weight: DataWeight = DataWeight.UNIFORM_FORGET
+    #: the step: discrete Algorithm 1, or the continuous controller of Sec. 4.8
+    mode: Mode = Mode.DISCRETE
+    #: continuous mode: step length (s) and the gain k of K = k I in (4.10) (1/s)
+    dt: float = 0.0
+    k_gain: float = 0.0
+    #: 0: cells summed on the pitch lattice; n in 2..16: at the n x n midpoints
+    #: of each cell's bounding box that lie in the cell (Sec. 4.8 uses 7)
+    cell_grid: int = 0
 
     @property
     def m(self) -> int:
@@ -99,6 +119,8 @@ class CoverageParams:
             zeta=float(quantise(self.zeta)),
             a_min=float(quantise(self.a_min)),
             pitch=pitch_fx / FX_ONE,
+            dt=float(quantise(self.dt)),
+            k_gain=float(quantise(self.k_gain)),
         )
 
 

@@ -17,6 +17,22 @@ The step for robot i (identical maths to the firmware):
          V_i, with weights f_q from the integration rule (params.integration)
 
 beta = 1 for the first 2^forget_shift steps, then 1 - 2^-forget_shift.
+``params.cell_grid = n > 0`` sums each cell at the n x n midpoints of its
+bounding box that lie in it, with the area element bbox area / n^2, instead
+of on the pitch lattice (Sec. 4.8).
+
+The continuous mode (``params.mode = Mode.CONTINUOUS``, ``step_continuous``)
+is the controller of Sec. 4.8 advanced by dt: with the a-hat of the start of
+the step, C = L / M and G = sum_q K(q) (q - p)^T dq on the cell, F = k G G^T
+/ M (4.12); then the sample (Lambda += K K^T, lambda += K phi, count units,
+under the same data weighting); then backward Euler in the robot's own
+terms with the neighbours' a-hat from the start of the step:
+
+    (I (1 + dt zeta d) + dt F + gamma dt^2 Lambda) a+ = a + gamma dt^2 lambda
+                                                        + dt zeta sum_j w_ij a_j
+    a+ = max(a+, a_min),   p+ = C + (p - C) exp(-k dt)
+
+(d = sum_j w_ij over the neighbours with an a-hat).
 That is the default law and data weighting (params.law, params.data_weight);
 ``learn`` has the others of Sec. 4.7 (firmware/docs/learning.md), with
 r = phi - K(p)^T a and omega the weight of this step's sample:
@@ -50,6 +66,7 @@ from hil.problem.coverage_params import (
     DataWeight,
     Integration,
     Law,
+    Mode,
     Weighting,
 )
 
@@ -130,6 +147,21 @@ def voronoi_cell(params: CoverageParams, pos: FArray, nb_pos: FArray) -> Cell:
 
 
 @dataclass
+class CellMoments:
+    """The cell's basis moments over the points its sums use (thesis units):
+    ``k_mass[j] = sum_q f_q K_j(q) dq`` and ``G[j] = sum_q f_q K_j(q) (q - p) dq``
+    (m x 2), whose outer product gives the F term (4.12).  Zero when the cell
+    has no mass."""
+
+    k_mass: FArray
+    G: FArray
+
+    @classmethod
+    def zeros(cls, m: int) -> CellMoments:
+        return cls(np.zeros(m), np.zeros((m, 2)))
+
+
+@dataclass
 class CellSums:
     """Estimated mass and centroid of a cell on the grid."""
 
@@ -139,6 +171,7 @@ class CellSums:
     grid_squares: int
     pitch_used: float
     flags: set[str] = field(default_factory=set)
+    moments: CellMoments | None = None
 
 
 def _lattice_range(corner: float, h: float, lo: float, hi: float) -> tuple[int, int]:
@@ -191,19 +224,70 @@ def _weighted_squares(
     return np.vstack(qs), np.concatenate(ws)
 
 
-def cell_sums(params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray) -> CellSums:
+#: Midpoints this close to the cell count as on its boundary (so in it): an
+#: edge through two corners of the box (a triangle's diagonal edge) passes
+#: exactly through n of them, which float rounding would scatter to either
+#: side (the firmware decides them exactly).
+CELL_GRID_EDGE_TOL_M = 1e-9
+
+
+def cell_grid_points(params: CoverageParams, cell: Polygon) -> tuple[FArray, float]:
+    """The cell grid rule (``params.cell_grid = n``): the midpoints
+    ``min + (k + 1/2) (max - min) / n`` of the cell's bounding box on both axes
+    that lie in the cell (boundary included), and the area element
+    ``bbox area / n^2``."""
+    n = params.cell_grid
+    xmin, ymin, xmax, ymax = cell.bounds
+    xs = xmin + (np.arange(n) + 0.5) * (xmax - xmin) / n
+    ys = ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n
+    gx, gy = np.meshgrid(xs, ys)
+    inside = shapely.dwithin(cell, shapely.points(gx.ravel(), gy.ravel()), CELL_GRID_EDGE_TOL_M)
+    q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
+    return q, (xmax - xmin) * (ymax - ymin) / (n * n)
+
+
+def _moments(params: CoverageParams, q: FArray, f: FArray, dq: float, pos: FArray) -> CellMoments:
+    k = basis(params, q) * f[:, None]
+    return CellMoments(k.sum(axis=0) * dq, (k[:, :, None] * (q - pos)[:, None, :]).sum(axis=0) * dq)
+
+
+def _grid_cell_sums(
+    params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray, with_moments: bool
+) -> CellSums:
+    """cell_sums by the cell grid rule (the cell not empty)."""
+    q, dq = cell_grid_points(params, cell)
+    n = int(q.shape[0])
+    w = phi_hat(params, a_hat, q) if n else np.zeros(0)
+    total = float(w.sum())
+    zero = CellMoments.zeros(params.m) if with_moments else None
+    if n == 0 or total <= 0.0 or dq <= 0.0:
+        c = np.asarray(cell.centroid.coords[0])
+        return CellSums(0.0, c, c, n, 0.0, {"zero_mass"}, zero)
+    c = (q * w[:, None]).sum(axis=0) / total
+    mom = _moments(params, q, np.ones(n), dq, pos) if with_moments else None
+    return CellSums(total * dq, c, c, n, 0.0, set(), mom)
+
+
+def cell_sums(
+    params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray, with_moments: bool = False
+) -> CellSums:
     """Mass and centroid of the cell summed over lattice squares.
 
     The lattice is anchored at the environment's lower-left bounding corner
     with pitch h; which squares count, and with what weight, is
     ``params.integration``.  A cell spanning more than GRID_MAX columns or rows
-    is summed at 2h, 4h, ... (as the firmware does)."""
+    is summed at 2h, 4h, ... (as the firmware does).  With
+    ``params.cell_grid > 0`` the cell grid rule instead (``cell_grid_points``).
+    ``with_moments`` adds the basis moments (``CellMoments``)."""
     env = Polygon(params.env)
     flags: set[str] = set()
     h = params.pitch
     if cell.is_empty:
         wp = np.asarray(nearest_points(env, Point(pos))[0].coords[0])
-        return CellSums(0.0, wp, wp, 0, h, {"empty_cell"})
+        return CellSums(0.0, wp, wp, 0, 0.0 if params.cell_grid else h, {"empty_cell"},
+                        CellMoments.zeros(params.m) if with_moments else None)
+    if params.cell_grid:
+        return _grid_cell_sums(params, cell, pos, a_hat, with_moments)
     x0, y0 = params.env.min(axis=0)
     xmin, ymin, xmax, ymax = cell.bounds
     while True:
@@ -223,9 +307,11 @@ def cell_sums(params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray)
     if n == 0 or total <= 0.0:
         c = np.asarray(cell.centroid.coords[0])
         flags.add("zero_mass")
-        return CellSums(0.0, c, c, n, h, flags)
+        return CellSums(0.0, c, c, n, h, flags,
+                        CellMoments.zeros(params.m) if with_moments else None)
     c = (q * w[:, None]).sum(axis=0) / total
-    return CellSums(total * h * h, c, c, n, h, flags)
+    return CellSums(total * h * h, c, c, n, h, flags,
+                    _moments(params, q, f, h * h, pos) if with_moments else None)
 
 
 @dataclass
@@ -263,17 +349,10 @@ class StepResult:
         return self.sums.waypoint
 
 
-def learn(
-    params: CoverageParams,
-    st: RobotState,
-    pos: FArray,
-    phi: float,
-    weight: FArray,
-    nb_ahat: list[FArray | None],
-) -> tuple[float, bool]:
-    """The a-hat update (in place); returns (nu, capped): nu = alpha tr(Lambda)
-    / gamma = tr / (c0 + tr), and whether the consensus gain was capped."""
-    k = basis(params, pos)[0]
+def learn_data(params: CoverageParams, st: RobotState, k: FArray, phi: float) -> float:
+    """The data part of a step (in place): forgetting, then this sample (basis
+    k at the robot, measurement phi) into Lambda, lambda by the data weighting;
+    returns omega, the sample's weight.  Does not count the step."""
     n_w = 1 << params.forget_shift
     in_window = st.steps < n_w
     omega = 0.0 if params.data_weight == DataWeight.WINDOW and not in_window else 1.0
@@ -285,6 +364,21 @@ def learn(
         st.lam *= beta
     st.Lambda += omega * np.outer(k, k)
     st.lam += omega * k * phi
+    return omega
+
+
+def learn(
+    params: CoverageParams,
+    st: RobotState,
+    pos: FArray,
+    phi: float,
+    weight: FArray,
+    nb_ahat: list[FArray | None],
+) -> tuple[float, bool]:
+    """The a-hat update (in place); returns (nu, capped): nu = alpha tr(Lambda)
+    / gamma = tr / (c0 + tr), and whether the consensus gain was capped."""
+    k = basis(params, pos)[0]
+    omega = learn_data(params, st, k, phi)
     cons = np.zeros(params.m)
     wsum = 0.0
     for j, ah in enumerate(nb_ahat):
@@ -315,25 +409,17 @@ def learn(
     return tr / (c0 + tr), capped
 
 
-def step(
-    params: CoverageParams,
-    st: RobotState,
-    pos: npt.ArrayLike,
-    phi: float,
-    nb_pos: npt.ArrayLike,
-    nb_ahat: list[FArray | None] | None = None,
-) -> StepResult:
-    """One Algorithm 1 step for one robot (updates ``st`` in place)."""
-    p = np.asarray(pos, dtype=np.float64)
-    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
-    ahs: list[FArray | None] = [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
-    cell = voronoi_cell(params, p, nb)
+def consensus_weights(params: CoverageParams, cell: Cell) -> FArray:
+    """w_ij for every given neighbour: its shared edge length (EDGE_LENGTH) or 1
+    (BINARY) for a Voronoi neighbour, 0 otherwise."""
     if params.weighting == Weighting.EDGE_LENGTH:
-        weight = np.where(cell.voronoi, cell.edge_len, 0.0)
-    else:
-        weight = cell.voronoi.astype(np.float64)
-    nu, capped = learn(params, st, p, phi, weight, ahs)
-    sums = cell_sums(params, cell.polygon, p, st.a_hat)
+        return np.where(cell.voronoi, cell.edge_len, 0.0)
+    return cell.voronoi.astype(np.float64)
+
+
+def _step_flags(
+    params: CoverageParams, sums: CellSums, cell: Cell, p: FArray, nb: FArray
+) -> set[str]:
     flags = set(sums.flags)
     env = Polygon(params.env)
     if nb.shape[0] == 0:
@@ -344,6 +430,96 @@ def step(
         flags.add("outside_env")
     if any(not env.covers(Point(q)) for q in nb):
         flags.add("neighbour_outside")
+    return flags
+
+
+def f_term(params: CoverageParams, sums: CellSums) -> FArray:
+    """F = k G G^T / M (4.12) from the cell's sums with moments (0 when the
+    cell has no mass)."""
+    m = params.m
+    mom = sums.moments
+    if mom is None or sums.mass <= 0.0:
+        return np.zeros((m, m))
+    return params.k_gain * (mom.G @ mom.G.T) / sums.mass
+
+
+def implicit_system(
+    params: CoverageParams,
+    st: RobotState,
+    F: FArray,
+    weight: FArray,
+    nb_ahat: list[FArray | None],
+) -> tuple[FArray, FArray]:
+    """The continuous step's linear system (A, b), A a+ = b: backward Euler of
+    the robot's own terms of (4.22) with F, the neighbours' a-hat explicit."""
+    m = params.m
+    dt = params.dt
+    d = 0.0
+    cons = np.zeros(m)
+    for j, ah in enumerate(nb_ahat):
+        if ah is not None and weight[j] > 0.0:
+            d += weight[j]
+            cons += weight[j] * ah
+    A = (np.eye(m) * (1.0 + dt * params.zeta * d) + dt * F
+         + params.gamma * dt * dt * st.Lambda)
+    b = st.a_hat + params.gamma * dt * dt * st.lam + dt * params.zeta * cons
+    return A, b
+
+
+def step_continuous(
+    params: CoverageParams,
+    st: RobotState,
+    pos: npt.ArrayLike,
+    phi: float,
+    nb_pos: npt.ArrayLike,
+    nb_ahat: list[FArray | None] | None = None,
+) -> StepResult:
+    """One step of the continuous mode (module docstring) for one robot
+    (updates ``st`` in place).  ``StepResult.sums.centroid`` is C, the
+    waypoint p+."""
+    p = np.asarray(pos, dtype=np.float64)
+    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
+    ahs: list[FArray | None] = [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
+    cell = voronoi_cell(params, p, nb)
+    weight = consensus_weights(params, cell)
+    sums = cell_sums(params, cell.polygon, p, st.a_hat, with_moments=True)
+    F = f_term(params, sums)
+    learn_data(params, st, basis(params, p)[0], phi)
+    A, b = implicit_system(params, st, F, weight, ahs)
+    st.a_hat = np.maximum(np.linalg.solve(A, b), params.a_min)
+    st.steps += 1
+    sums.waypoint = sums.centroid + (p - sums.centroid) * np.exp(-params.k_gain * params.dt)
+    return StepResult(
+        cell=cell,
+        sums=sums,
+        area=float(cell.polygon.area),
+        nu=0.0,
+        weight=weight,
+        a_hat=st.a_hat.copy(),
+        flags=_step_flags(params, sums, cell, p, nb),
+    )
+
+
+def step(
+    params: CoverageParams,
+    st: RobotState,
+    pos: npt.ArrayLike,
+    phi: float,
+    nb_pos: npt.ArrayLike,
+    nb_ahat: list[FArray | None] | None = None,
+) -> StepResult:
+    """One Algorithm 1 step for one robot (updates ``st`` in place); the
+    continuous mode's step (``step_continuous``) when ``params.mode`` says so."""
+    if params.mode == Mode.CONTINUOUS:
+        return step_continuous(params, st, pos, phi, nb_pos, nb_ahat)
+    p = np.asarray(pos, dtype=np.float64)
+    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
+    ahs: list[FArray | None] = [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
+    cell = voronoi_cell(params, p, nb)
+    weight = consensus_weights(params, cell)
+    nu, capped = learn(params, st, p, phi, weight, ahs)
+    sums = cell_sums(params, cell.polygon, p, st.a_hat)
+    flags = _step_flags(params, sums, cell, p, nb)
     if capped:
         flags.add("normalised")
     return StepResult(

@@ -91,7 +91,8 @@ def same_params(p: CoverageParams, q: CoverageParams) -> bool:
             and p.zeta == q.zeta and p.a_min == q.a_min and p.pitch == q.pitch
             and p.weighting == q.weighting and p.forget_shift == q.forget_shift
             and p.integration == q.integration and p.law == q.law
-            and p.data_weight == q.data_weight)
+            and p.data_weight == q.data_weight and p.mode == q.mode and p.dt == q.dt
+            and p.k_gain == q.k_gain and p.cell_grid == q.cell_grid)
 
 
 @dataclass
