@@ -8,34 +8,40 @@ the whole herd: three rings of Gaussians (sigma 50 m) round the origin,
 
 so the field circulates (what no potential gradient can do, Sec. 7.2.3)
 round a stable loop near r = 100 m, a cow's round between water, shade and
-grass.  At r = 100 m the push along the loop is PUSH = 0.08 m/s per step and
-the rings at 170 m and 35 m push towards the loop by RADIAL = 0.04: with a
-near 0.78 the herd walks at about 0.38 m/s and goes round the 630 m loop
-about 2.4 times in 4000 s.  Going round more than once is what lets the data
+grass.  At r = 100 m the push along the loop is PUSH = 0.055 m/s per step and
+the rings at 170 m and 35 m push towards the loop by RADIAL = 0.03: with
+a near 0.85 the herd walks at 0.3-0.4 m/s and goes round the 630 m loop
+about twice in 4000 s.  Going round more than once is what lets the data
 tell the damping from the field (a velocity that is a function of position
-alone is a field); with one lap a_i came out about 0.01 low.
+alone is a field); with one lap of a 200 m loop a_i came out about 0.01 low
+and the whole force up to 22 % off.
 
 Each animal i (ids "1", "2", ...):
 
-* a_i uniform in [0.70, 0.85] (a velocity memory of 3 to 7 s);
+* a_i uniform in [0.80, 0.90] (a velocity memory of 5 to 10 s; from 4000
+  samples least squares knows a_i to sqrt((1 - a^2) / 2N) ~ 0.006, and is
+  biased low by about p / N, p the regressors);
 * its own scale s_i of the field, uniform in [0.8, 1.2]: some animals want
   to walk faster than others, and the herd is held together by its social
-  forces, which are then visible beside the field (about 0.2 of its RMS);
-* theta1_ij uniform in [0.05, 0.10] m/s per step, theta2_ij = theta1_ij d*_ij
-  with the pair's preferred distance d*_ij uniform in [10, 25] m (pairs need
-  not be symmetric, as in Fig. 7-6): over 4000 s three animals keep within
-  about 10-45 m of each other and ten within 3-75 m;
-* w_i isotropic, standard deviation uniform in [0.03, 0.05] m/s per step per
-  axis (drawn per animal).
+  forces, which are visible beside the field: RMS social / RMS environment
+  0.16-0.29 over seeds 1-3;
+* theta1_ij uniform in [0.035, 0.07] m/s per step, theta2_ij = theta1_ij
+  d*_ij with the pair's preferred distance d*_ij uniform in [10, 25] m
+  (pairs need not be symmetric, as in Fig. 7-6): over 4000 s three animals
+  keep within 8-38 m of each other and ten within 2-74 m (seeds 1-3), inside
+  88-119 m of the origin;
+* w_i isotropic, standard deviation uniform in [0.025, 0.04] m/s per step
+  per axis.
 
 Animals start at rest in a disc of 20 m round (100, 0) m, on the loop.
 
-Preset "loose": social forces a tenth as strong (theta1 in [0.005, 0.015])
+Preset "loose": social forces a tenth as strong (theta1 in [0.0035, 0.01])
 and the animals' own paces further apart (s_i in [0.6, 1.4]): the animals
-string out along the loop and pass each other, so the directions to the
-others at a place differ from lap to lap and the data separate the social
-force from the field (the tight default keeps one formation, and they do
-not: see ``herd.identifiability``).
+string out along the loop (up to 210 m apart) and overtake each other
+(1.2 to 3.8 laps in 4000 s), so the directions to the others at a place
+differ from lap to lap and the data separate the social force (RMS 0.07-0.09
+of the field's) from the field; the tight default keeps one formation, and
+they do not (see ``herd.identifiability``).
 
 The frame's origin is paddock 10B of the Jornada Experimental Range,
 32 deg 37' N, 106 deg 45' W (Sec. 7.4.2).
