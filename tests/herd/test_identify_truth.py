@@ -2,8 +2,8 @@
 4000 samples at 1 Hz, seed 1 (tests/herd/conftest.py).
 
 Numbers measured with these seeds (the comments of each test give them);
-over seeds 1-6 of both herds |a error| stayed below 0.0194, the whole-force
-error below 10.3 % (3 animals) and 14.6 % (10 animals).
+over seeds 1-6 (test_identify_seeds, slow) |a error| stayed below 0.0125 (3
+animals) and 0.0194 (10), the whole-force error below 10.2 % and 14.6 %.
 """
 
 from __future__ import annotations
@@ -56,8 +56,8 @@ def test_whole_deterministic_force_along_the_track(request: pytest.FixtureReques
 @pytest.mark.parametrize("name", HERDS)
 def test_residuals_white_velocities_not(request: pytest.FixtureRequest, name: str) -> None:
     # Percent of lags 1..100 inside the 90 % interval.  Measured: residual
-    # components >= 80 (herd3 agent 2, EN) and >= 81 (herd10); velocity
-    # components <= 16 %.
+    # components 80-94 % (herd3; 80 for agent 2, as for the noise the run
+    # drew) and 84-96 % (herd10); velocity components <= 15 % (both).
     case = _case(request, name)
     for a, e in case.res.summary["agents"].items():
         assert min(e["whiteness"]["residual"].values()) >= 80.0, (a, e["whiteness"])
@@ -74,7 +74,8 @@ def test_true_noise_is_white_by_the_same_test(request: pytest.FixtureRequest,
     truth = load(case.out / "truth.json")
     for ag in truth.agents:
         assert ag.whiteness is not None
-        assert min(ag.whiteness["residual"].values()) >= 75.0
+        # measured: noise 80-89 %, velocity <= 15 %
+        assert min(ag.whiteness["residual"].values()) >= 80.0
         assert max(ag.whiteness["velocity"].values()) < 80.0
 
 
@@ -94,7 +95,10 @@ def test_model_without_social_term_fits_worse(herd3: Case) -> None:
 
 
 def test_model_without_social_term_fits_worse_for_ten(herd10: Case) -> None:
-    # Measured, herd10: RSS ratio >= 1.009, every p-value < 1e-8.
+    # Measured, herd10: RSS ratio 1.011-1.015, every p-value <= 2e-10.  (The
+    # whole force along the track without the term: 9.1 % against 8.8 % on
+    # average, better for 4 of the 10: their field absorbs what the data
+    # cannot tell from it, see the split tests.)
     for a, e in herd10.res.summary["agents"].items():
         assert e["without_social_term"]["p_value"] < 1e-6, (a, e["without_social_term"])
 
