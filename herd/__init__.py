@@ -16,9 +16,12 @@ Modules, in the order data flows through them:
 * ``identify_rls``: Algorithm 4, (7.18)-(7.20)
 * ``whiteness``: the whiteness test (7.21)
 * ``identifiability``: conditioning of Phi^T Phi and the social / environment split
-* ``synth``: Algorithm 5
 * ``figures``: Figs. 7-6 to 7-12
-* ``cli``: ``python -m herd sim|id|synth`` (make herd-sim, herd-id, herd-synth)
+* ``sim``: make herd-sim (the synthetic herd written as tracks and truth)
+* ``identify``: make herd-id (read, frame, clock, Algorithms 3 and 4,
+  whiteness, identifiability, summary and figures)
+* ``synth``: make herd-synth (Algorithm 5)
+* ``cli``: ``python -m herd sim|id|synth``
 
 East-North inside, metres and seconds; the force terms of (7.1) are
 velocity increments per step (m/s per step of dt), as in (7.11).
