@@ -83,7 +83,7 @@ from hil.lockstep.lockstep import (
 from hil.lockstep.progress import Progress
 from hil.lockstep.qemu_node import TargetError
 from hil.lockstep.supervisor import NODE_BINARY
-from hil.problem.coverage_params import MAX_ENV_VERTS, Law
+from hil.problem.coverage_params import MAX_ENV_VERTS, Law, Mode
 from hil.reference import coverage as ref
 from hil.scenarios import node_params
 from hil.scenarios import scenario as scen
@@ -604,8 +604,11 @@ class HilRun(Lockstep[Robot]):
             poly: Polygon = ref.voronoi_cell(p, final[i], final[ids]).polygon
             cells.append(np.zeros((0, 2)) if poly.is_empty
                          else np.asarray(poly.exterior.coords)[:-1])
+        # (the node's waypoint is its estimated centroid: the discrete step;
+        # the integrated phi error needs Lambda, which the node does not send)
         run = SwarmRun(positions=positions, waypoints=waypoints, a_hat=a_hat,
-                       mass=np.zeros((T, N)), cells=[cells], neighbours=neighbours,
+                       mass=np.zeros((T, N)), centroids=waypoints,
+                       phi_error=np.full((T, N), np.nan), cells=[cells], neighbours=neighbours,
                        saturations=sat, flags=[set() for _ in range(T)])
         traj = replace(run, positions=poses[:, :, :2])
         return setup, run, traj, alive_steps
@@ -864,6 +867,12 @@ def main(argv: list[str] | None = None) -> int:
         sc = scen.with_hil_overrides(scen.load_coverage(args.scenario), args.inject)
     except scen.ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    if sc.params.mode == Mode.CONTINUOUS:
+        print(f"error: {sc.name}: controller.mode = \"continuous\" (thesis Sec. 4.8's "
+              "continuous-time controller): the SwarmBot node runs the discrete Algorithm 1 "
+              f"(Sec. 5.2); run it on the core with make demo SCENARIO={sc.name}",
+              file=sys.stderr)
         return 2
     if sc.params.law == Law.LEAST_SQUARES:
         print(f"error: {sc.name}: controller.law = \"least_squares\": the SwarmBot node is "

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from covwire import params
-from hil.problem.coverage_params import CoverageParams
+from hil.problem.coverage_params import CoverageParams, Mode
 from hil.problem.qformat import FX_ONE
 from hil.scenarios.scenario import HilConfig
 
@@ -58,7 +58,11 @@ def _value(name: str, v: float) -> float:
 
 
 def wanted(p: CoverageParams, cfg: HilConfig) -> dict[str, float]:
-    """Every parameter the scenario sets, by name, as the node should echo it."""
+    """Every parameter the scenario sets, by name, as the node should echo it
+    (a discrete Algorithm 1 scenario: the node has no continuous mode)."""
+    if p.mode != Mode.DISCRETE:
+        raise ValueError(f"controller mode {p.mode.name.lower()}: the SwarmBot node runs the "
+                         "discrete Algorithm 1 only")
     out = {name: _q(getattr(p, key)) for key, name in COVERAGE.items()}
     out[COV_WEIGHTING] = float(int(p.weighting))
     out[COV_FORGET] = float(p.forget_shift)

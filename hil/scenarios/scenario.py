@@ -22,7 +22,9 @@ from hil.problem.coverage_params import (
     LAW_NAMES,
     MAX_BASIS,
     MAX_ENV_VERTS,
+    MODE_NAMES,
     CoverageParams,
+    Mode,
     Weighting,
 )
 from hil.scenarios.scenario_reader import FAULT_ACTIONS as FAULT_ACTIONS
@@ -96,6 +98,7 @@ class CoverageScenario:
     max_step: float
     sensing_range: float
     dt: float = 1.0  # seconds per control step
+    motion: str = "integrator"  # or "exact": p <- waypoint (controller.mode = "continuous")
     extra: dict[str, Any] = field(default_factory=dict)
     lights: tuple[Light, ...] = ()  # measured phi (sensory.lights) instead of sensory.a
     hil: HilConfig = field(default_factory=lambda: HilConfig())
@@ -124,7 +127,7 @@ _SECTIONS: dict[str, set[str]] = {
     "basis": {"grid", "centers", "sigma"},
     "sensory": {"a", "lights"},
     "controller": {"gamma", "zeta", "a_min", "pitch", "weighting", "forget_shift", "law",
-                   "data_weight"},
+                   "data_weight", "mode", "k_gain", "cell_grid"},
     "robots": {"count", "positions", "start_margin", "sensing_range"},
     "dynamics": {"model", "k_p", "max_step", "dt"},
     "hil": {"tick_ms", "ir_range", "ir_range_noise", "ir_bearing_noise", "ir_rate_hz", "ir_loss",
@@ -244,6 +247,32 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
     if not isinstance(dw_s, str) or dw_s not in DATA_WEIGHT_NAMES:
         raise r.err("controller.data_weight",
                     f"one of {', '.join(map(repr, DATA_WEIGHT_NAMES))}, got {dw_s!r}")
+    mode_s = c.get("mode", "discrete")
+    if mode_s not in MODE_NAMES:
+        raise r.err("controller.mode", f"one of {', '.join(map(repr, MODE_NAMES))}, "
+                    f"got {mode_s!r}")
+    mode = MODE_NAMES[mode_s]
+    dyn = r.section("dynamics", required=False)
+    model = dyn.get("model", "integrator")
+    if model not in ("integrator", "exact"):
+        raise r.err("dynamics.model", f"'integrator' or 'exact', got {model!r}")
+    dt = r.number(dyn, "dynamics", "dt", default=1.0, lo=0.0, lo_open=True)
+    continuous = mode == Mode.CONTINUOUS
+    if continuous != (model == "exact"):
+        raise r.err("dynamics.model", "'exact' with controller.mode = 'continuous' (the "
+                    "controller integrates (4.10) over dt itself) and 'integrator' otherwise, "
+                    f"got {model!r} with mode {mode_s!r}")
+    if continuous:
+        if "dt" not in dyn:
+            raise r.err("dynamics.dt", "the integration step in seconds (missing: the "
+                        "continuous-time controller needs it)")
+        for key in ("k_p", "max_step"):
+            if key in dyn:
+                raise r.err(f"dynamics.{key}", "absent with dynamics.model = 'exact' (the "
+                            "robots move as (4.10) with controller.k_gain)")
+    elif "k_gain" in c or "cell_grid" in c:
+        raise r.err("controller.k_gain" if "k_gain" in c else "controller.cell_grid",
+                    "only with controller.mode = 'continuous'")
     params = CoverageParams(
         env=env,
         mu=mu,
@@ -257,7 +286,18 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
         forget_shift=r.integer(c, "controller", "forget_shift", default=12, lo=1, hi=20),
         law=LAW_NAMES[law_s],
         data_weight=DATA_WEIGHT_NAMES[dw_s],
+        mode=mode,
+        dt=dt if continuous else 0.0,
+        k_gain=r.number(c, "controller", "k_gain", lo=0.0, lo_open=True, hi=1000.0)
+        if continuous else 0.0,
+        cell_grid=r.integer(c, "controller", "cell_grid", default=0, lo=0, hi=16)
+        if continuous else 0,
     )
+    if not continuous and params.gamma > 1.0:
+        raise r.err("controller.gamma", f"a number in [0, 1] for the discrete step (the "
+                    f"contraction bound, firmware/docs/learning.md), got {params.gamma}")
+    if params.cell_grid == 1:
+        raise r.err("controller.cell_grid", "0 (the pitch lattice) or 2..16 points per side")
     if a_true is not None and (a_true < params.a_min).any():
         raise r.err("sensory.a", f"every entry >= controller.a_min = {params.a_min} "
                     "(Assumption 4.1)")
@@ -276,11 +316,6 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
     margin = r.number(rob, "robots", "start_margin", default=0.05, lo=0.0)
     rng_ = r.number(rob, "robots", "sensing_range", default=math.inf, lo=0.0, lo_open=True)
 
-    dyn = r.section("dynamics", required=False)
-    model = dyn.get("model", "integrator")
-    if model != "integrator":
-        raise r.err("dynamics.model", f"'integrator', got {model!r}")
-    dt = r.number(dyn, "dynamics", "dt", default=1.0, lo=0.0, lo_open=True)
     hil = _hil(r, n, default_period_ms=round(dt * 1000.0))
     return CoverageScenario(
         name=name,
@@ -296,6 +331,7 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
         start_margin=margin,
         k_p=r.number(dyn, "dynamics", "k_p", default=0.5, lo=0.0, lo_open=True, hi=1.0),
         max_step=r.number(dyn, "dynamics", "max_step", default=0.05, lo=0.0, lo_open=True),
+        motion=model,
         sensing_range=rng_,
         dt=dt,
         hil=hil,

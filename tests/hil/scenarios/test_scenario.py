@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.problem.coverage_params import DataWeight, Law
+from hil.problem.coverage_params import DataWeight, Law, Mode, Weighting
 from hil.scenarios import scenario
 from hil.scenarios.scenario import SCENARIO_DIR, ScenarioError
 
-COVERAGE = ["swarmbot-sim16", "swarmbot-light16", "sim20-consensus", "sim20-basic"]
+COVERAGE = ["swarmbot-sim16", "swarmbot-light16", "sim20-consensus", "sim20-basic", "ch4-consensus",
+            "ch4-basic"]
 LAMP = {"x": 0.3, "y": 0.6, "height": 0.5, "intensity": 40.0}
 
 
@@ -122,6 +123,13 @@ def _toml(v: object) -> str:
          "a multiple of hil.tick_ms = 20 ms"),
         ({"hil.ctl_vmax": 2.0}, None, "hil.ctl_vmax", "<= 1.0"),
         ({"hil.light_noise": -1.0}, None, "hil.light_noise", ">= 0"),
+        ({"controller.gamma": 2.0}, None, "controller.gamma", "[0, 1] for the discrete step"),
+        ({"controller.mode": "hybrid"}, None, "controller.mode", "'continuous'"),
+        ({"controller.mode": "continuous"}, None, "dynamics.model", "'exact' with"),
+        ({"dynamics.model": "exact"}, None, "dynamics.model", "'exact' with"),
+        ({"dynamics.model": "unicycle"}, None, "dynamics.model", "'integrator' or 'exact'"),
+        ({"controller.k_gain": 3.0}, None, "controller.k_gain", "only with"),
+        ({"controller.cell_grid": 7}, None, "controller.cell_grid", "only with"),
     ],
 )
 def test_bad_scenario_names_file_field_and_expectation(
@@ -203,3 +211,61 @@ def test_hil_overrides_validated_like_the_table() -> None:
             scenario.with_hil_overrides(sc, [item])
         msg = str(e.value)
         assert msg.startswith("--inject: ") and f"'{field}'" in msg and expected in msg, msg
+
+
+def _write_ch4(tmp_path: Path, change: dict[str, object], drop: tuple[str, str] | None = None
+               ) -> Path:
+    data = tomllib.loads((SCENARIO_DIR / "ch4-consensus.toml").read_text())
+    for key, value in change.items():
+        sec, _, field = key.partition(".")
+        data[sec][field] = value
+    if drop is not None:
+        del data[drop[0]][drop[1]]
+    path = tmp_path / "bad-ch4.toml"
+    lines = [f"{k} = {_toml(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for sec, body in data.items():
+        if isinstance(body, dict):
+            lines.append(f"[{sec}]")
+            lines.extend(f"{k} = {_toml(v)}" for k, v in body.items())
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("change", "drop", "field", "expected"),
+    [
+        ({}, ("dynamics", "dt"), "dynamics.dt", "missing"),
+        ({"dynamics.k_p": 0.5}, None, "dynamics.k_p", "absent with dynamics.model = 'exact'"),
+        ({"controller.k_gain": 0.0}, None, "controller.k_gain", "> 0"),
+        ({"controller.cell_grid": 1}, None, "controller.cell_grid", "2..16"),
+        ({"controller.cell_grid": 17}, None, "controller.cell_grid", "<= 16"),
+        ({}, ("controller", "k_gain"), "controller.k_gain", "missing"),
+    ],
+)
+def test_bad_continuous_scenario(tmp_path: Path, change: dict[str, object],
+                                 drop: tuple[str, str] | None, field: str, expected: str) -> None:
+    path = _write_ch4(tmp_path, change, drop)
+    with pytest.raises(ScenarioError) as e:
+        scenario.load_coverage(path)
+    msg = str(e.value)
+    assert str(path) in msg and f"'{field}'" in msg and expected in msg
+
+
+def test_ch4_follows_the_thesis_setup() -> None:
+    """Sec. 4.8: 20 robots in the unit square, sigma 0.18, a = 100 at the
+    lower-left and upper-right Gaussians, K = 3 I, 0.01 s steps, 7 x 7 cell
+    sums; gamma 100, zeta 50 with edge-length weights (consensus), gamma 300
+    and no consensus (basic)."""
+    for name, gamma, zeta in (("ch4-consensus", 100.0, 50.0), ("ch4-basic", 300.0, 0.0)):
+        sc = scenario.load_coverage(name)
+        p = sc.params
+        assert (sc.n_robots, sc.dt, sc.motion) == (20, 0.01, "exact")
+        assert (p.mode, p.k_gain, p.cell_grid, p.gamma, p.zeta) == (
+            Mode.CONTINUOUS, 3.0, 7, gamma, zeta)
+        assert p.weighting == Weighting.EDGE_LENGTH and p.a_min == 0.1
+        assert np.allclose(p.sigma, 0.18) and np.allclose(p.env.min(0), 0) \
+            and np.allclose(p.env.max(0), 1)
+        assert sc.a_true is not None
+        big = p.mu[sc.a_true == 100.0]
+        assert sorted(map(tuple, big.round(3))) == [(0.167, 0.167), (0.833, 0.833)]
+        assert (sc.a_true == 0.1).sum() == 7

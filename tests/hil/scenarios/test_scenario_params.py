@@ -12,6 +12,7 @@ from dataclasses import replace
 import pytest
 
 from covwire import params
+from hil.problem.coverage_params import Mode
 from hil.problem.qformat import FX_ONE
 from hil.reference.camera_model import Environment
 from hil.scenarios import node_params, quad_params
@@ -28,6 +29,9 @@ def _algorithm(path_stem: str) -> str:
 SCENARIOS = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 COVERAGE = [s for s in SCENARIOS if _algorithm(s) == "coverage"]
 CAMERA = [s for s in SCENARIOS if _algorithm(s) == "camera"]
+# the SwarmBot node runs the discrete Algorithm 1: the continuous-time Sec. 4.8
+# scenarios (controller.mode = "continuous") run on the core only (make demo)
+SWARMBOT = [s for s in COVERAGE if scen.load_coverage(s).params.mode == Mode.DISCRETE]
 
 
 def test_every_scenario_is_of_one_algorithm() -> None:
@@ -46,7 +50,11 @@ def _check(spec: params.ParamSpec, sent: list[tuple[str, float]]) -> None:
         spec.check_value(name, value)
 
 
-@pytest.mark.parametrize("name", COVERAGE)
+def test_the_node_scenarios_are_the_discrete_ones() -> None:
+    assert set(COVERAGE) - set(SWARMBOT) == {"ch4-basic", "ch4-consensus"}
+
+
+@pytest.mark.parametrize("name", SWARMBOT)
 def test_swarmbot_scenario_parameters_are_in_the_spec(name: str) -> None:
     sc = scen.load_coverage(name)
     want = node_params.wanted(sc.params.quantised(), sc.hil)
