@@ -3,6 +3,7 @@
 #   make demo      closed-loop Algorithm 1 cores, no node processes
 #                  (SCENARIO=swarmbot-sim16, OUT=runs/SCENARIO, SEED and STEPS
 #                  default to the scenario's)
+#   make ch4       Sec. 4.8 (continuous time): ch4-consensus and ch4-basic, Figs. 4-5..4-7
 #   make test      everything CI runs (firmware build, analysis, pytest)
 #   make firmware  host libraries + Cortex-M3 and ARM7TDMI cross builds
 #   make bench     instruction counts, code/RAM sizes, stack depth, HIL and console speed
@@ -51,7 +52,7 @@ ARM7_OBJ := $(patsubst firmware/src/%.c,$(BUILD)/arm7tdmi/obj/%.o,$(CORE_SRC))
 STAMP_DEPS := $(BUILD)/.deps-stamp
 STAMP_VENV := $(VENV)/.stamp
 
-.PHONY: all firmware host arm deps venv test test-slow demo bench lint clean \
+.PHONY: all firmware host arm deps venv test test-slow demo ch4 bench lint clean \
         check-float sanitizers analysis print-warn
 
 all: firmware
@@ -151,6 +152,13 @@ lint: $(STAMP_VENV)
 # ---------------------------------------------------------------- main job
 demo: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m hil.demo --scenario $(SCENARIO) --out $(DEMO_OUT) $(RUN_SEED_STEPS)
+
+# Sec. 4.8 as the thesis ran it: ch4-consensus and ch4-basic on the core
+# (runs/ch4-*), then Figs. 4-5 to 4-7 of both on common axes in runs/ch4.
+ch4: $(STAMP_DEPS) $(STAMP_VENV) firmware
+	$(PY) -m hil.demo --scenario ch4-consensus --out runs/ch4-consensus $(RUN_SEED_STEPS)
+	$(PY) -m hil.demo --scenario ch4-basic --out runs/ch4-basic $(RUN_SEED_STEPS)
+	$(PY) -m hil.analysis.ch4_figures runs/ch4-consensus runs/ch4-basic --out runs/ch4
 
 # BENCH_HIL_ROBOTS: swarm sizes of the HIL real-time-factor table
 BENCH_HIL_ROBOTS ?= 16 32 64 128

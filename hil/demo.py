@@ -17,11 +17,13 @@ from typing import Any
 
 import numpy as np
 
+from hil.analysis import ch4_figures, ch4_metrics
 from hil.analysis.coverage_figures import metric_figures, trajectories
 from hil.analysis.coverage_loop import SwarmRun, SwarmSetup, run_firmware, run_reference
 from hil.analysis.coverage_metrics import CoverageMetrics, compute, peak_grouping, summary_block
 from hil.analysis.run_record import write_csv, write_summary
 from hil.lockstep.progress import Progress
+from hil.problem.coverage_params import Mode
 from hil.scenarios import scenario as scen
 from hil.sensors.sensor_light import TrueField
 
@@ -39,6 +41,8 @@ def _setup(sc: scen.CoverageScenario, seed: int, steps: int) -> SwarmSetup:
         k_p=sc.k_p,
         max_step=sc.max_step,
         sensing_range=sc.sensing_range,
+        motion=sc.motion,
+        dt=sc.dt,
     )
 
 
@@ -67,7 +71,10 @@ def build_summary(sc: scen.CoverageScenario, setup: SwarmSetup, seed: int, fw: S
         "controller": {"gamma": p.gamma, "zeta": p.zeta, "a_min": p.a_min, "pitch": p.pitch,
                        "weighting": p.weighting.name.lower(),
                        "integration": p.integration.name.lower(),
-                       "forget_shift": p.forget_shift},
+                       "forget_shift": p.forget_shift, "law": p.law.name.lower(),
+                       "data_weight": p.data_weight.name.lower(), "mode": p.mode.name.lower(),
+                       **({"k_gain": p.k_gain, "cell_grid": p.cell_grid, "dt": p.dt}
+                          if p.mode == Mode.CONTINUOUS else {})},
         "robots": [
             {"id": i, "alive": True, "final_pose": fw.positions[-1, i].tolist(),
              "final_a_hat": fw.a_hat[-1, i].tolist(),
@@ -139,6 +146,21 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  disagreement                {fw['disagreement_initial']:.1f} -> max "
           f"{fw['disagreement_max']:.1f} (step {fw['disagreement_max_step']}) -> "
           f"{fw['disagreement_final']:.1f}")
+    if "ch4" in fw:
+        c = fw["ch4"]
+        print(f"  Sec. 4.8 over {c['duration_s']:.1f} s        mean |a~| "
+              f"{c['param_error_initial']:.4g} -> {c['param_error_final']:.3g} "
+              f"(/{c['param_error_fall']:.3g}); true position error "
+              f"{c['true_error_initial_m'] * 1e3:.2f} -> {c['true_error_final_m'] * 1e3:.3f} mm "
+              f"(last {c['tail_s']:g} s mean {c['true_error_tail_mean_m'] * 1e3:.3f} mm, "
+              f"/{c['true_error_tail_fall']:.3g})")
+        inc = ("never increased" if c["lyapunov_increases"] == 0 else
+               f"{c['lyapunov_increases']} increases, largest {c['lyapunov_max_increase']:.3g} "
+               f"({c['lyapunov_max_increase_rel']:.2e} of V(0)), first at "
+               f"{c['lyapunov_first_increase_s']:.2f} s with mean |a~| "
+               f"{c['param_error_at_first_increase']:.3g}")
+        print(f"  Lyapunov V                  {c['lyapunov_initial']:.6g} -> "
+              f"{c['lyapunov_final']:.6g}: {inc}")
     print(f"  saturation events           {s['metrics']['saturations_total']}")
     if sh.get("steps_compared"):
         print(f"  shadow check                {sh['steps_compared']} steps, max centroid dev "
@@ -189,8 +211,25 @@ def main(argv: list[str] | None = None) -> int:
     trajectories(setup, fw, out / "trajectories.png",
                  f"{sc.name}: firmware, {steps} steps, seed {seed}")
     metric_figures({"firmware": m_fw, **({"reference": m_rf} if m_rf is not None else {})}, out)
+    if setup.params.mode == Mode.CONTINUOUS:
+        ch4_outputs(summary, setup, fw, rf, out, stride)
+        write_summary(out, summary)
     print_summary(summary, out)
     return 0 if summary["reference_check"]["passed"] else 1
+
+
+def ch4_outputs(summary: dict[str, Any], setup: SwarmSetup, fw: SwarmRun, rf: SwarmRun | None,
+                out: Path, stride: int) -> None:
+    """The Sec. 4.8 quantities of a continuous-time run: the summary's
+    metrics.*.ch4 blocks, ch4.csv (firmware; ch4_reference.csv) and the
+    figures of Figs. 4-5 to 4-7 (both swarms' curves)."""
+    runs = {"firmware": fw, **({"reference": rf} if rf is not None else {})}
+    series = {k: ch4_metrics.compute(setup, r, stride) for k, r in runs.items()}
+    for k, s_k in series.items():
+        summary["metrics"][k]["ch4"] = ch4_metrics.summary(s_k)
+        name = "ch4.csv" if k == "firmware" else f"ch4_{k}.csv"
+        write_csv(out / name, ch4_metrics.series_columns(s_k))
+    ch4_figures.figures(series, out)
 
 
 if __name__ == "__main__":

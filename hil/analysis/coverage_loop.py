@@ -4,7 +4,9 @@ Runs either the firmware core (through ctypes) or the float64 reference for N
 robots.  Each step is synchronous: every robot reads the positions and a-hat
 vectors of the others as they were at the start of the step (neighbours within
 sensing range), computes its step, then all robots move with
-``p <- p + k_p (w - p)``, limited to ``max_step`` metres per step.
+``p <- p + k_p (w - p)``, limited to ``max_step`` metres per step; with
+``motion = "exact"`` (the continuous-time controller of Sec. 4.8, whose
+waypoint is already (4.10) integrated over the step) they move to the waypoint.
 
 The sensory function is phi(q) = K(q)^T a_true (the matching condition of
 Assumption 4.1), so the true centroid, the parameter error and the position
@@ -39,6 +41,8 @@ class SwarmSetup:
     k_p: float = 0.5
     max_step: float = 0.05
     sensing_range: float = float("inf")
+    motion: str = "integrator"  # or "exact": p <- waypoint
+    dt: float = 1.0  # seconds per step (time axes, time-weighted integrals)
 
     @property
     def n(self) -> int:
@@ -136,6 +140,10 @@ class SwarmRun:
     waypoints: FArray  # (T, N, 2)
     a_hat: FArray  # (T, N, m), after each step
     mass: FArray  # (T, N)
+    centroids: FArray  # (T, N, 2): the estimated centroids C_hat of the step
+    # (T, N): a~^T Lambda a~ after each step (Lambda in samples: times dt it is
+    # the integrated phi error (4.21) of Fig. 4-6(a))
+    phi_error: FArray
     cells: list[list[FArray]]  # final cells per robot (last step)
     neighbours: list[list[list[int]]]  # per step, per robot: Voronoi neighbour ids
     saturations: npt.NDArray[np.int64]  # (N,) total saturation events (firmware)
@@ -154,7 +162,10 @@ def in_range(pos: FArray, i: int, sensing_range: float) -> list[int]:
     return [j for j in range(pos.shape[0]) if j != i and d[j] <= sensing_range]
 
 
-def _move(p: FArray, w: FArray, k_p: float, max_step: float) -> FArray:
+def _move(p: FArray, w: FArray, setup: SwarmSetup) -> FArray:
+    if setup.motion == "exact":
+        return w.copy()
+    k_p, max_step = setup.k_p, setup.max_step
     d = k_p * (w - p)
     n = float(np.hypot(d[0], d[1]))
     if n > max_step:
@@ -193,10 +204,14 @@ def run_firmware(
             out.waypoints[t, i] = res.waypoint
             out.a_hat[t, i] = res.a_hat
             out.mass[t, i] = res.mass
+            out.centroids[t, i] = res.centroid
+            _, lam_i, _, _ = r.learning_state()
+            at = res.a_hat - setup.a_true
+            out.phi_error[t, i] = float(at @ lam_i @ at)
             out.neighbours[t].append([ids[k] for k in range(len(ids)) if res.voronoi[k]])
             out.flags[t] |= res.flags
         for i in range(N):
-            pos[i] = _move(pos[i], out.waypoints[t, i], setup.k_p, setup.max_step)
+            pos[i] = _move(pos[i], out.waypoints[t, i], setup)
         out.positions[t + 1] = pos
         if t == T - 1:
             out.cells = [[res.cell for res in results]]
@@ -226,10 +241,13 @@ def run_reference(setup: SwarmSetup, progress: ProgressFn | None = None) -> Swar
             out.waypoints[t, i] = res.waypoint
             out.a_hat[t, i] = res.a_hat
             out.mass[t, i] = res.sums.mass
+            out.centroids[t, i] = res.sums.centroid
+            at = res.a_hat - setup.a_true
+            out.phi_error[t, i] = float(at @ s.Lambda @ at)
             out.neighbours[t].append([ids[k] for k in range(len(ids)) if res.cell.voronoi[k]])
             out.flags[t] |= res.flags
         for i in range(N):
-            pos[i] = _move(pos[i], out.waypoints[t, i], setup.k_p, setup.max_step)
+            pos[i] = _move(pos[i], out.waypoints[t, i], setup)
         out.positions[t + 1] = pos
         if t == T - 1:
             out.cells = [[_poly_xy(res.cell.polygon) for res in results]]
@@ -252,6 +270,8 @@ def _empty_run(T: int, N: int, m: int, pos: FArray) -> SwarmRun:
         waypoints=np.zeros((T, N, 2)),
         a_hat=np.zeros((T, N, m)),
         mass=np.zeros((T, N)),
+        centroids=np.zeros((T, N, 2)),
+        phi_error=np.zeros((T, N)),
         cells=[],
         neighbours=[[] for _ in range(T)],
         saturations=np.zeros(N, dtype=np.int64),

@@ -4,7 +4,7 @@ the locational coverage cost H over time (cf. Figs. 6-6, 6-7)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -130,10 +130,9 @@ def compute(setup: SwarmSetup, run: SwarmRun, stride: int = 1,
             grids[seg_i] = FieldGrid.of(f)
         g = grids[seg_i]
         p = run.positions[t]
-        est[k] = np.hypot(*(run.waypoints[t] - p).T).mean()
+        est[k] = np.hypot(*(run.centroids[t] - p).T).mean()
         if f.a is not None:
-            st = SwarmSetup(f.params, f.a, setup.start, setup.steps, setup.k_p, setup.max_step,
-                            setup.sensing_range)
+            st = replace(setup, params=f.params, a_true=f.a)
             true[k] = np.hypot(*(true_centroids(st, p) - p).T).mean()
         else:
             true[k] = np.hypot(*(g.centroids(p) - p).T).mean()
