@@ -124,7 +124,8 @@ class QuadHilRun(Lockstep[QuadRobot]):
         self._check_node_problem()
         n = sc.n_robots
         self._init_links(out, seed, n, binary, extra_args, udp, target)
-        self.world = QuadWorld(pos=sc.start[:, :3].copy(), yaw=sc.start[:, 3].copy(),
+        start = sc.start_positions(seed)
+        self.world = QuadWorld(pos=start[:, :3].copy(), yaw=start[:, 3].copy(),
                                drag=sc.drag, hover=sc.hover,
                                velocity_noise_std=sc.velocity_noise_std, seed=seed)
         for i in range(n):  # hovering at the start, until the first command lands

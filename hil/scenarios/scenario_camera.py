@@ -49,7 +49,7 @@ _SECTIONS: dict[str, set[str]] = {
     "importance": {"constant"},
     "controller": {"gain", "max_step", "max_yaw_step", "z_min", "z_max", "adapt_up",
                    "adapt_down", "gain_min", "gain_max", "dq", "pitch", "period_ms"},
-    "robots": {"count", "positions", "yaw"},
+    "robots": {"count", "positions", "yaw", "start_jitter"},
     "dynamics": {"velocity_noise_std", "drag", "hover"},
     "links": {"comm_range"},
     "hil": {"tick_ms", "vicon_rate_hz", "vicon_noise", "vicon_yaw_noise", "vicon_latency_ms",
@@ -94,6 +94,7 @@ class CameraScenario:
     period_ms: int
     start: FArray  # (N, 4): x, y, z, yaw
     velocity_noise_std: float = 0.0
+    start_jitter: float = 0.0  # m: each run's x, y start uniform within +- this, by its seed
     drag: float = 0.3
     hover: float = 0.5
     comm_range: float | None = None
@@ -102,6 +103,24 @@ class CameraScenario:
     @property
     def n_robots(self) -> int:
         return int(self.start.shape[0])
+
+    def start_positions(self, seed: int) -> FArray:
+        """The (N, 4) start of a run with ``seed``: the scenario's, with x and y
+        moved by up to +- start_jitter (uniform, seeded) and kept over the
+        environment (a draw that leaves it is drawn again); repeated
+        experiments (Fig. 6-7's 20) do not start at the same millimetre."""
+        out = self.start.copy()
+        if self.start_jitter <= 0.0:
+            return out
+        rng = np.random.default_rng([seed, 6007])
+        region = unary_union([Polygon(p) for p in self.env.polygons])
+        for k in range(out.shape[0]):
+            for _ in range(1000):
+                q = self.start[k, :2] + rng.uniform(-self.start_jitter, self.start_jitter, 2)
+                if region.covers(Point(q)):
+                    out[k, :2] = q
+                    break
+        return out
 
     @property
     def theta(self) -> float:
@@ -237,6 +256,7 @@ def parse(path: Path, data: dict[str, Any]) -> CameraScenario:
         thesis_section=str(data.get("thesis_section", "")), steps=steps, seed=seed,
         env=env, camera=camera, phi=phi, disc=disc, rule=rule, period_ms=period_ms, start=start,
         velocity_noise_std=r.number(dyn, "dynamics", "velocity_noise_std", default=0.0, lo=0.0),
+        start_jitter=r.number(rob, "robots", "start_jitter", default=0.0, lo=0.0, hi=10.0),
         drag=r.number(dyn, "dynamics", "drag", default=0.3, lo=0.0, lo_open=True),
         hover=r.number(dyn, "dynamics", "hover", default=0.5, lo=0.1, hi=1.0),
         comm_range=comm, hil=_hil(r, n))
