@@ -17,10 +17,12 @@ it; tests/test_imports.py checks this on the source.
   ground-station bridge
 * ``shadow``: every node step re-run by the reference
 * ``analysis``: closed-loop runs without nodes, metrics, figures, run records
+* ``campaigns``: many runs as one job (campaign files, one task, the results)
 
 The programs come last and may use everything: ``python -m hil.hil_run``
-(SwarmBot HIL), ``python -m hil.hil_quad`` (quad-rotor HIL) and
-``python -m hil.demo`` (the firmware core beside the reference).
+(SwarmBot HIL), ``python -m hil.hil_quad`` (quad-rotor HIL),
+``python -m hil.demo`` (the firmware core beside the reference) and
+``python -m hil.campaign`` (a campaign on Dask).
 """
 
 LOOP: tuple[str, ...] = (
@@ -35,5 +37,6 @@ LOOP: tuple[str, ...] = (
     "lockstep",
     "shadow",
     "analysis",
+    "campaigns",
 )
-PROGRAMS: tuple[str, ...] = ("hil_run", "hil_quad", "demo")
+PROGRAMS: tuple[str, ...] = ("hil_run", "hil_quad", "demo", "campaign")

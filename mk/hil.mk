@@ -51,3 +51,14 @@ hil: $(STAMP_DEPS) $(STAMP_VENV) $(HIL_NODES_$(TARGET)) $(MAV_PY)
 		echo "$(PY) -m hil.hil_run $(HIL_COMMON) $(HIL_FLAGS)$(HIL_TARGET)"; \
 		$(PY) -m hil.hil_run $(HIL_COMMON) $(HIL_FLAGS)$(HIL_TARGET); \
 	fi
+
+# A campaign (hil/campaign.py): make campaign CAMPAIGN=sec4-8|faults|file.toml
+# [OUT=dir] [SCHEDULER=tcp://host:8786] [WORKERS=n]; OUT defaults to
+# runs/campaign-NAME.  Tasks complete in OUT are skipped on a rerun.
+CAMPAIGN ?=
+.PHONY: campaign
+campaign: $(STAMP_DEPS) $(STAMP_VENV) $(BUILD)/node/host/swarmbot $(BUILD)/node/host/quad $(MAV_PY) firmware
+	@test -n "$(CAMPAIGN)" || { echo "error: CAMPAIGN=name|file.toml is required (known:" \
+		"$$(cd hil/campaigns && ls *.toml | sed 's/\.toml//' | tr '\n' ' '))" >&2; exit 2; }
+	$(PY) -m hil.campaign --campaign $(CAMPAIGN) $(if $(call HIL_GIVEN,OUT),--out $(OUT)) \
+		$(if $(SCHEDULER),--scheduler $(SCHEDULER)) $(if $(WORKERS),--workers $(WORKERS))

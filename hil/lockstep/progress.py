@@ -12,8 +12,9 @@ class Progress:
     """``Progress("reference", total)(done, total)`` redraws one line."""
 
     def __init__(self, label: str, total: int, stream: TextIO | None = None,
-                 force: bool = False) -> None:
+                 force: bool = False, unit: str = "steps") -> None:
         self.label = label
+        self.unit = unit
         self.total = max(1, total)
         self.stream = stream or sys.stderr
         self.enabled = force or self.stream.isatty()
@@ -31,7 +32,7 @@ class Progress:
         rate = done / max(now - self.start, 1e-9)
         eta = (total - done) / rate if rate > 0 else 0.0
         self.stream.write(f"\r{self.label:>10} [{bar:<30}] {done}/{total} "
-                          f"{rate:6.1f} steps/s  eta {eta:5.1f} s")
+                          f"{rate:6.1f} {self.unit}/s  eta {eta:5.1f} s")
         if done >= total:
             self.stream.write("\n")
         self.stream.flush()
