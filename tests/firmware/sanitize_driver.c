@@ -339,9 +339,21 @@ static void drive_coverage(rng_t *r, unsigned long iters)
         cfg.weighting = (uint8_t)(rng_next(r) % 3U);
         cfg.integration = (uint8_t)(rng_next(r) % 3U);
         cfg.forget_shift = (uint8_t)(rng_next(r) % 22U);
+        /* half the configurations in the continuous mode (Sec. 4.8), some
+         * with a cell grid, now and then an unknown mode */
+        cfg.mode = (uint8_t)((rng_next(r) % 2U == 0U) ? 0U : ((rng_next(r) % 20U == 0U) ? 2U : 1U));
+        cfg.cell_grid = (uint8_t)((rng_next(r) % 3U == 0U) ? rng_next(r) % 18U : 0U);
+#if COV_WITH_CONTINUOUS
+        cfg.dt = (rng_next(r) % 20U == 0U) ? rng_i32(r) : rng_range(r, 1, FX_ONE);
+        cfg.k_gain = (rng_next(r) % 20U == 0U) ? rng_i32(r) : rng_range(r, 1, FX_FROM_INT(20));
+        if (cfg.mode == COV_MODE_CONTINUOUS && rng_next(r) % 2U == 0U) {
+            cfg.gamma = rng_range(r, 0, FX_FROM_INT(400));
+            cfg.zeta = rng_range(r, 0, FX_FROM_INT(60));
+        }
+#endif
         rc = cov_config_init(&cfg);
         calls++;
-        CHECK(rc >= COV_OK && rc <= 15);
+        CHECK((rc >= COV_OK && rc <= 15) || (rc >= COV_ERR_MODE && rc <= COV_ERR_CONT_RANGE));
         if (rc != COV_OK) {
             CHECK(cov_state_init(&st, &cfg) == COV_ERR_STATE);
             continue;
