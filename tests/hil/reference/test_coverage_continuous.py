@@ -1,0 +1,122 @@
+"""The float reference's continuous mode against closed forms and independent
+numerics: the cell grid rule, the cell moments, the F term (4.12) and the
+implicit step's matrix."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy import integrate
+from shapely.geometry import Polygon, box
+
+from hil.problem.coverage_params import CoverageParams
+from hil.reference import coverage as ref
+from hil.reference.coverage_exact import thesis_4_8
+
+
+def _params(**kw: object) -> CoverageParams:
+    return replace(thesis_4_8(True).params, **kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("n", [2, 7, 16])
+def test_cell_grid_on_a_rectangle_is_the_midpoint_rule(n: int) -> None:
+    """Every midpoint of a rectangle's own box is in it: n^2 points, the area
+    exactly, and for a constant phi the centroid is the rectangle's centre."""
+    p = _params(mu=np.array([[0.5, 0.5]]), sigma=np.array([500.0]), cell_grid=n)
+    cell = box(0.1, 0.2, 0.7, 0.45)
+    s = ref.cell_sums(p, cell, np.array([0.3, 0.3]), np.array([1.0]))
+    k = 1.0 / (2 * np.pi * 500.0**2)
+    assert s.grid_squares == n * n
+    assert s.mass == pytest.approx(k * 0.6 * 0.25, rel=1e-9)
+    assert s.centroid == pytest.approx([0.4, 0.325], abs=1e-7)  # phi varies by 1e-6
+    assert s.pitch_used == 0.0
+
+
+@pytest.mark.parametrize("n", [2, 5, 7, 16])
+def test_cell_grid_counts_the_midpoints_on_a_diagonal_edge(n: int) -> None:
+    """A right triangle spanning its box has the box's diagonal as an edge,
+    through n of the midpoints: with the boundary included, n (n + 1) / 2
+    points."""
+    p = _params(cell_grid=n)
+    tri = Polygon([(0.1, 0.1), (0.9, 0.1), (0.9, 0.7)])
+    q, dq = ref.cell_grid_points(p, tri)
+    assert q.shape[0] == n * (n + 1) // 2
+    assert dq == pytest.approx(0.8 * 0.6 / n**2)
+
+
+def test_moments_converge_to_the_integrals() -> None:
+    """k_mass_j and G_j on the 16 x 16 grid of a rectangle against scipy's
+    quadrature of K_j and K_j (q - p) (midpoint rule: error O(h^2))."""
+    p = _params(cell_grid=16)
+    cell = box(0.05, 0.1, 0.55, 0.7)
+    pos = np.array([0.3, 0.35])
+    s = ref.cell_sums(p, cell, pos, np.full(9, 1.0), with_moments=True)
+    assert s.moments is not None
+    for j in (0, 1, 4):
+        def k(y: float, x: float, j: int = j) -> float:
+            return float(ref.basis(p, np.array([[x, y]]))[0, j])
+
+        mass = integrate.dblquad(k, 0.05, 0.55, 0.1, 0.7, epsabs=1e-10)[0]
+        gx = integrate.dblquad(lambda y, x: k(y, x) * (x - pos[0]), 0.05, 0.55, 0.1, 0.7,
+                               epsabs=1e-10)[0]
+        gy = integrate.dblquad(lambda y, x: k(y, x) * (y - pos[1]), 0.05, 0.55, 0.1, 0.7,
+                               epsabs=1e-10)[0]
+        # h = 0.031, 0.038 m against sigma = 0.18 m: measured 9.8e-4 relative
+        # on the mass, 1.0e-4 of the mass on G; bounds 10x
+        assert s.moments.k_mass[j] == pytest.approx(mass, rel=1e-2)
+        assert s.moments.G[j] == pytest.approx([gx, gy], abs=1e-3 * mass)
+
+
+def test_f_term_is_symmetric_psd_and_pulls_along_the_centroid_error() -> None:
+    """F = k G G^T / M: symmetric, positive semi-definite of rank <= 2, and,
+    since G^T a = sum phi_hat (q - p) dq = M (C - p), F a = k G (C - p)."""
+    setup = thesis_4_8(True)
+    p = setup.params
+    rng = np.random.default_rng(3)
+    for i in range(6):
+        pos = setup.start[i]
+        others = np.delete(setup.start, i, axis=0)
+        cell = ref.voronoi_cell(p, pos, others)
+        a_hat = rng.uniform(0.1, 100.0, size=9)
+        s = ref.cell_sums(p, cell.polygon, pos, a_hat, with_moments=True)
+        assert s.moments is not None
+        F = ref.f_term(p, s)
+        assert np.allclose(F, F.T)
+        ev = np.linalg.eigvalsh(F)
+        assert ev.min() >= -1e-12 * max(ev.max(), 1.0)
+        assert int(np.sum(ev > 1e-12 * ev.max())) <= 2
+        assert F @ a_hat == pytest.approx(p.k_gain * s.moments.G @ (s.centroid - pos), rel=1e-9)
+
+
+def test_implicit_matrix_is_bounded_below() -> None:
+    """A = I (1 + dt zeta d) + dt F + gamma dt^2 Lambda >= (1 + dt zeta d) I."""
+    setup = thesis_4_8(True)
+    p = setup.params
+    rng = np.random.default_rng(4)
+    st = ref.RobotState.initial(p)
+    for _ in range(30):
+        k = ref.basis(p, rng.uniform(0, 1, size=2))[0]
+        ref.learn_data(p, st, k, float(k @ setup.a_true))
+    g = rng.normal(size=(9, 2))
+    F = g @ g.T
+    weight = rng.uniform(0.0, 0.3, size=5)
+    A, b = ref.implicit_system(p, st, F, weight, [rng.uniform(0, 100, 9) for _ in range(5)])
+    floor = 1.0 + p.dt * p.zeta * weight.sum()
+    assert np.linalg.eigvalsh(A).min() >= floor * (1 - 1e-12)
+    assert b.shape == (9,)
+
+
+def test_step_waypoint_is_the_exact_flow_towards_the_centroid() -> None:
+    """p+ = C + (p - C) exp(-k dt): the solution of p' = k (C - p) at t = dt."""
+    setup = thesis_4_8(True)
+    p = setup.params
+    st = ref.RobotState.initial(p)
+    pos = setup.start[0]
+    res = ref.step(p, st, pos, 1.0, np.delete(setup.start, 0, axis=0))
+    c = res.sums.centroid
+    sol = integrate.solve_ivp(lambda t, y: p.k_gain * (c - y), (0.0, p.dt), pos, rtol=1e-12,
+                              atol=1e-14)
+    assert res.waypoint == pytest.approx(sol.y[:, -1], abs=1e-12)
+    assert st.steps == 1
