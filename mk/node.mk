@@ -19,7 +19,7 @@
 #                          1,136 B test_node_stack allows; the node refuses
 #                          the law with COV_ERR_LAW)
 #   COV_WITH_CONTINUOUS 0  no continuous mode of Sec. 4.8 and no cell grid
-#                          (they cost ~5.7 KB of code and 32 B of RAM; the
+#                          (they cost ~6.4 KB of code and 40 B of RAM; the
 #                          node refuses them with COV_ERR_MODE and
 #                          COV_ERR_CELL_GRID)
 
