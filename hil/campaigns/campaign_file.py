@@ -130,16 +130,7 @@ class Campaign:
 
 def load(name_or_path: str | Path) -> Campaign:
     """A campaign by name (a file of hil/campaigns/) or path, checked in full."""
-    path = Path(name_or_path)
-    if not path.suffix:
-        path = CAMPAIGN_DIR / f"{name_or_path}.toml"
-    if not path.is_file():
-        known = sorted(p.stem for p in CAMPAIGN_DIR.glob("*.toml"))
-        raise CampaignError(path, "(file)", f"an existing campaign file; known: {known}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise CampaignError(path, "(syntax)", f"valid TOML ({e})") from None
+    path, data = read_file(name_or_path, CAMPAIGN_DIR, "campaign", CampaignError)
     return parse(path, data)
 
 

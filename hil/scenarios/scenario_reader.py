@@ -34,18 +34,20 @@ class ScenarioError(ValueError):
         self.expected = expected
 
 
-def read_file(name_or_path: str | Path) -> tuple[Path, dict[str, Any]]:
-    """The scenario ``name`` (a file of hil/scenarios/) or a path, parsed."""
+def read_file(name_or_path: str | Path, directory: Path = SCENARIO_DIR, kind: str = "scenario",
+              error: type[ScenarioError] = ScenarioError) -> tuple[Path, dict[str, Any]]:
+    """The ``kind`` file ``name`` (a file of ``directory``) or a path, parsed;
+    a missing file or bad TOML raises ``error`` naming it."""
     path = Path(name_or_path)
     if not path.suffix:
-        path = SCENARIO_DIR / f"{name_or_path}.toml"
-    if not path.exists():
-        known = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
-        raise ScenarioError(path, "(file)", f"an existing scenario file; known: {known}")
+        path = directory / f"{name_or_path}.toml"
+    if not path.is_file():
+        known = sorted(p.stem for p in directory.glob("*.toml"))
+        raise error(path, "(file)", f"an existing {kind} file; known: {known}")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(path, "(syntax)", f"valid TOML ({e})") from None
+        raise error(path, "(syntax)", f"valid TOML ({e})") from None
     return path, data
 
 

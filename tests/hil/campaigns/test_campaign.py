@@ -213,3 +213,12 @@ def test_paired_difference_against_closed_form() -> None:
     assert r["n"] == 3 and r["mean_diff"] == pytest.approx(2.0)
     assert r["sd_diff"] == pytest.approx(1.0)
     assert r["ci95_high"] - 2.0 == pytest.approx(4.302653 / 3**0.5, rel=1e-6)
+
+
+def test_missing_or_unparsable_campaign_file(tmp_path: Path) -> None:
+    with pytest.raises(CampaignError, match=r"'\(file\)'.*an existing campaign file; known: "
+                       r"\[.*'sec4-8'"):
+        campaign_file.load("no-such-campaign")
+    bad = _write(tmp_path, 'name = "x\n')
+    with pytest.raises(CampaignError, match=r"'\(syntax\)'.*valid TOML"):
+        campaign_file.load(bad)

@@ -52,8 +52,10 @@ def test_sim20_matches_the_thesis_setup() -> None:
     assert scenario.load_coverage("sim20-consensus").params.zeta > 0.0
 
 
-def _write(tmp_path: Path, change: dict[str, object], drop: tuple[str, str] | None = None) -> Path:
-    data = tomllib.loads((SCENARIO_DIR / "swarmbot-sim16.toml").read_text())
+def _write(tmp_path: Path, change: dict[str, object], drop: tuple[str, str] | None = None,
+           base: str = "swarmbot-sim16") -> Path:
+    """``base``'s scenario file with ``change`` applied and ``drop`` removed."""
+    data = tomllib.loads((SCENARIO_DIR / f"{base}.toml").read_text())
     for key, value in change.items():
         sec, _, field = key.partition(".")
         if field:
@@ -213,24 +215,6 @@ def test_hil_overrides_validated_like_the_table() -> None:
         assert msg.startswith("--inject: ") and f"'{field}'" in msg and expected in msg, msg
 
 
-def _write_ch4(tmp_path: Path, change: dict[str, object], drop: tuple[str, str] | None = None
-               ) -> Path:
-    data = tomllib.loads((SCENARIO_DIR / "ch4-consensus.toml").read_text())
-    for key, value in change.items():
-        sec, _, field = key.partition(".")
-        data[sec][field] = value
-    if drop is not None:
-        del data[drop[0]][drop[1]]
-    path = tmp_path / "bad-ch4.toml"
-    lines = [f"{k} = {_toml(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for sec, body in data.items():
-        if isinstance(body, dict):
-            lines.append(f"[{sec}]")
-            lines.extend(f"{k} = {_toml(v)}" for k, v in body.items())
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
 @pytest.mark.parametrize(
     ("change", "drop", "field", "expected"),
     [
@@ -244,7 +228,7 @@ def _write_ch4(tmp_path: Path, change: dict[str, object], drop: tuple[str, str] 
 )
 def test_bad_continuous_scenario(tmp_path: Path, change: dict[str, object],
                                  drop: tuple[str, str] | None, field: str, expected: str) -> None:
-    path = _write_ch4(tmp_path, change, drop)
+    path = _write(tmp_path, change, drop, base="ch4-consensus")
     with pytest.raises(ScenarioError) as e:
         scenario.load_coverage(path)
     msg = str(e.value)
