@@ -66,7 +66,7 @@ static int learning_options(const cov_config_t *cfg)
     if (cfg->mode == COV_MODE_CONTINUOUS && cfg->law != COV_LAW_LMS) {
         return COV_ERR_LAW;
     }
-    if (cfg->data_weight > COV_DATA_EXPONENTIAL) {
+    if (cfg->data_weight > COV_DATA_SPEED) {
         return COV_ERR_DATA_WEIGHT;
     }
     return COV_OK;

@@ -182,18 +182,18 @@ static void add_f_term(const cov_config_t *cfg, const cov_moments_t *mom, int64_
  * the sample's).  The step uses lambda_g + resid, so the stored format's
  * resolution does not enter this step's gamma dt^2 c_j lambda_j (which can
  * exceed 10 for a large gamma dt^2). */
-static void step_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g, fx_t phi,
-                      int64_t *resid)
+static void step_data(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, const fx30_t *g,
+                      fx_t phi, int64_t *resid, uint32_t *sat)
 {
     unsigned j;
     unsigned fs = cfg->forget_shift;
     int forget = cov_data_forgets(cfg, st);
     int64_t old[COV_MAX_BASIS];
-    int omega;
+    fx_t omega;
     for (j = 0; j < cfg->m; j++) {
         old[j] = st->lambda[j];
     }
-    omega = cov_learn_data(cfg, st, g, phi);
+    omega = cov_learn_data(cfg, st, pos, g, phi, sat);
     for (j = 0; j < cfg->m; j++) {
         int64_t r = 0;
         if (forget) {
@@ -201,8 +201,8 @@ static void step_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g,
             r = (fx_rshift_round(old[j], fs) * ((int64_t)1 << fs) - old[j]) *
                 ((int64_t)1 << (30U - fs));
         }
-        if (omega) {
-            int64_t p = (int64_t)g[j] * phi; /* Q46 */
+        if (omega > 0) {
+            int64_t p = cov_weighted((int64_t)g[j] * phi, omega, sat); /* Q46 */
             r += p - fx_rshift_round(p, 30U) * ((int64_t)1 << 30);
         }
         resid[j] = r;
@@ -412,11 +412,11 @@ void cov_step_continuous(const cov_config_t *cfg, cov_state_t *st, cov_work_t *w
     for (j = 0; j < m; j++) {
         A[cov_lam_index(m, j, j)] += diag;
     }
-    /* 3: this step's sample (omega = 1 within the data weighting) */
+    /* 3: this step's sample, weighted by the data weighting's omega */
     for (j = 0; j < m; j++) {
         g[j] = basis_shape(&cfg->basis[j], pos, sat);
     }
-    step_data(cfg, st, g, phi, resid);
+    step_data(cfg, st, pos, g, phi, resid, sat);
     /* 4: the implicit step and the projection (4.14) */
     add_data_terms(cfg, st, resid, A, x, sat);
     (void)cov_spd_solve(m, A, x, sat);

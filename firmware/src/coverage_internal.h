@@ -170,11 +170,21 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
 
 #if COV_WITH_CONTINUOUS
 /* The data part of a step: forgetting and this sample g (the basis shapes at
- * the robot) with measurement phi into Lambda, lambda, by cfg->data_weight.
- * Returns omega, the sample's weight (0 or 1).  Does not count the step.
- * (Private to coverage_learning.c in a build without the continuous mode.) */
-int cov_learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g, fx_t phi);
+ * the robot pos) with measurement phi into Lambda, lambda, by
+ * cfg->data_weight; pos becomes st->prev_pos.  Returns omega, the sample's
+ * weight in Q16.16 (0 .. FX_ONE).  Does not count the step.  (Private to
+ * coverage_learning.c in a build without the continuous mode.) */
+fx_t cov_learn_data(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, const fx30_t *g,
+                    fx_t phi, uint32_t *sat);
 #endif
+
+/* A sample's product p (g_j g_k or g_j phi) weighted by omega (Q16.16, 0 ..
+ * FX_ONE) in p's format: p itself at omega = 1 (the unweighted sums exactly
+ * as before the speed weighting), else round(p omega / 2^16) in 128 bits. */
+static inline int64_t cov_weighted(int64_t p, fx_t omega, uint32_t *sat)
+{
+    return (omega == FX_ONE) ? p : fx_mul64_shift(p, omega, 16U, sat);
+}
 
 /* 1 when cov_learn_data forgets before adding this step's sample: from the
  * first step (exponential weighting), or once N_w = 2^forget_shift steps are

@@ -61,6 +61,8 @@ int cov_state_init(cov_state_t *st, const cov_config_t *cfg)
     }
     st->steps = 0U;
     st->sat = 0U;
+    st->prev_pos.x = 0;
+    st->prev_pos.y = 0;
     st->magic = COV_MAGIC;
     return COV_OK;
 }
@@ -79,7 +81,7 @@ static int64_t div_by(int64_t x, int64_t inv, unsigned sh, unsigned q, uint32_t 
  * matrix is symmetric positive definite with every pivot >= eps in exact
  * arithmetic; a pivot that rounding pushed below half its floor is raised
  * to it, so no division is by less than eps / 2. */
-static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int half,
+static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, fx_t half,
                      int64_t *e, uint32_t *sat)
 {
     int64_t L[COV_LAMBDA_LEN]; /* A, then L strictly below the diagonal and D on it, Q40 */
@@ -97,8 +99,8 @@ static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int hal
     for (j = 0; j < m; j++) {
         for (k = j; k < m; k++) {
             int64_t a = Lambda[cov_lam_index(m, j, k)];
-            if (half) {
-                a += cov_shr_round_pos((int64_t)g[j] * g[k], 31U);
+            if (half > 0) {
+                a += cov_shr_round_pos(cov_weighted((int64_t)g[j] * g[k], half, sat), 31U);
             }
             if (j == k) {
                 a += eps;
@@ -158,24 +160,81 @@ static void ls_solve(unsigned m, const int64_t *Lambda, const fx30_t *g, int hal
 }
 #endif
 
+/* The speed weighting's omega = min(1, |pos - prev|^2 / s^2) in Q16.16
+ * (COV_DATA_SPEED): s the pitch, or dt (1 m/s x dt) in continuous mode.
+ * |d|^2 < 2 s^2 < 2^63 once each component is below s; both are shifted
+ * so that s^2 < 2^46 before the division (exact for s below 128 m). */
+static fx_t speed_omega(const cov_config_t *cfg, const cov_state_t *st, cov_vec_t pos,
+                        uint32_t *sat)
+{
+    int64_t s = cfg->pitch;
+    int64_t dx = (int64_t)pos.x - st->prev_pos.x;
+    int64_t dy = (int64_t)pos.y - st->prev_pos.y;
+    uint64_t d2;
+    uint64_t s2;
+    int n;
+#if COV_WITH_CONTINUOUS
+    if (cfg->mode == COV_MODE_CONTINUOUS) {
+        s = cfg->dt;
+    }
+#endif
+    if (dx < 0) {
+        dx = -dx;
+    }
+    if (dy < 0) {
+        dy = -dy;
+    }
+    if (dx >= s || dy >= s) {
+        return FX_ONE;
+    }
+    d2 = (uint64_t)(dx * dx) + (uint64_t)(dy * dy);
+    s2 = (uint64_t)(s * s);
+    if (d2 >= s2) {
+        return FX_ONE;
+    }
+    n = int_bit_length(s2) - 46;
+    if (n > 0) {
+        d2 >>= (unsigned)n;
+        s2 >>= (unsigned)n;
+    }
+    return (fx_t)fx_div64((int64_t)(d2 << 16), (int64_t)s2, sat);
+}
+
+/* This step's data weight omega (Q16.16) under cfg->data_weight. */
+static fx_t data_omega(const cov_config_t *cfg, const cov_state_t *st, cov_vec_t pos,
+                       uint32_t *sat)
+{
+    int in_window = st->steps < ((uint32_t)1 << cfg->forget_shift);
+    switch (cfg->data_weight) {
+    case COV_DATA_WINDOW:
+        return in_window ? FX_ONE : 0;
+    case COV_DATA_SPEED:
+        return (in_window && st->steps > 0U) ? speed_omega(cfg, st, pos, sat) : 0;
+    default:
+        return FX_ONE;
+    }
+}
+
 /* Data weighting (cov_data_weight) and the sums: forget (uniform-then-forget:
  * once N_w = 2^forget_shift steps are in; exponential: from the start), then
- * add this sample unless the window has closed.  Returns omega, the sample's
- * weight (0 or 1).  External for the continuous mode (coverage_continuous.c);
- * in a build without it, static, so that cov_learn inlines it as before. */
+ * add this sample with its weight omega.  Returns omega (Q16.16).  External
+ * for the continuous mode (coverage_continuous.c); in a build without it,
+ * static, so that cov_learn inlines it as before. */
 #if COV_WITH_CONTINUOUS
-int cov_learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g, fx_t phi)
+fx_t cov_learn_data(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, const fx30_t *g,
+                    fx_t phi, uint32_t *sat)
 #else
-static int cov_learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t *g, fx_t phi)
+static fx_t cov_learn_data(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos,
+                           const fx30_t *g, fx_t phi, uint32_t *sat)
 #endif
 {
     unsigned m = cfg->m;
     unsigned j;
     unsigned k;
-    int in_window = st->steps < ((uint32_t)1 << cfg->forget_shift);
-    int omega = (cfg->data_weight != COV_DATA_WINDOW) || in_window;
+    fx_t omega = data_omega(cfg, st, pos, sat);
     int forget = cov_data_forgets(cfg, st);
 
+    st->prev_pos = pos;
     if (forget) {
         for (k = 0; k < (m * (m + 1U)) / 2U; k++) {
             st->Lambda[k] -= fx_rshift_round(st->Lambda[k], cfg->forget_shift);
@@ -184,12 +243,13 @@ static int cov_learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t
             st->lambda[j] -= fx_rshift_round(st->lambda[j], cfg->forget_shift);
         }
     }
-    if (omega) {
+    if (omega > 0) {
         for (j = 0; j < m; j++) {
             for (k = j; k < m; k++) {
-                st->Lambda[cov_lam_index(m, j, k)] += cov_shr_round_pos((int64_t)g[j] * g[k], 30U);
+                st->Lambda[cov_lam_index(m, j, k)] +=
+                    cov_shr_round_pos(cov_weighted((int64_t)g[j] * g[k], omega, sat), 30U);
             }
-            st->lambda[j] += fx_rshift_round((int64_t)g[j] * phi, 30U);
+            st->lambda[j] += fx_rshift_round(cov_weighted((int64_t)g[j] * phi, omega, sat), 30U);
         }
     }
     return omega;
@@ -201,14 +261,14 @@ static int cov_learn_data(const cov_config_t *cfg, cov_state_t *st, const fx30_t
  * span many decades with sigma, hence Q32 and a normalised reciprocal).
  * Returns tr; *den_out is den (>= 1). */
 static int64_t learn_trace(const cov_config_t *cfg, const cov_state_t *st, const fx30_t *g,
-                           int instant, int64_t *den_out, uint32_t *sat)
+                           fx_t instant, int64_t *den_out, uint32_t *sat)
 {
     unsigned m = cfg->m;
     unsigned j;
     int64_t tr = 0;
     int64_t c2max = 0;
     int with_lambda = cfg->law != COV_LAW_INSTANT;
-    int with_sample = instant && cfg->law != COV_LAW_LEAST_SQUARES;
+    int with_sample = instant > 0 && cfg->law != COV_LAW_LEAST_SQUARES;
 
     for (j = 0; j < m; j++) {
         int64_t c2 = cfg->basis[j].c2; /* c^2, Q32 */
@@ -216,7 +276,8 @@ static int64_t learn_trace(const cov_config_t *cfg, const cov_state_t *st, const
             tr += mul_pos_shr30(c2, st->Lambda[cov_lam_index(m, j, j)], sat); /* Q32 * Q30 -> Q32 */
         }
         if (with_sample) {
-            tr += mul_pos_shr30(c2, cov_shr_round_pos((int64_t)g[j] * g[j], 30U), sat);
+            tr += cov_weighted(mul_pos_shr30(c2, cov_shr_round_pos((int64_t)g[j] * g[j], 30U),
+                                             sat), instant, sat);
         }
         if (c2 > c2max) {
             c2max = c2;
@@ -252,7 +313,7 @@ static int64_t consensus_gain(const cov_config_t *cfg, const cov_neighbour_t *nb
  * the instantaneous law), plus omega g r (r = phi - g^T b) for the gradient
  * laws, half of it for least squares. */
 static void learn_error(const cov_config_t *cfg, const cov_state_t *st, const fx30_t *g,
-                        const int64_t *b, fx_t phi, int instant, int64_t *e, uint32_t *sat)
+                        const int64_t *b, fx_t phi, fx_t instant, int64_t *e, uint32_t *sat)
 {
     unsigned m = cfg->m;
     unsigned j;
@@ -274,14 +335,14 @@ static void learn_error(const cov_config_t *cfg, const cov_state_t *st, const fx
             }
         }
     }
-    if (instant) {
+    if (instant > 0) {
         int64_t r = (int64_t)phi * 256; /* Q24 */
         unsigned half = (cfg->law == COV_LAW_LEAST_SQUARES) ? 31U : 30U;
         for (k = 0; k < m; k++) {
             r -= fx_mul64_shift(g[k], b[k], 30U, sat);
         }
         for (j = 0; j < m; j++) {
-            e[j] += fx_mul64_shift(g[j], r, half, sat);
+            e[j] += cov_weighted(fx_mul64_shift(g[j], r, half, sat), instant, sat);
         }
     }
 }
@@ -318,13 +379,16 @@ void cov_learn(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, fx_t phi
     int64_t inv;
     unsigned sh;
     int64_t zeta_i;
-    int instant;
+    fx_t instant;
 
     for (j = 0; j < m; j++) {
         g[j] = basis_shape(&cfg->basis[j], pos, sat);
     }
-    /* the gradient laws use this sample's own error when omega > 0 */
-    instant = cov_learn_data(cfg, st, g, phi) && cfg->law != COV_LAW_LMS;
+    /* the gradient laws use this sample's own error, weighted by omega */
+    instant = cov_learn_data(cfg, st, pos, g, phi, sat);
+    if (cfg->law == COV_LAW_LMS) {
+        instant = 0;
+    }
     tr = learn_trace(cfg, st, g, instant, &den, sat);
     inv = cov_norm_recip(den, &sh, sat);
     out->nu = (fx_t)fx_mul64_shift(tr, inv, 46U + sh, sat); /* tr / den, Q16 */

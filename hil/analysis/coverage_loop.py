@@ -129,7 +129,8 @@ def shadow_step(
 def mirrored_state(robot: CoverageRobot) -> ref.RobotState:
     """The firmware robot's learning state as a reference state."""
     a, Lam, lam, steps = robot.learning_state()
-    return ref.RobotState(a_hat=a.copy(), Lambda=Lam, lam=lam, steps=steps)
+    return ref.RobotState(a_hat=a.copy(), Lambda=Lam, lam=lam, steps=steps,
+                          prev_pos=robot.prev_pos)
 
 
 @dataclass

@@ -153,6 +153,7 @@ class State(C.Structure):
         ("lambda_", C.c_int64 * MAX_BASIS),
         ("steps", C.c_uint32),
         ("sat", C.c_uint32),
+        ("prev_pos", Vec),
         ("magic", C.c_uint32),
     ]
 
@@ -332,6 +333,12 @@ class CoverageRobot:
     @property
     def saturations(self) -> int:
         return int(self.state.sat)
+
+    @property
+    def prev_pos(self) -> npt.NDArray[np.float64]:
+        """The position of the last step (the speed weighting's p_prev), m."""
+        v = self.state.prev_pos
+        return np.array([v.x, v.y], dtype=np.float64) / FX_ONE
 
     def learning_state(self) -> tuple[
         npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], int

@@ -48,6 +48,7 @@ class DataWeight(IntEnum):
     UNIFORM_FORGET = 0  # omega = 1 for N_w steps, then forgetting 1 - 1/N_w
     WINDOW = 1  # omega = 1 for N_w steps, then 0
     EXPONENTIAL = 2  # forgetting 1 - 1/N_w from the first step
+    SPEED = 3  # min(1, |p - p_prev|^2 / s^2) for steps 1 .. N_w - 1, then 0
 
 
 class Mode(IntEnum):
@@ -61,7 +62,7 @@ LAW_NAMES = {"lms": Law.LMS, "gradient": Law.GRADIENT, "least_squares": Law.LEAS
              "instant": Law.INSTANT}
 MODE_NAMES = {"discrete": Mode.DISCRETE, "continuous": Mode.CONTINUOUS}
 DATA_WEIGHT_NAMES = {"uniform_forget": DataWeight.UNIFORM_FORGET, "window": DataWeight.WINDOW,
-                     "exponential": DataWeight.EXPONENTIAL}
+                     "exponential": DataWeight.EXPONENTIAL, "speed": DataWeight.SPEED}
 LS_EPS = 2.0**-4  # COV_LS_EPS_SHIFT: regularisation, in samples at a basis peak
 CELL_GRID_MAX = 16  # COV_CELL_GRID_MAX: largest n of the n x n cell grid
 CONT_GAMMA_MAX = 4096.0  # COV_CONT_GAMMA_MAX: largest gamma in continuous mode

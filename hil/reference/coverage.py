@@ -43,8 +43,11 @@ r = phi - K(p)^T a and omega the weight of this step's sample:
     least squares (4.55): P = (Lambda + omega K K^T / 2 + eps C^2)^-1,
                       C = diag(1 / (2 pi sigma_j^2)),
                       a += gamma P (lambda - Lambda a + omega K r / 2)
-and data weightings: a window (omega = 1 for 2^forget_shift steps, then 0)
-or forgetting from the first step.
+and data weightings: a window (omega = 1 for 2^forget_shift steps, then 0),
+forgetting from the first step, or the speed weighting of Sec. 4.7.3,
+omega = min(1, |p - p_prev|^2 / s^2) (s the pitch, or dt x 1 m/s in the
+continuous mode, where omega = min(1, |p-dot|^2)) from the second step to
+the 2^forget_shift-th, then 0.
 """
 
 from __future__ import annotations
@@ -322,6 +325,7 @@ class RobotState:
     Lambda: FArray
     lam: FArray
     steps: int = 0
+    prev_pos: FArray = field(default_factory=lambda: np.zeros(2))  # the last step's position
 
     @classmethod
     def initial(cls, params: CoverageParams) -> RobotState:
@@ -329,7 +333,8 @@ class RobotState:
         return cls(np.full(m, params.a_min), np.zeros((m, m)), np.zeros(m))
 
     def copy(self) -> RobotState:
-        return RobotState(self.a_hat.copy(), self.Lambda.copy(), self.lam.copy(), self.steps)
+        return RobotState(self.a_hat.copy(), self.Lambda.copy(), self.lam.copy(), self.steps,
+                          self.prev_pos.copy())
 
 
 @dataclass
@@ -349,13 +354,30 @@ class StepResult:
         return self.sums.waypoint
 
 
-def learn_data(params: CoverageParams, st: RobotState, k: FArray, phi: float) -> float:
+def data_omega(params: CoverageParams, st: RobotState, pos: FArray) -> float:
+    """This step's data weight omega under params.data_weight (st before the
+    step, pos the robot's position now)."""
+    in_window = st.steps < (1 << params.forget_shift)
+    if params.data_weight == DataWeight.WINDOW:
+        return 1.0 if in_window else 0.0
+    if params.data_weight == DataWeight.SPEED:
+        if not in_window or st.steps == 0:
+            return 0.0
+        s = params.dt if params.mode == Mode.CONTINUOUS else params.pitch
+        d = np.asarray(pos, dtype=np.float64) - st.prev_pos
+        return min(1.0, float(d @ d) / (s * s))
+    return 1.0
+
+
+def learn_data(params: CoverageParams, st: RobotState, k: FArray, phi: float,
+               pos: FArray) -> float:
     """The data part of a step (in place): forgetting, then this sample (basis
-    k at the robot, measurement phi) into Lambda, lambda by the data weighting;
-    returns omega, the sample's weight.  Does not count the step."""
-    n_w = 1 << params.forget_shift
-    in_window = st.steps < n_w
-    omega = 0.0 if params.data_weight == DataWeight.WINDOW and not in_window else 1.0
+    k at the robot's position pos, measurement phi) into Lambda, lambda by the
+    data weighting; returns omega, the sample's weight.  Does not count the
+    step."""
+    in_window = st.steps < (1 << params.forget_shift)
+    omega = data_omega(params, st, pos)
+    st.prev_pos = np.asarray(pos, dtype=np.float64).copy()
     if params.data_weight == DataWeight.EXPONENTIAL or (
         params.data_weight == DataWeight.UNIFORM_FORGET and not in_window
     ):
@@ -378,7 +400,7 @@ def learn(
     """The a-hat update (in place); returns (nu, capped): nu = alpha tr(Lambda)
     / gamma = tr / (c0 + tr), and whether the consensus gain was capped."""
     k = basis(params, pos)[0]
-    omega = learn_data(params, st, k, phi)
+    omega = learn_data(params, st, k, phi, pos)
     cons = np.zeros(params.m)
     wsum = 0.0
     for j, ah in enumerate(nb_ahat):
@@ -484,7 +506,7 @@ def step_continuous(
     weight = consensus_weights(params, cell)
     sums = cell_sums(params, cell.polygon, p, st.a_hat, with_moments=True)
     F = f_term(params, sums)
-    learn_data(params, st, basis(params, p)[0], phi)
+    learn_data(params, st, basis(params, p)[0], phi, p)
     A, b = implicit_system(params, st, F, weight, ahs)
     st.a_hat = np.maximum(np.linalg.solve(A, b), params.a_min)
     st.steps += 1

@@ -148,7 +148,7 @@ def run_swarm(
             lin.F[i] = ref.f_term(params, sums)
             centroids[i] = sums.centroid
             k = ref.basis(params, pos[i])[0]
-            ref.learn_data(params, st, k, float(k @ a_true))
+            ref.learn_data(params, st, k, float(k @ a_true), pos[i])
             st.steps += 1
             lin.Lam[i], lin.lam[i] = st.Lambda, st.lam
             lin.W[i, ids] = weight

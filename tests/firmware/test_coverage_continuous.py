@@ -239,7 +239,7 @@ def _mutated_step(mutation: str) -> RefStep:
         weight = ref.consensus_weights(params, cell)
         sums = ref.cell_sums(params, cell.polygon, pos, st_.a_hat, with_moments=True)
         F = (_no_f_term if mutation == "no_f" else ref.f_term)(params, sums)
-        ref.learn_data(params, st_, ref.basis(params, pos)[0], phi)
+        ref.learn_data(params, st_, ref.basis(params, pos)[0], phi, pos)
         system = _dt_on_lambda if mutation == "dt_on_lambda" else ref.implicit_system
         A, b = system(params, st_, F, weight, nb_ahat)
         st_.a_hat = np.maximum(np.linalg.solve(A, b), params.a_min)

@@ -165,7 +165,7 @@ def test_too_many_neighbours_is_an_error_and_changes_nothing() -> None:
         ({"forget_shift": 0}, "forget_shift"),
         ({"forget_shift": 21}, "forget_shift"),
         ({"law": 4}, "unknown learning law"),
-        ({"data_weight": 3}, "unknown data weighting"),
+        ({"data_weight": 4}, "unknown data weighting"),
     ],
 )
 def test_bad_configuration_is_rejected_with_its_reason(change: dict[str, object],

@@ -191,11 +191,21 @@ enum cov_law {
  *   COV_DATA_WINDOW          the square wave: omega = 1 for the first N_w
  *                            steps, 0 after (Lambda, lambda then stay fixed)
  *   COV_DATA_EXPONENTIAL     omega(t, tau) = beta^(t - tau) from the first
- *                            step (the forgetting factor of Sec. 4.7.3) */
+ *                            step (the forgetting factor of Sec. 4.7.3)
+ *   COV_DATA_SPEED           omega = |p-dot|^2 "up to some fixed time, after
+ *                            which it is zero": omega = min(1, |p - p_prev|^2
+ *                            / s^2) for steps 1 .. N_w - 1 (0 at the first
+ *                            step, which has no p_prev, and from step N_w
+ *                            on), s the pitch in discrete mode and dt x 1 m/s
+ *                            in continuous mode (there omega = min(1,
+ *                            |p-dot|^2) with p-dot in m/s).  Capped at 1 so
+ *                            a sample never weighs more than in the other
+ *                            weightings (the bounds of learning.md hold). */
 enum cov_data_weight {
     COV_DATA_UNIFORM_FORGET = 0,
     COV_DATA_WINDOW = 1,
-    COV_DATA_EXPONENTIAL = 2
+    COV_DATA_EXPONENTIAL = 2,
+    COV_DATA_SPEED = 3
 };
 
 /* The least-squares law factorises an m x m matrix on the stack of cov_step
@@ -349,6 +359,7 @@ typedef struct {
     int64_t lambda[COV_MAX_BASIS];    /* sum omega g phi, Q16 */
     uint32_t steps;                   /* steps taken (saturates) */
     uint32_t sat;                     /* saturation events, ever */
+    cov_vec_t prev_pos;               /* position at the last step (COV_DATA_SPEED) */
     uint32_t magic;
 } cov_state_t;
 

@@ -97,8 +97,9 @@ def test_implicit_matrix_is_bounded_below() -> None:
     rng = np.random.default_rng(4)
     st = ref.RobotState.initial(p)
     for _ in range(30):
-        k = ref.basis(p, rng.uniform(0, 1, size=2))[0]
-        ref.learn_data(p, st, k, float(k @ setup.a_true))
+        q = rng.uniform(0, 1, size=2)
+        k = ref.basis(p, q)[0]
+        ref.learn_data(p, st, k, float(k @ setup.a_true), q)
     g = rng.normal(size=(9, 2))
     F = g @ g.T
     weight = rng.uniform(0.0, 0.3, size=5)
