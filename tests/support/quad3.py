@@ -27,3 +27,18 @@ def reference_run(rule: StepRule) -> SimulationResult:
     sc = quad3_failures(STAGE)
     return simulate(sc.initial, sc.env, sc.camera, sc.phi, Discretisation(), rule, 3 * STAGE,
                     removals=sc.removals)
+
+
+#: The step of the fig6-7 campaign's seed 9 (quad3-failures, start jitter
+#: 0.1 m, velocity noise 0.01) that failed the shadow check before knife-edge
+#: samples were allowed for: robot 2's update 197 as its COVCTL_CAM_STEP
+#: reported it, Q16.16 poses (own x, y, z, psi; neighbour 3's x, y, z), its
+#: Q31.32 gradient and Q16.16 waypoint and gain.  The firmware counted in a
+#: boundary point of its disc that lies 35 nm outside Q's north edge; the
+#: reference counts it out.
+SEED9_POSE = (-27142, -7056, 81935, 789)
+SEED9_NEIGHBOUR = (3, (20084, 6099, 82881, 270))
+SEED9_GRAD = (-218914674, 112055861, 3616265)
+SEED9_WAYPOINT = (-26685, -7290, 81927, 789)
+SEED9_GAIN = 8980
+SEED9_SAMPLE = 147  # the boundary point (of 551), angle (k + 1/2) 2 pi / 551
