@@ -550,7 +550,8 @@ class QuadHilRun(Lockstep[QuadRobot]):
                 "waypoint_dev_m": np.array([d.waypoint_m for d in devs]),
                 "grad_norm": np.array([d.grad_norm for d in devs]),
                 "n_nb": np.array([d.n_nb for d in devs]),
-                "passed": np.array([d.passed for d in devs], dtype=np.float64)})
+                "passed": np.array([d.passed for d in devs], dtype=np.float64),
+                "flipped": np.array([d.flipped for d in devs], dtype=np.float64)})
         recs = self.shadow.records
         np.savez_compressed(
             self.out / "timeseries.npz", tick_t_s=np.array(self.tick_times), tick_poses=poses,
@@ -593,6 +594,7 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  shadow check          {rc['steps_compared']} steps of {rc['nodes_compared']} "
           f"nodes; max cosine deficit {v('max_cosine_deficit'):.2e}, magnitude rel "
           f"{v('max_magnitude_rel'):.2e}, waypoint {v('max_waypoint_dev_m') * 1e3:.4f} mm; "
+          f"{rc['ambiguous_steps']} matched with a knife-edge sample flipped; "
           f"{rc['failures']} failures -> {'PASSED' if rc['passed'] else 'FAILED'}")
     c = ln["can"]
     fc = ln["flight_controller"]

@@ -43,8 +43,15 @@ from hil.bindings.camera_core import (
     quantise_state,
 )
 from hil.reference import camera as ref
+from hil.reference.camera_margin import gradient_alternatives
 from hil.reference.camera_model import FloatArray
-from hil.reference.camera_scenarios import quad3_failures, quad10_nonconvex
+from hil.reference.camera_scenarios import (
+    QUAD3_POLYGON,
+    quad3_failures,
+    quad10_nonconvex,
+    thesis_camera,
+)
+from hil.shadow.shadow_camera import decision_eps
 from tests.firmware.build_helpers import (
     compile_program,
     describe,
@@ -53,6 +60,7 @@ from tests.firmware.build_helpers import (
     require_tool,
     run,
 )
+from tests.support.quad3 import SEED9_GRAD, SEED9_NEIGHBOUR, SEED9_POSE, SEED9_SAMPLE
 from tests.support.reports import MaxRecorder
 
 REC = MaxRecorder("camera_equivalence")
@@ -507,3 +515,41 @@ def test_axis_aligned_yaws() -> None:
     rng = np.random.default_rng(1)
     for i in range(10):
         _check_robot(Case(1, p, states), i, rng)
+
+
+def test_seed9_boundary_point_on_the_edge_of_q() -> None:
+    """The fig6-7 campaign's seed 9, robot 2's update 197, on the core: one
+    of its 551 boundary points lies 35 nm outside Q's north edge, within the
+    firmware's placement error (its point is 43 nm from the exact one), and
+    the core counts it in.  Its gradient is the reference's with that one
+    point decided the other way (camera_margin.gradient_alternatives), to
+    1e-8; the reference's own differs by the point's contribution (g_q -
+    g_q,i) len (n, tan theta), 4e-3, 7 % of this near-equilibrium gradient."""
+    p = quantise_problem(ref.Environment([list(map(list, QUAD3_POLYGON))]), thesis_camera(),
+                         ref.Importance(constant=1.0), ref.Discretisation(), ref.StepRule())
+    own = np.array(SEED9_POSE[:3], dtype=np.float64) / 65536
+    others = np.array([SEED9_NEIGHBOUR[1][:3]], dtype=np.float64) / 65536
+    out = CameraRobot(p).gradient(own, others)
+    assert np.array_equal(np.round(out.grad * 2.0**32), SEED9_GRAD)  # as the node reported
+    assert out.n_boundary == 551 and out.n_boundary_in == 342
+
+    g_ref = ref.gradient(own, others, p.env, p.camera, p.phi, p.disc)
+    eps = decision_eps(make_config(p).frame_shift, p, float(own[2]))
+    alt = gradient_alternatives(own, others, p.env, p.camera, p.phi, p.disc.dq, p.disc.pitch,
+                                eps)
+    (dec,) = alt.decisions
+    assert (dec.sample, dec.index, dec.test, dec.nominal) == ("boundary", SEED9_SAMPLE, "Q",
+                                                              False)
+    assert 3e-8 < dec.margin < 4e-8 < eps < 3e-7
+    assert np.allclose(alt.gradients[0], g_ref, rtol=0.0, atol=1e-14)
+    # the point's contribution in closed form: outside the neighbour's disc,
+    # g_q,i = 1 (the prior) and g_q = 1 / (1 + 1 / f_i)
+    f = p.camera.a * (p.camera.b - own[2]) ** 2
+    r = own[2] * math.tan(p.camera.fov.theta)
+    ang = (SEED9_SAMPLE + 0.5) * 2.0 * math.pi / 551
+    jump = (1.0 / (1.0 + 1.0 / f) - 1.0) * 2.0 * math.pi * r / 551 * np.array(
+        [math.cos(ang), math.sin(ang), math.tan(p.camera.fov.theta)])
+    assert np.allclose(alt.gradients[1] - g_ref, jump, rtol=1e-12, atol=1e-15)
+    assert np.max(np.abs(out.grad - alt.gradients[1])) < 1e-8
+    cos_ref = float(out.grad @ g_ref) / (np.linalg.norm(out.grad) * np.linalg.norm(g_ref))
+    assert 1.0 - cos_ref > 1.0 - COSINE_MIN  # what failed the campaign's shadow check

@@ -5,11 +5,13 @@ passes; a step whose gradient or waypoint is off fails; a failed step
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 import pytest
+from shapely.geometry import Point
 
 from hil.bindings.camera_core import CameraProblem, quantise_problem
 from hil.problem.qformat import FX_ONE
@@ -17,6 +19,13 @@ from hil.reference.camera import Discretisation, StepRule, gradient
 from hil.reference.camera_model import Environment, Importance
 from hil.reference.camera_scenarios import QUAD3_POLYGON, thesis_camera
 from hil.shadow.shadow_camera import WAYPOINT_TOL_M, CameraShadow
+from tests.support.quad3 import (
+    SEED9_GAIN,
+    SEED9_GRAD,
+    SEED9_NEIGHBOUR,
+    SEED9_POSE,
+    SEED9_WAYPOINT,
+)
 
 Q32 = float(1 << 32)
 OWN = (-0.4, -0.65, 0.9, 0.3)
@@ -114,3 +123,54 @@ def test_failed_step_is_not_compared(problem: CameraProblem) -> None:
     sh = _shadow(problem, replace(reference_step(problem), rc=3))
     assert sh.skipped_rc == 1 and not sh.deviations and not sh.passed
     assert sh.summary()["failed_steps_rc"] == 1
+
+
+def _seed9_step(grad: list[int] | None = None) -> CamStep:
+    """Robot 2's update 197 of the fig6-7 campaign's seed 9, as reported."""
+    nb_id, nb = SEED9_NEIGHBOUR
+    return CamStep(step=197, pose=list(SEED9_POSE), waypoint=list(SEED9_WAYPOINT),
+                   grad=list(SEED9_GRAD) if grad is None else grad, n_nb=1, nb_id=[nb_id],
+                   nb_x=[nb[0]], nb_y=[nb[1]], nb_z=[nb[2]], gain_used=SEED9_GAIN)
+
+
+def test_seed9_knife_edge_boundary_point_passes(problem: CameraProblem) -> None:
+    """The step differs from the reference's by one boundary point 35 nm
+    outside Q (cosine deficit 2.6e-3, magnitude 4 %, as the campaign
+    measured): it matches, to 1e-8, the reference with that point counted
+    in, so it passes as one knife-edge step."""
+    sh = _shadow(problem, _seed9_step())
+    (d,) = sh.deviations
+    assert d.passed and sh.passed and sh.failures == 0
+    assert d.flipped == 1 and sh.ambiguous == 1 and sh.summary()["ambiguous_steps"] == 1
+    assert d.cosine_deficit < 1e-12 and d.magnitude_rel < 1e-7 and d.waypoint_m < 2e-5
+
+
+def test_seed9_knife_edge_excuses_only_that_point(problem: CameraProblem) -> None:
+    """The same step with a gradient that is wrong otherwise still fails: the
+    reference's own gradient with a different boundary point (one 9 cm
+    inside Q, south-west of the centre) left out, and the knife-edge match
+    turned by 3 degrees or lengthened by 2 %."""
+    st = _seed9_step()
+    own = np.array(st.pose[:3], dtype=np.float64) / FX_ONE
+    others = np.array([[st.nb_x[0], st.nb_y[0], st.nb_z[0]]], dtype=np.float64) / FX_ONE
+    g_ref = gradient(own, others, problem.env, problem.camera, problem.phi, problem.disc)
+    # boundary point 367 of 551 (240 degrees), in Q and outside the neighbour's
+    # disc: its contribution is (g_q - g_q,i) len (n, tan theta) with g_q,i = 1
+    m, k = 551, 367
+    f = problem.camera.a * (problem.camera.b - own[2]) ** 2
+    r = float(problem.camera.half_widths(own[2])[0])
+    ang = (k + 0.5) * 2.0 * math.pi / m
+    q = own[:2] + r * np.array([math.cos(ang), math.sin(ang)])
+    assert problem.env.geometry.boundary.distance(Point(q)) > 0.09
+    assert problem.env.contains(q[0], q[1]) and math.dist(q, others[0, :2]) > 1.5
+    w = (1.0 / (1.0 + 1.0 / f) - 1.0) * 2.0 * math.pi * r / m
+    dropped = g_ref - w * np.array([math.cos(ang), math.sin(ang),
+                                    r / own[2]])
+    wrong = {"dropped point": dropped}
+    g9 = np.array(SEED9_GRAD, dtype=np.float64)
+    c, s = math.cos(math.radians(3.0)), math.sin(math.radians(3.0))
+    wrong["turned"] = np.array([c * g9[0] - s * g9[1], s * g9[0] + c * g9[1], g9[2]]) / Q32
+    wrong["longer"] = 1.02 * g9 / Q32
+    for name, g in wrong.items():
+        sh = _shadow(problem, _seed9_step([round(v * Q32) for v in g]))
+        assert not sh.passed and sh.failures == 1 and sh.ambiguous == 0, name
