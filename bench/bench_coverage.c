@@ -24,14 +24,37 @@
  *   swarm  the n neighbours are the other robots of an (n + 1)-robot swarm
  *          spread uniformly over the square (deterministic pseudo-random
  *          points with a minimum spacing), the robot near the middle.
+ *   ch4    not Sec. 5.3.1 but the continuous-time set-up of Sec. 4.8
+ *          (hil/scenarios/ch4-consensus.toml): the unit square, 3 x 3
+ *          Gaussians at the centres of a 3 x 3 grid, sigma 0.18 m, true
+ *          a = 100 on the lower-left and upper-right ones and a_min = 0.1,
+ *          mode COV_MODE_CONTINUOUS with k_gain 3, gamma 100, zeta 50,
+ *          edge-length weights, dt 0.01 s, forget_shift 12, and the cell
+ *          summed on a CELL_GRID x CELL_GRID grid (7 by default).  The 20
+ *          robots stand at that scenario's start positions (seed 1, listed
+ *          below); the robot is its robot 7 (at (0.311, 0.455) m, the nearest
+ *          the middle; a cell of 0.047 m^2, the mean is 1/20), and the n
+ *          neighbours are, in order, its BENCH_CH4_DELAUNAY Delaunay
+ *          neighbours, then the other robots (n <= 19; n = 7 gives exactly
+ *          the robots that bound its cell).  PITCH_MM is cfg.pitch (the
+ *          scenario's 10; the cell grid does not use it), RADIUS_MM is
+ *          ignored.  Needs a core built with COV_WITH_CONTINUOUS 1 (the
+ *          default).
  *
- * Usage: bench_coverage N_NEIGHBOURS PITCH_MM RULE REPS [LAYOUT [RADIUS_MM [LAW]]]
+ * Usage: bench_coverage N_NEIGHBOURS PITCH_MM RULE REPS
+ *            [LAYOUT [RADIUS_MM [LAW [DATA_WEIGHT [CELL_GRID]]]]]
  *   RULE       strips | centres (or 0 | 1, enum cov_integration)
- *   LAYOUT     ring (default) | swarm
+ *   LAYOUT     ring (default) | swarm | ch4
  *   RADIUS_MM  the ring's radius, or - for the default (620)
  *   LAW        lms (default) | gradient | least_squares | instant (or 0..3,
  *              enum cov_law); least_squares needs a core built with
  *              COV_WITH_LEAST_SQUARES 1 (the default)
+ *   DATA_WEIGHT  uniform_forget (default) | window | exponential, or the
+ *              number of an enum cov_data_weight value (0..9; the core
+ *              rejects one it does not know), or - for the default
+ *   CELL_GRID  cfg.cell_grid: 0 (the pitch lattice; the default for ring
+ *              and swarm) or 2..16 (n x n points per cell; 7, the default
+ *              for ch4), or - for the default
  *
  * Integer only (it is built with -mgeneral-regs-only like the core), so the
  * set-up part is shared with the Cortex-M3 image (bench/arm/main.c includes
@@ -46,6 +69,14 @@
 #define BENCH_RING_RADIUS_MM 620
 #define BENCH_LAYOUT_RING 0
 #define BENCH_LAYOUT_SWARM 1
+#define BENCH_LAYOUT_CH4 2
+
+/* Sec. 4.8 (layout ch4): robots, the measuring robot, its Delaunay
+ * neighbours, the default cell grid. */
+#define BENCH_CH4_ROBOTS 20
+#define BENCH_CH4_SELF 7
+#define BENCH_CH4_DELAUNAY 7
+#define BENCH_CH4_CELL_GRID 7
 
 /* x / 1000 m in Q16.16, rounded to nearest (x >= 0 or < 0). */
 static fx_t bench_fx_mm(int64_t mm)
@@ -168,15 +199,83 @@ static int bench_config(cov_config_t *cfg, int32_t pitch_mm, unsigned rule)
     return cov_config_init(cfg);
 }
 
-/* The true phi of Sec. 5.3.1 (a = 200 on the lower-right and upper-left
- * Gaussians, 1 elsewhere) at q. */
-static fx_t bench_true_phi(const cov_config_t *cfg, cov_vec_t q)
+/* The start positions of hil/scenarios/ch4-consensus.toml (seed 1: 20
+ * uniform draws at least 0.02 m inside the unit square), in micrometres. */
+static const int32_t bench_ch4_um[BENCH_CH4_ROBOTS][2] = {
+    {511349, 932445}, {158393, 930703}, {319358, 426393}, {814594, 412831},
+    {547610, 46457},  {743373, 536618}, {336542, 776892}, {311067, 455358},
+    {148680, 406988}, {215317, 271821}, {740350, 289192}, {485783, 961508},
+    {943191, 715798}, {539578, 285816}, {174226, 951128}, {515426, 131231},
+    {618550, 765616}, {608483, 900606}, {58009, 527446},  {460962, 79856}};
+
+/* The order of the other robots as neighbours of robot BENCH_CH4_SELF: its
+ * Delaunay neighbours first (scipy.spatial.Delaunay of the positions), then
+ * the rest. */
+static const uint8_t bench_ch4_order[BENCH_CH4_ROBOTS - 1] = {2,  5,  6,  8,  13, 16, 18,
+                                                              0,  1,  3,  4,  9,  10, 11,
+                                                              12, 14, 15, 17, 19};
+
+/* x / 10^6 m in Q16.16, rounded to nearest (x >= 0). */
+static fx_t bench_fx_um(int64_t um)
+{
+    return (fx_t)((um * FX_ONE + 500000) / 1000000);
+}
+
+/* Thesis Sec. 4.8 configuration (hil/scenarios/ch4-consensus.toml) at the
+ * given pitch and rule; law, data weighting and cell_grid are the caller's
+ * as in bench_config. */
+static int bench_config_ch4(cov_config_t *cfg, int32_t pitch_mm, unsigned rule)
+{
+    unsigned ix;
+    unsigned iy;
+    cfg->n_env = 4U;
+    cfg->env[0].x = 0;
+    cfg->env[0].y = 0;
+    cfg->env[1].x = FX_ONE;
+    cfg->env[1].y = 0;
+    cfg->env[2].x = FX_ONE;
+    cfg->env[2].y = FX_ONE;
+    cfg->env[3].x = 0;
+    cfg->env[3].y = FX_ONE;
+    cfg->m = 9U;
+    for (iy = 0; iy < 3U; iy++) {
+        for (ix = 0; ix < 3U; ix++) {
+            unsigned j = 3U * iy + ix;
+            /* centre of grid square: (k + 1/2) / 3 m, rounded */
+            cfg->mu[j].x = (fx_t)(((int64_t)(2U * ix + 1U) * FX_ONE + 3) / 6);
+            cfg->mu[j].y = (fx_t)(((int64_t)(2U * iy + 1U) * FX_ONE + 3) / 6);
+            cfg->sigma[j] = bench_fx_mm(180);
+        }
+    }
+    cfg->gamma = FX_FROM_INT(100);
+    cfg->zeta = FX_FROM_INT(50);
+    cfg->a_min = FX_RATIO(1, 10) + 1; /* round(0.1 * 2^16) = 6554 */
+    cfg->pitch = bench_fx_mm(pitch_mm);
+    cfg->weighting = (uint8_t)COV_WEIGHT_EDGE_LENGTH;
+    cfg->forget_shift = 12U;
+    cfg->integration = (uint8_t)rule;
+    cfg->mode = (uint8_t)COV_MODE_CONTINUOUS;
+#if COV_WITH_CONTINUOUS
+    cfg->dt = FX_RATIO(1, 100); /* round(0.01 * 2^16) = 655 */
+    cfg->k_gain = FX_FROM_INT(3);
+#endif
+    return cov_config_init(cfg);
+}
+
+/* The true phi at q: Sec. 5.3.1 (a = 200 on the lower-right and upper-left
+ * Gaussians, 1 elsewhere), or Sec. 4.8 (a = 100 on the lower-left and
+ * upper-right ones, a_min = 0.1 elsewhere). */
+static fx_t bench_true_phi(const cov_config_t *cfg, cov_vec_t q, unsigned layout)
 {
     fx_t a[COV_MAX_BASIS];
     unsigned j;
     uint32_t sat = 0U;
     for (j = 0; j < COV_MAX_BASIS; j++) {
-        a[j] = (j == 2U || j == 6U) ? FX_FROM_INT(200) : FX_ONE;
+        if (layout == BENCH_LAYOUT_CH4) {
+            a[j] = (j == 0U || j == 8U) ? FX_FROM_INT(100) : cfg->a_min;
+        } else {
+            a[j] = (j == 2U || j == 6U) ? FX_FROM_INT(200) : FX_ONE;
+        }
     }
     return cov_phi_hat(cfg, a, q, &sat);
 }
@@ -251,19 +350,37 @@ static void bench_swarm(bench_t *b, unsigned n)
     }
 }
 
-/* Fills b (b->cfg.law and b->cfg.data_weight as the caller set them);
- * returns COV_OK or the cov_error of cov_config_init / cov_state_init
- * (COV_ERR_LAW for an unknown law or one the core was built without), or -1
- * for bad arguments.  The law changes nothing else of the set-up. */
+/* Sec. 4.8: robot BENCH_CH4_SELF and the first n others of bench_ch4_order. */
+static void bench_ch4(bench_t *b, unsigned n)
+{
+    unsigned j;
+    b->pos.x = bench_fx_um(bench_ch4_um[BENCH_CH4_SELF][0]);
+    b->pos.y = bench_fx_um(bench_ch4_um[BENCH_CH4_SELF][1]);
+    for (j = 0; j < n; j++) {
+        unsigned r = bench_ch4_order[j];
+        b->nb[j].pos.x = bench_fx_um(bench_ch4_um[r][0]);
+        b->nb[j].pos.y = bench_fx_um(bench_ch4_um[r][1]);
+        bench_neighbour_ahat(&b->nb[j], j);
+    }
+}
+
+/* Fills b (b->cfg.law, b->cfg.data_weight and b->cfg.cell_grid as the
+ * caller set them); returns COV_OK or the cov_error of cov_config_init /
+ * cov_state_init (COV_ERR_LAW for an unknown law or one the core was built
+ * without; COV_ERR_MODE, COV_ERR_CELL_GRID for a core without the
+ * continuous mode), or -1 for bad arguments.  The law changes nothing else
+ * of the set-up. */
 static int bench_setup(bench_t *b, unsigned n_nb, int32_t pitch_mm, unsigned rule,
                        unsigned layout, int32_t radius_mm)
 {
     int rc;
-    if (n_nb > COV_MAX_NEIGHBOURS || pitch_mm <= 0 || rule > 1U || layout > 1U) {
+    if (n_nb > COV_MAX_NEIGHBOURS || pitch_mm <= 0 || rule > 1U || layout > 2U ||
+        (layout == BENCH_LAYOUT_CH4 && n_nb > BENCH_CH4_ROBOTS - 1U)) {
         return -1;
     }
     bench_rng_state = 0x9E3779B9U;
-    rc = bench_config(&b->cfg, pitch_mm, rule);
+    rc = (layout == BENCH_LAYOUT_CH4) ? bench_config_ch4(&b->cfg, pitch_mm, rule)
+                                      : bench_config(&b->cfg, pitch_mm, rule);
     if (rc != COV_OK) {
         return rc;
     }
@@ -277,10 +394,12 @@ static int bench_setup(bench_t *b, unsigned n_nb, int32_t pitch_mm, unsigned rul
     b->n_nb = n_nb;
     if (layout == BENCH_LAYOUT_RING) {
         bench_ring(b, n_nb, radius_mm);
-    } else {
+    } else if (layout == BENCH_LAYOUT_SWARM) {
         bench_swarm(b, n_nb);
+    } else {
+        bench_ch4(b, n_nb);
     }
-    b->phi = bench_true_phi(&b->cfg, b->pos);
+    b->phi = bench_true_phi(&b->cfg, b->pos, layout);
     return COV_OK;
 }
 
@@ -328,14 +447,28 @@ static void print_q16(const char *key, int64_t v)
 }
 
 static const char *const law_names[] = {"lms", "gradient", "least_squares", "instant"};
+static const char *const data_weight_names[] = {"uniform_forget", "window", "exponential"};
+static const char *const layout_names[] = {"ring", "swarm", "ch4"};
 
 static int usage(const char *prog)
 {
     fprintf(stderr,
-            "usage: %s N_NEIGHBOURS PITCH_MM strips|centres REPS [ring|swarm [RADIUS_MM|- "
-            "[lms|gradient|least_squares|instant]]]\n",
+            "usage: %s N_NEIGHBOURS PITCH_MM strips|centres REPS [ring|swarm|ch4 [RADIUS_MM|- "
+            "[lms|gradient|least_squares|instant [DATA_WEIGHT|- [CELL_GRID|-]]]]]\n",
             prog);
     return 2;
+}
+
+/* enum cov_data_weight of a name or a number 0..9, or -1. */
+static int parse_data_weight(const char *s)
+{
+    unsigned k;
+    for (k = 0; k < sizeof data_weight_names / sizeof data_weight_names[0]; k++) {
+        if (strcmp(s, data_weight_names[k]) == 0) {
+            return (int)k;
+        }
+    }
+    return (s[0] >= '0' && s[0] <= '9' && s[1] == '\0') ? s[0] - '0' : -1;
 }
 
 /* enum cov_law of a name or its number, or -1. */
@@ -359,11 +492,13 @@ int main(int argc, char **argv)
     unsigned rule;
     unsigned layout = BENCH_LAYOUT_RING;
     int law = COV_LAW_LMS;
+    int data_weight = COV_DATA_UNIFORM_FORGET;
+    long cell_grid = -1; /* the layout's default */
     long k;
     int rc;
     unsigned j;
 
-    if (argc < 5 || argc > 8) {
+    if (argc < 5 || argc > 10) {
         return usage(argv[0]);
     }
     n_nb = strtol(argv[1], 0, 10);
@@ -381,6 +516,8 @@ int main(int argc, char **argv)
             layout = BENCH_LAYOUT_RING;
         } else if (strcmp(argv[5], "swarm") == 0) {
             layout = BENCH_LAYOUT_SWARM;
+        } else if (strcmp(argv[5], "ch4") == 0) {
+            layout = BENCH_LAYOUT_CH4;
         } else {
             return usage(argv[0]);
         }
@@ -394,11 +531,28 @@ int main(int argc, char **argv)
             return usage(argv[0]);
         }
     }
+    if (argc >= 9 && strcmp(argv[8], "-") != 0) {
+        data_weight = parse_data_weight(argv[8]);
+        if (data_weight < 0) {
+            return usage(argv[0]);
+        }
+    }
+    if (argc >= 10 && strcmp(argv[9], "-") != 0) {
+        cell_grid = strtol(argv[9], 0, 10);
+        if (cell_grid < 0 || cell_grid > 255) {
+            return usage(argv[0]);
+        }
+    }
+    if (cell_grid < 0) {
+        cell_grid = (layout == BENCH_LAYOUT_CH4) ? BENCH_CH4_CELL_GRID : 0;
+    }
     if (n_nb < 0 || n_nb > COV_MAX_NEIGHBOURS || pitch_mm <= 0 || pitch_mm > 2440 || reps < 1 ||
         radius_mm <= 0 || radius_mm > 1200) {
         return usage(argv[0]);
     }
     bench.cfg.law = (uint8_t)law;
+    bench.cfg.data_weight = (uint8_t)data_weight;
+    bench.cfg.cell_grid = (uint8_t)cell_grid;
     rc = bench_setup(&bench, (unsigned)n_nb, (int32_t)pitch_mm, rule, layout,
                      (int32_t)radius_mm);
     if (rc != COV_OK) {
@@ -414,10 +568,19 @@ int main(int argc, char **argv)
         }
     }
     printf("neighbours=%ld\n", n_nb);
-    printf("layout=%s\n", (layout == BENCH_LAYOUT_RING) ? "ring" : "swarm");
+    printf("layout=%s\n", layout_names[layout]);
     printf("pitch_mm=%ld\n", pitch_mm);
     printf("rule=%s\n", (rule == COV_INTEGRATE_STRIPS) ? "strips" : "centres");
     printf("law=%s\n", law_names[law]);
+    /* only when not the defaults, so that the older command lines print
+     * what they did */
+    if (data_weight != COV_DATA_UNIFORM_FORGET) {
+        printf("data_weight=%d\n", data_weight);
+    }
+    if (bench.cfg.mode != COV_MODE_DISCRETE || cell_grid != 0) {
+        printf("mode=%s\n", (bench.cfg.mode == COV_MODE_CONTINUOUS) ? "continuous" : "discrete");
+        printf("cell_grid=%ld\n", cell_grid);
+    }
     printf("calls=%ld\n", 1 + reps);
     printf("measured=%ld\n", reps);
     print_q32("cell_area_m2", bench_cell_area2(&bench) / 2);

@@ -10,12 +10,15 @@
  * ticks, so the host side can check it.
  *
  * Arguments (semihosting command line, QEMU -append):
- *   N_NEIGHBOURS PITCH_MM RULE(0 strips, 1 centres) REPS [LAYOUT(0 ring, 1 swarm)
- *   [CALIB_LOOPS [LAW]]]
+ *   N_NEIGHBOURS PITCH_MM RULE(0 strips, 1 centres) REPS
+ *   [LAYOUT(0 ring, 1 swarm, 2 ch4) [CALIB_LOOPS [LAW [DATA_WEIGHT [CELL_GRID]]]]]
  * LAW is the learning law, enum cov_law (0 LMS, 1 gradient, 2 least squares,
  * 3 instantaneous gradient; an unknown one fails the set-up with
- * COV_ERR_LAW).
- * Defaults: 16 20 0 10 0 1000000 0 (CALIB_LOOPS 0 skips the calibration).
+ * COV_ERR_LAW); DATA_WEIGHT the data weighting, enum cov_data_weight;
+ * CELL_GRID cfg.cell_grid (0 or 2..16).  Layout 2 is the Sec. 4.8 set-up in
+ * continuous mode (see bench_coverage.c).
+ * Defaults: 16 20 0 10 0 1000000 0 0, and CELL_GRID 7 for layout 2, else 0
+ * (CALIB_LOOPS 0 skips the calibration).
  *
  * The measured steps run between calls of bench_mark_begin() and
  * bench_mark_end(), so that an instruction trace (QEMU -d exec with one
@@ -249,18 +252,34 @@ __attribute__((noinline)) static int bench_measure(void)
     return 0;
 }
 
-/* Reads the law (the seventh argument) into bench.cfg, then measures.  Kept
- * out of bench_measure so that its code (the steps' set-up, the timer
- * readings, the measured loop) is the same whatever the law.  The SysTick
- * phase at the first reading still depends on every instruction before it,
- * so any change here can move a per-step figure by one tick over the
- * measured steps (ARM_REPS 10: 4 instructions, the resolution tools/bench.py
- * prints). */
+/* Reads the law, the data weighting and the cell grid (the seventh to ninth
+ * arguments) into bench.cfg, then measures.  Kept out of bench_measure so
+ * that its code (the steps' set-up, the timer readings, the measured loop)
+ * is the same whatever they are.  The SysTick phase at the first reading
+ * still depends on every instruction before it, so any change here can move
+ * a per-step figure by one tick over the measured steps (ARM_REPS 10: 4
+ * instructions, the resolution tools/bench.py prints).  data_weight and
+ * cell_grid are printed only when given, so that the older command lines
+ * print what they did. */
 int bench_main(void)
 {
-    int32_t got[7];
-    unsigned law = (get_args(got, 7U) == 7U) ? (unsigned)got[6] : (unsigned)COV_LAW_LMS;
+    int32_t got[9];
+    unsigned n = get_args(got, 9U);
+    unsigned law = (n >= 7U) ? (unsigned)got[6] : (unsigned)COV_LAW_LMS;
+    unsigned data_weight = (n >= 8U) ? (unsigned)got[7] : (unsigned)COV_DATA_UNIFORM_FORGET;
+    unsigned cell_grid = (n >= 5U && got[4] == BENCH_LAYOUT_CH4) ? BENCH_CH4_CELL_GRID : 0U;
+    if (n >= 9U) {
+        cell_grid = (unsigned)got[8];
+    }
     bench.cfg.law = (uint8_t)law;
+    bench.cfg.data_weight = (uint8_t)data_weight;
+    bench.cfg.cell_grid = (uint8_t)cell_grid;
     put_u64("law", law);
+    if (n >= 8U) {
+        put_u64("data_weight", data_weight);
+    }
+    if (n >= 9U || cell_grid != 0U) {
+        put_u64("cell_grid", cell_grid);
+    }
     return bench_measure();
 }
