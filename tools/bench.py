@@ -12,7 +12,11 @@ Prints Markdown:
    host; an instruction trace on Cortex-M3).
 3. Instructions per step of each learning law (``cov_config_t.law``) for
    16 neighbours at 0.02 m, host and Cortex-M3, with the share of
-   ``cov_learn`` (inclusive) and the Cortex-M3 figure against the target.
+   ``cov_learn`` (inclusive) and the Cortex-M3 figure against the target
+   (and LMS with the speed data weighting when the core has it); then the
+   continuous mode of Sec. 4.8 (``COV_MODE_CONTINUOUS``) on that section's
+   set-up, a cell of a 20-robot swarm summed on 7 x 7 and 16 x 16 grids, with
+   the Cortex-M3 step as a share of one 0.01 s step at 40 MHz.
 4. Code and static RAM of the ARM builds per object (``arm-none-eabi-size``).
 5. Worst-case stack depth of ``cov_step`` and ``cov_config_init`` on
    Cortex-M3 from the GCC call-graph files (``-fcallgraph-info=su``) and the
@@ -66,6 +70,21 @@ LAWS = ("lms", "gradient", "least_squares", "instant")
 # laws the SwarmBot node's core is built without (mk/node.mk)
 NODE_WITHOUT = {"least_squares": "COV_WITH_LEAST_SQUARES=0"}
 CALIB_LOOPS = 1_000_000  # bench/arm/main.c's default calibration loop
+# bench_coverage.c's layouts; the index is bench/arm/main.c's LAYOUT number
+LAYOUTS = ("ring", "swarm", "ch4")
+# Sec. 4.8 in continuous mode (layout ch4): robot 7 of ch4-consensus's seed-1
+# start with its 7 Delaunay neighbours; the scenario's pitch 0.01 m (the cell
+# grid does not use it)
+CONT_CASE = (7, 10, "strips", "ch4")
+CONT_GRIDS = (7, 16)  # the thesis's 7 x 7 grid and the largest (COV_CELL_GRID_MAX)
+CONT_STEP_S = 0.01  # the thesis's fixed step
+STEP_CYCLES = round(CLOCK_HZ * CONT_STEP_S)  # 400,000 cycles at 40 MHz
+# the phases of a step that sum the cell; the rest of a continuous step is
+# its adaptation (F term, consensus, data, the LDL^T solve, the waypoint)
+CELL_PHASES = ("cov_cell_geometry", "cov_cell_sums")
+# what the SwarmBot node's core is built without (mk/node.mk)
+NODE_WITHOUT_CONTINUOUS = "COV_WITH_CONTINUOUS=0"
+COVERAGE_H = REPO / "firmware" / "include" / "covctl" / "coverage.h"
 
 
 # ---------------------------------------------------------------- helpers
@@ -86,6 +105,57 @@ def target_ratio(insns: float) -> float:
 
 def target_verdict(insns: float) -> str:
     return "fits" if insns <= TARGET_INSNS else "does NOT fit"
+
+
+def step_share(insns: float) -> float:
+    """Instructions per step as a percentage of one 0.01 s step at 40 MHz
+    (STEP_CYCLES, one cycle per instruction assumed)."""
+    return 100 * insns / STEP_CYCLES
+
+
+def speed_data_weight(header: Path = COVERAGE_H) -> int | None:
+    """enum cov_data_weight's COV_DATA_SPEED in the core's header, or None
+    when this core has no such weighting."""
+    m = re.search(r"\bCOV_DATA_SPEED\s*=\s*(\d+)", header.read_text())
+    return int(m.group(1)) if m else None
+
+
+def host_tail(law: str, data_weight: int | None, cell_grid: int | None) -> list[str]:
+    """bench_coverage's arguments after LAYOUT (RADIUS_MM, LAW, DATA_WEIGHT,
+    CELL_GRID; ``-`` for a default): none when all are the defaults, so that
+    the older command lines stay as they were."""
+    tail = [
+        "-",
+        law,
+        "-" if data_weight is None else str(data_weight),
+        "-" if cell_grid is None else str(cell_grid),
+    ]
+    while tail[-1] == "-":
+        tail.pop()
+    return [] if tail == ["-", LAWS[0]] else tail
+
+
+def arm_append(
+    neighbours: int,
+    pitch_mm: int,
+    rule: str,
+    reps: int,
+    layout: str,
+    calib: int | None,
+    law: str,
+    data_weight: int | None,
+    cell_grid: int | None,
+) -> str:
+    """bench/arm/main.c's command line: the five set-up numbers, then
+    CALIB_LOOPS, LAW, DATA_WEIGHT and CELL_GRID up to the last one given
+    (None: not given; a missing one before a given one is its default)."""
+    vals = [neighbours, pitch_mm, RULES.index(rule), reps, LAYOUTS.index(layout)]
+    tail = [calib, LAWS.index(law) if law != LAWS[0] else None, data_weight, cell_grid]
+    defaults = [CALIB_LOOPS, 0, 0, 0]
+    while tail and tail[-1] is None:
+        tail.pop()
+    vals += [d if v is None else v for v, d in zip(tail, defaults, strict=False)]
+    return " ".join(str(v) for v in vals)
 
 
 _NUMERIC = re.compile(r"^[-+]?[\d,.]+( %)?$")
@@ -120,8 +190,8 @@ def ensure_libraries() -> None:
     )
 
 
-def build_host_bench() -> None:
-    OUT.mkdir(parents=True, exist_ok=True)
+def build_host_bench(out: Path = HOST_BIN) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
     # -z now: no lazy PLT binding (dynamic-linker work) inside the first step
     run(
         [
@@ -135,7 +205,7 @@ def build_host_bench() -> None:
             BUILD / "host" / "libcovctl.a",
             "-Wl,-z,now",
             "-o",
-            HOST_BIN,
+            out,
         ]
     )
 
@@ -189,11 +259,21 @@ class HostResult:
 
 
 def callgrind(
-    neighbours: int, pitch_mm: int, rule: str, layout: str, outdir: Path, law: str = LAWS[0]
+    neighbours: int,
+    pitch_mm: int,
+    rule: str,
+    layout: str,
+    outdir: Path,
+    law: str = LAWS[0],
+    data_weight: int | None = None,
+    cell_grid: int | None = None,
 ) -> HostResult:
-    prof = outdir / f"callgrind.{neighbours}.{pitch_mm}.{rule}.{layout}.{law}.out"
-    # the default law is the program's default: its command line is unchanged
-    law_args = [] if law == LAWS[0] else ["-", law]
+    prof = (
+        outdir / f"callgrind.{neighbours}.{pitch_mm}.{rule}.{layout}.{law}.{data_weight}."
+        f"{cell_grid}.out"
+    )
+    # the defaults are the program's defaults: their command line is unchanged
+    law_args = host_tail(law, data_weight, cell_grid)
     proc = run(
         [
             "valgrind",
@@ -326,13 +406,19 @@ def qemu_cmd(extra: Sequence[str], append: str) -> list[str]:
 
 
 def qemu_step(
-    neighbours: int, pitch_mm: int, rule: str, layout: str, law: str = LAWS[0]
+    neighbours: int,
+    pitch_mm: int,
+    rule: str,
+    layout: str,
+    law: str = LAWS[0],
+    data_weight: int | None = None,
+    cell_grid: int | None = None,
 ) -> ArmResult:
     """Instructions per step with -icount shift=0 (1 ns of virtual time per
     instruction), read from SysTick and calibrated on a loop of known length."""
-    append = f"{neighbours} {pitch_mm} {RULES.index(rule)} {ARM_REPS} {int(layout == 'swarm')}"
-    if law != LAWS[0]:
-        append += f" {CALIB_LOOPS} {LAWS.index(law)}"
+    append = arm_append(
+        neighbours, pitch_mm, rule, ARM_REPS, layout, None, law, data_weight, cell_grid
+    )
     proc = run(qemu_cmd(["-icount", "shift=0"], append), timeout=300)
     kv = key_values(proc.stdout + "\n" + proc.stderr)
     per_tick = int(kv["calib_insns"]) / int(kv["calib_ticks"])
@@ -349,16 +435,23 @@ DIV_HELPERS = ("__aeabi_ldivmod", "__aeabi_uldivmod")
 
 
 def qemu_profile(
-    neighbours: int, pitch_mm: int, rule: str, layout: str, law: str = LAWS[0]
+    neighbours: int,
+    pitch_mm: int,
+    rule: str,
+    layout: str,
+    law: str = LAWS[0],
+    data_weight: int | None = None,
+    cell_grid: int | None = None,
+    inclusive: Sequence[str] = ("cov_learn",),
+    back_in: Sequence[str] = ("cov_step",),
 ) -> tuple[Counter[str], Counter[str], int]:
     """Instructions per function over one measured step, from an exec trace
     with one guest instruction per translation block; the calls of the
     64-bit division helpers by calling function; and the inclusive count of
-    ``cov_learn`` (from its entry until the trace is back in ``cov_step``,
-    which it never calls)."""
-    append = f"{neighbours} {pitch_mm} {RULES.index(rule)} 1 {int(layout == 'swarm')} 0"
-    if law != LAWS[0]:
-        append += f" {LAWS.index(law)}"
+    the functions ``inclusive`` (by default ``cov_learn``: from an entry into
+    one of them until the trace is back in one of ``back_in``, which they
+    never call)."""
+    append = arm_append(neighbours, pitch_mm, rule, 1, layout, 0, law, data_weight, cell_grid)
     with tempfile.TemporaryDirectory(dir=OUT) as tmp:
         log = Path(tmp) / "exec.log"
         trace = ["-d", "exec,nochain", "-D", str(log)]
@@ -384,9 +477,9 @@ def qemu_profile(
                     break
                 if inside:
                     counts[name] += 1
-                    if name == "cov_learn":
+                    if name in inclusive:
                         in_learn = True
-                    elif name == "cov_step":
+                    elif name in back_in:
                         in_learn = False
                     learn += in_learn
                     if (
@@ -411,6 +504,25 @@ class LawResult:
     arm: ArmResult | None
     arm_learn: int | None  # inclusive cov_learn instructions of one traced step
     arm_traced: int | None  # all instructions of that traced step
+    data_weight: int | None = None  # enum cov_data_weight when not the default
+
+    @property
+    def label(self) -> str:
+        if self.data_weight is not None:
+            return f"{self.law}, data weight speed ({self.data_weight})"
+        return f"{self.law} (default)" if self.law == LAWS[0] else self.law
+
+
+@dataclass
+class ContResult:
+    """The continuous step on CONT_CASE with one cell grid."""
+
+    cell_grid: int
+    host: HostResult
+    host_adapt: float | None  # cov_step minus CELL_PHASES, inclusive, per step (callgrind)
+    arm: ArmResult | None
+    arm_adapt: int | None  # the same in one traced step
+    arm_traced: int | None  # all instructions of that traced step
 
 
 def measure_laws(
@@ -425,9 +537,14 @@ def measure_laws(
     results: list[LawResult] = []
     arm_error = ""
     calls = HOST_REPS + 1
-    for law in LAWS:
-        h = host_default if law == LAWS[0] and host_default is not None else None
-        h = h or callgrind(*FOCUS, outdir, law=law)
+    speed = speed_data_weight()
+    cases: list[tuple[str, int | None]] = [(law, None) for law in LAWS]
+    if speed is not None:
+        cases.append((LAWS[0], speed))
+    for law, weight in cases:
+        default = law == LAWS[0] and weight is None
+        h = host_default if default and host_default is not None else None
+        h = h or callgrind(*FOCUS, outdir, law=law, data_weight=weight)
         inc = {n: ir for n, ir, _ in annotate(h.profile, inclusive=True)}
         host_learn = inc["cov_learn"] / calls if "cov_learn" in inc else None
         a: ArmResult | None = None
@@ -435,28 +552,88 @@ def measure_laws(
         arm_traced: int | None = None
         if have_qemu:
             try:
-                a = arm_default if law == LAWS[0] and arm_default is not None else None
-                a = a or qemu_step(*FOCUS, law=law)
-                prof, _, arm_learn = qemu_profile(*FOCUS, law=law)
+                a = arm_default if default and arm_default is not None else None
+                a = a or qemu_step(*FOCUS, law=law, data_weight=weight)
+                prof, _, arm_learn = qemu_profile(*FOCUS, law=law, data_weight=weight)
                 arm_traced = sum(prof.values())
             except (RuntimeError, KeyError, ValueError, OSError, subprocess.TimeoutExpired) as exc:
                 arm_error = f"QEMU run failed: {exc}"
                 have_qemu = False
-        results.append(LawResult(law, h, host_learn, a, arm_learn, arm_traced))
+        results.append(LawResult(law, h, host_learn, a, arm_learn, arm_traced, weight))
     return results, arm_error
 
 
-def law_report(results: Sequence[LawResult], arm_error: str) -> str:
-    """The learning-law section: a table and what it means for the target."""
+def measure_continuous(outdir: Path, have_qemu: bool) -> tuple[list[ContResult], str]:
+    """The continuous step at CONT_CASE for each of CONT_GRIDS, host and
+    (when have_qemu) Cortex-M3.  Returns the results and a QEMU error, if any."""
+    results: list[ContResult] = []
+    arm_error = ""
+    calls = HOST_REPS + 1
+    for grid in CONT_GRIDS:
+        h = callgrind(*CONT_CASE, outdir, cell_grid=grid)
+        inc = {n: ir for n, ir, _ in annotate(h.profile, inclusive=True)}
+        host_adapt = (
+            (inc["cov_step"] - sum(inc[n] for n in CELL_PHASES)) / calls
+            if all(n in inc for n in ("cov_step", *CELL_PHASES))
+            else None
+        )
+        a: ArmResult | None = None
+        arm_adapt: int | None = None
+        arm_traced: int | None = None
+        if have_qemu:
+            try:
+                a = qemu_step(*CONT_CASE, cell_grid=grid)
+                prof, _, cells = qemu_profile(
+                    *CONT_CASE,
+                    cell_grid=grid,
+                    inclusive=CELL_PHASES,
+                    back_in=("cov_step_continuous", "cov_step"),
+                )
+                arm_traced = sum(prof.values())
+                arm_adapt = arm_traced - cells
+            except (RuntimeError, KeyError, ValueError, OSError, subprocess.TimeoutExpired) as exc:
+                arm_error = f"QEMU run failed: {exc}"
+                have_qemu = False
+        results.append(ContResult(grid, h, host_adapt, a, arm_adapt, arm_traced))
+    return results, arm_error
 
-    def share(part: float | None, whole: float | None) -> tuple[str, str]:
-        if part is None or not whole:
-            return "-", "-"
-        return fmt_int(part), f"{100 * part / whole:.1f} %"
 
+def continuous_builds() -> dict[str, bool]:
+    """Whether the benchmarks' core libraries have the continuous step
+    (``cov_step_continuous`` defined), by library path."""
+    out: dict[str, bool] = {}
+    for lib, nm in ((BUILD / "host" / "libcovctl.a", "nm"), (CM3_LIB, "arm-none-eabi-nm")):
+        try:
+            syms = run([nm, "--defined-only", str(lib)]).stdout
+        except (RuntimeError, OSError):
+            continue
+        defined = re.search(r" T cov_step_continuous$", syms, re.MULTILINE) is not None
+        out[str(lib.relative_to(REPO))] = defined
+    return out
+
+
+def _share(part: float | None, whole: float | None) -> tuple[str, str]:
+    if part is None or not whole:
+        return "-", "-"
+    return fmt_int(part), f"{100 * part / whole:.1f} %"
+
+
+def law_report(
+    results: Sequence[LawResult],
+    arm_error: str,
+    cont: Sequence[ContResult] = (),
+    cont_error: str = "",
+    builds: dict[str, bool] | None = None,
+    speed: int | None = None,
+) -> str:
+    """The learning-law section: a table and what it means for the target,
+    then the continuous mode's table (when ``cont`` has results).  ``speed``:
+    COV_DATA_SPEED of the core, None when it has none (said in the text);
+    ``builds``: continuous_builds()."""
+    share = _share
     rows = []
     for r in results:
-        row = [f"{r.law} (default)" if r.law == LAWS[0] else r.law]
+        row = [r.label]
         row += [fmt_int(r.host.insns_per_step), *share(r.host_learn, r.host.insns_per_step)]
         if r.arm is not None:
             a = r.arm.insns_per_step
@@ -497,12 +674,12 @@ def law_report(results: Sequence[LawResult], arm_error: str) -> str:
     base = results[0].arm if results else None
     if base is not None:
         deltas = [
-            f"{r.law} {100 * (r.arm.insns_per_step / base.insns_per_step - 1):+.1f} %"
+            f"{r.label} {100 * (r.arm.insns_per_step / base.insns_per_step - 1):+.1f} %"
             for r in results[1:]
             if r.arm is not None
         ]
         fits = [
-            r.law for r in results if r.arm is not None and r.arm.insns_per_step <= TARGET_INSNS
+            r.label for r in results if r.arm is not None and r.arm.insns_per_step <= TARGET_INSNS
         ]
         lines.append(
             f"Cortex-M3 step against {results[0].law}: {', '.join(deltas)}.  "
@@ -513,6 +690,104 @@ def law_report(results: Sequence[LawResult], arm_error: str) -> str:
             )
             + "\n"
         )
+    if speed is None:
+        lines.append(
+            "No row for LMS with the speed data weighting (`data_weight` = 3): this core's "
+            "`covctl/coverage.h` has no `COV_DATA_SPEED`.\n"
+        )
+    if arm_error:
+        lines.append(f"Cortex-M3 figures missing: {arm_error}\n")
+    if cont:
+        lines.append(continuous_report(cont, cont_error, builds or {}))
+    return "\n".join(lines)
+
+
+def continuous_report(
+    results: Sequence[ContResult], arm_error: str, builds: dict[str, bool]
+) -> str:
+    """The continuous mode's table (CONT_CASE, one row per cell grid) and its
+    Cortex-M3 cost against one 0.01 s step at 40 MHz."""
+    rows = []
+    for r in results:
+        row = [
+            f"continuous, {r.cell_grid} x {r.cell_grid} cell grid"
+            + (" (Sec. 4.8)" if r.cell_grid == 7 else " (largest)" if r.cell_grid == 16 else ""),
+            fmt_int(r.host.insns_per_step),
+            *_share(r.host_adapt, r.host.insns_per_step),
+        ]
+        if r.arm is not None:
+            a = r.arm.insns_per_step
+            row += [fmt_int(a), *_share(r.arm_adapt, r.arm_traced), f"{step_share(a):.1f} %"]
+        else:
+            row += ["-"] * 4
+        row += [str(r.host.grid_squares), str(r.host.n_voronoi), f"no ({NODE_WITHOUT_CONTINUOUS})"]
+        rows.append(row)
+    header = [
+        "mode",
+        "instructions per step (host)",
+        "adaptation (host)",
+        "share (host)",
+        "instructions per step (Cortex-M3)",
+        "adaptation (Cortex-M3)",
+        "share (Cortex-M3)",
+        f"of one {CONT_STEP_S} s step at {CLOCK_HZ // 1_000_000} MHz",
+        "cell points",
+        "Voronoi nbrs",
+        "in the SwarmBot node",
+    ]
+    area = results[0].host.cell_area if results else 0.0
+    n_vor = results[0].host.n_voronoi if results else 0
+    have = [f"`{lib}`" for lib, yes in builds.items() if yes]
+    lacking = [f"`{lib}`" for lib, yes in builds.items() if not yes]
+    lines = [
+        f"### The continuous mode (Sec. 4.8, `COV_MODE_CONTINUOUS`): {CONT_CASE[0]} neighbours, "
+        f"cell grids {' and '.join(f'{g} x {g}' for g in CONT_GRIDS)}\n",
+        "Not the set-up above but the thesis's Sec. 4.8 one "
+        "(hil/scenarios/ch4-consensus.toml): the unit square, 3 x 3 Gaussians (sigma 0.18 m), "
+        "k_gain 3, gamma 100, zeta 50 with edge-length weights, a_min 0.1, dt 0.01 s, "
+        "forget_shift 12.  The robot is robot 7 of that scenario's seed-1 start of 20 robots, "
+        f"(0.311, 0.455) m, the nearest the middle, with its {CONT_CASE[0]} Delaunay neighbours "
+        f"({n_vor} of them bound its cell, of {area:.3f} m^2; the mean is 0.05), each "
+        "sending its a-hat; the cell is summed at the n x n midpoints of its bounding box "
+        "(cell points: those inside).  Adaptation: the step less its two cell phases "
+        "(`cov_cell_geometry`, `cov_cell_sums`, inclusive), i.e. the F term, the consensus "
+        "and data terms, the 9 x 9 LDL^T solve, the projection and the waypoint (the mode "
+        "does not call `cov_learn`); share: of the whole step (on Cortex-M3 an exec trace "
+        "of one step).\n",
+        table(header, rows),
+        "",
+    ]
+    arm = [r for r in results if r.arm is not None]
+    if arm:
+        parts = [
+            f"{r.cell_grid} x {r.cell_grid}: {fmt_int(r.arm.insns_per_step)} instructions, "
+            f"{step_share(r.arm.insns_per_step):.1f} % "
+            f"({'fits' if r.arm.insns_per_step <= STEP_CYCLES else 'does NOT fit'})"
+            for r in arm
+            if r.arm is not None
+        ]
+        lines.append(
+            f"Cortex-M3 step against one {CONT_STEP_S} s step at {CLOCK_HZ // 1_000_000} MHz "
+            f"({STEP_CYCLES:,} cycles if one instruction took one cycle; not a timing claim: "
+            f"flash wait states and multi-cycle 64-bit operations make the real figure "
+            f"larger): {'; '.join(parts)}."
+            + (
+                f"  From {arm[0].cell_grid} x {arm[0].cell_grid} to {arm[-1].cell_grid} x "
+                f"{arm[-1].cell_grid} ({arm[0].host.grid_squares} to "
+                f"{arm[-1].host.grid_squares} cell points) the step grows "
+                f"{arm[-1].arm.insns_per_step / arm[0].arm.insns_per_step:.2f} x."
+                if len(arm) > 1 and arm[0].arm is not None and arm[-1].arm is not None
+                else ""
+            )
+            + "\n"
+        )
+    lines.append(
+        "Built with the continuous mode (`COV_WITH_CONTINUOUS` 1, the default): "
+        + (", ".join(have) if have else "none of the benchmark libraries")
+        + (f"; without it: {', '.join(lacking)}" if lacking else "")
+        + f".  The SwarmBot node's core (mk/node.mk) is built with {NODE_WITHOUT_CONTINUOUS} "
+        "and refuses the mode (`COV_ERR_MODE`).\n"
+    )
     if arm_error:
         lines.append(f"Cortex-M3 figures missing: {arm_error}\n")
     return "\n".join(lines)
@@ -823,7 +1098,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.laws:
         with tempfile.TemporaryDirectory(dir=OUT) as tmp:
             results, err = measure_laws(Path(tmp), have_qemu)
-        print(law_report(results, arm_error or err))
+            cont, cont_err = measure_continuous(Path(tmp), have_qemu and not err)
+        print(
+            law_report(
+                results,
+                arm_error or err,
+                cont,
+                cont_err,
+                continuous_builds(),
+                speed_data_weight(),
+            )
+        )
         return 0
 
     print("# cov_step benchmark\n")
@@ -980,7 +1265,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"Cortex-M3 profile failed: {exc}\n")
 
         law_results, law_error = measure_laws(outdir, bool(arm), host[FOCUS], arm.get(FOCUS))
-        print(law_report(law_results, law_error))
+        cont, cont_error = measure_continuous(outdir, bool(arm) and not law_error)
+        print(
+            law_report(
+                law_results,
+                law_error,
+                cont,
+                cont_error,
+                continuous_builds(),
+                speed_data_weight(),
+            )
+        )
 
     # sizes
     print("## ARM code and static RAM (bytes)\n")
@@ -1046,13 +1341,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"operations make the real figure larger)."
         )
         others = [
-            f"{r.law} {fmt_int(r.arm.insns_per_step)} "
+            f"{r.label} {fmt_int(r.arm.insns_per_step)} "
             f"({target_ratio(r.arm.insns_per_step):.1f} x; {target_verdict(r.arm.insns_per_step)})"
             for r in law_results[1:]
             if r.arm is not None
         ]
         if others:
             print(f"- The other learning laws on Cortex-M3: {', '.join(others)}.")
+        cont_arm = [
+            f"{r.cell_grid} x {r.cell_grid} grid {fmt_int(r.arm.insns_per_step)} "
+            f"({step_share(r.arm.insns_per_step):.0f} % of a 0.01 s step at 40 MHz)"
+            for r in cont
+            if r.arm is not None
+        ]
+        if cont_arm:
+            print(f"- The continuous mode (Sec. 4.8) on Cortex-M3: {', '.join(cont_arm)}.")
     else:
         print("- Cortex-M3: not measured (see above).")
     cen = host.get((16, 20, "centres", "ring"))
