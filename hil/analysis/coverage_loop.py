@@ -16,7 +16,7 @@ error to the true centroid are all known.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -150,6 +150,9 @@ class SwarmRun:
     saturations: npt.NDArray[np.int64]  # (N,) total saturation events (firmware)
     flags: list[set[str]]  # union of flags per step
     shadow: ShadowStats | None = None
+    # step -> every robot's learning state before that step (run_firmware's
+    # snapshot_every), for a reference run restarted from them
+    snapshots: dict[int, list[ref.RobotState]] = field(default_factory=dict)
 
 
 def phi_true(params: CoverageParams, a_true: FArray, q: FArray) -> float:
@@ -178,11 +181,14 @@ ProgressFn = Callable[[int, int], None]
 
 
 def run_firmware(
-    setup: SwarmSetup, progress: ProgressFn | None = None, shadow: bool = False
+    setup: SwarmSetup, progress: ProgressFn | None = None, shadow: bool = False,
+    snapshot_every: int = 0,
 ) -> SwarmRun:
     """Closed loop with the fixed-point core for every robot.  With ``shadow``,
     every step is also run by the reference on the firmware's inputs and prior
-    state, and the deviations are collected in ``run.shadow``."""
+    state, and the deviations are collected in ``run.shadow``.  With
+    ``snapshot_every = W > 0`` the robots' learning states before every W-th
+    step are kept in ``run.snapshots`` (for ``run_reference(restart=...)``)."""
     params = setup.params
     robots = [CoverageRobot(params) for _ in range(setup.n)]
     pos = setup.start.astype(np.float64).copy()
@@ -190,6 +196,8 @@ def run_firmware(
     out = _empty_run(T, N, m, pos)
     stats = ShadowStats() if shadow else None
     for t in range(T):
+        if snapshot_every > 0 and t % snapshot_every == 0:
+            out.snapshots[t] = [mirrored_state(r) for r in robots]
         shared = [r.a_hat_fx for r in robots]
         qpos = quantise(pos)
         results = []
@@ -223,14 +231,23 @@ def run_firmware(
     return out
 
 
-def run_reference(setup: SwarmSetup, progress: ProgressFn | None = None) -> SwarmRun:
-    """The same closed loop with the float64 reference for every robot."""
+def run_reference(setup: SwarmSetup, progress: ProgressFn | None = None,
+                  restart: SwarmRun | None = None) -> SwarmRun:
+    """The same closed loop with the float64 reference for every robot.  With
+    ``restart`` (a firmware run with snapshots), the swarm is put back on the
+    firmware's positions and learning states at every snapshot's step, so
+    each stretch between snapshots is the reference's own closed loop from
+    where the firmware was (``positions[t]`` at a snapshot's step is where
+    the stretch before it ended, before the restart)."""
     params = setup.params
     states = [ref.RobotState.initial(params) for _ in range(setup.n)]
     pos = setup.start.astype(np.float64).copy()
     T, N, m = setup.steps, setup.n, params.m
     out = _empty_run(T, N, m, pos)
     for t in range(T):
+        if restart is not None and t > 0 and t in restart.snapshots:
+            pos = restart.positions[t].copy()
+            states = [s.copy() for s in restart.snapshots[t]]
         shared = [s.a_hat.copy() for s in states]
         results = []
         for i, s in enumerate(states):
