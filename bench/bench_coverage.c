@@ -410,9 +410,15 @@ static int64_t bench_cell_area2(const bench_t *b)
     return geo_area2(&b->work.cell);
 }
 
-/* One step (the measured call). */
+/* One step (the measured call).  With the speed data weighting the robot
+ * is made to have come half a pitch (omega = 1/4, every sample product
+ * weighted), as a moving robot's step; the inputs and the cell are the same. */
 static int bench_step(bench_t *b)
 {
+    if (b->cfg.data_weight == COV_DATA_SPEED) {
+        b->st.prev_pos.x = b->pos.x - b->cfg.pitch / 2;
+        b->st.prev_pos.y = b->pos.y;
+    }
     return cov_step(&b->cfg, &b->st, &b->work, b->pos, b->phi, b->nb, b->n_nb, &b->out);
 }
 
@@ -447,7 +453,8 @@ static void print_q16(const char *key, int64_t v)
 }
 
 static const char *const law_names[] = {"lms", "gradient", "least_squares", "instant"};
-static const char *const data_weight_names[] = {"uniform_forget", "window", "exponential"};
+static const char *const data_weight_names[] = {"uniform_forget", "window", "exponential",
+                                                 "speed"};
 static const char *const layout_names[] = {"ring", "swarm", "ch4"};
 
 static int usage(const char *prog)
