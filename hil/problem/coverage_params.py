@@ -61,6 +61,7 @@ class Mode(IntEnum):
 LAW_NAMES = {"lms": Law.LMS, "gradient": Law.GRADIENT, "least_squares": Law.LEAST_SQUARES,
              "instant": Law.INSTANT}
 MODE_NAMES = {"discrete": Mode.DISCRETE, "continuous": Mode.CONTINUOUS}
+INTEGRATION_NAMES = {"strips": Integration.STRIPS, "centres": Integration.CENTRES}
 DATA_WEIGHT_NAMES = {"uniform_forget": DataWeight.UNIFORM_FORGET, "window": DataWeight.WINDOW,
                      "exponential": DataWeight.EXPONENTIAL, "speed": DataWeight.SPEED}
 LS_EPS = 2.0**-4  # COV_LS_EPS_SHIFT: regularisation, in samples at a basis peak

@@ -234,19 +234,41 @@ def _weighted_squares(
 CELL_GRID_EDGE_TOL_M = 1e-9
 
 
-def cell_grid_points(params: CoverageParams, cell: Polygon) -> tuple[FArray, float]:
-    """The cell grid rule (``params.cell_grid = n``): the midpoints
-    ``min + (k + 1/2) (max - min) / n`` of the cell's bounding box on both axes
-    that lie in the cell (boundary included), and the area element
-    ``bbox area / n^2``."""
+def cell_grid_points(params: CoverageParams, cell: Polygon) -> tuple[FArray, FArray, float]:
+    """The cell grid rule (``params.cell_grid = n``) on the n x n grid of the
+    cell's bounding box, midpoints ``min + (k + 1/2) (max - min) / n``: the
+    midpoints that count, their weights and the area element ``bbox area /
+    n^2``.  By ``params.integration``: the centres rule takes the midpoints
+    that lie in the cell (boundary included) with weight 1; the strips rule
+    every rectangle that the row's centre line meets inside the cell, with
+    the fraction of its width covered (shapely's intersection of the line
+    with the cell)."""
     n = params.cell_grid
     xmin, ymin, xmax, ymax = cell.bounds
-    xs = xmin + (np.arange(n) + 0.5) * (xmax - xmin) / n
+    w = (xmax - xmin) / n
+    xs = xmin + (np.arange(n) + 0.5) * w
     ys = ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n
-    gx, gy = np.meshgrid(xs, ys)
-    inside = shapely.dwithin(cell, shapely.points(gx.ravel(), gy.ravel()), CELL_GRID_EDGE_TOL_M)
-    q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
-    return q, (xmax - xmin) * (ymax - ymin) / (n * n)
+    dq = (xmax - xmin) * (ymax - ymin) / (n * n)
+    if params.integration == Integration.CENTRES:
+        gx, gy = np.meshgrid(xs, ys)
+        inside = shapely.dwithin(cell, shapely.points(gx.ravel(), gy.ravel()),
+                                 CELL_GRID_EDGE_TOL_M)
+        q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
+        return q, np.ones(q.shape[0]), dq
+    qs: list[tuple[float, float]] = []
+    fs: list[float] = []
+    if w <= 0.0:
+        return np.zeros((0, 2)), np.zeros(0), dq
+    for y in ys:
+        seg = cell.intersection(LineString([(xmin - 1.0, y), (xmax + 1.0, y)]))
+        if seg.is_empty:
+            continue
+        xl, _, xr, _ = seg.bounds
+        f = (np.clip(xr, xs - w / 2, xs + w / 2) - np.clip(xl, xs - w / 2, xs + w / 2)) / w
+        for k in np.flatnonzero(f > 0.0):
+            qs.append((float(xs[k]), float(y)))
+            fs.append(float(f[k]))
+    return np.array(qs, dtype=np.float64).reshape(-1, 2), np.array(fs, dtype=np.float64), dq
 
 
 def _moments(params: CoverageParams, q: FArray, f: FArray, dq: float, pos: FArray) -> CellMoments:
@@ -258,16 +280,16 @@ def _grid_cell_sums(
     params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray, with_moments: bool
 ) -> CellSums:
     """cell_sums by the cell grid rule (the cell not empty)."""
-    q, dq = cell_grid_points(params, cell)
+    q, f, dq = cell_grid_points(params, cell)
     n = int(q.shape[0])
-    w = phi_hat(params, a_hat, q) if n else np.zeros(0)
+    w = phi_hat(params, a_hat, q) * f if n else np.zeros(0)
     total = float(w.sum())
     zero = CellMoments.zeros(params.m) if with_moments else None
     if n == 0 or total <= 0.0 or dq <= 0.0:
         c = np.asarray(cell.centroid.coords[0])
         return CellSums(0.0, c, c, n, 0.0, {"zero_mass"}, zero)
     c = (q * w[:, None]).sum(axis=0) / total
-    mom = _moments(params, q, np.ones(n), dq, pos) if with_moments else None
+    mom = _moments(params, q, f, dq, pos) if with_moments else None
     return CellSums(total * dq, c, c, n, 0.0, set(), mom)
 
 

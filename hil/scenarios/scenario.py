@@ -19,6 +19,7 @@ from shapely.geometry import Point, Polygon
 
 from hil.problem.coverage_params import (
     DATA_WEIGHT_NAMES,
+    INTEGRATION_NAMES,
     LAW_NAMES,
     MAX_BASIS,
     MAX_ENV_VERTS,
@@ -127,7 +128,7 @@ _SECTIONS: dict[str, set[str]] = {
     "basis": {"grid", "centers", "sigma"},
     "sensory": {"a", "lights"},
     "controller": {"gamma", "zeta", "a_min", "pitch", "weighting", "forget_shift", "law",
-                   "data_weight", "mode", "k_gain", "cell_grid"},
+                   "data_weight", "mode", "k_gain", "cell_grid", "integration"},
     "robots": {"count", "positions", "start_margin", "sensing_range"},
     "dynamics": {"model", "k_p", "max_step", "dt"},
     "hil": {"tick_ms", "ir_range", "ir_range_noise", "ir_bearing_noise", "ir_rate_hz", "ir_loss",
@@ -240,6 +241,10 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
     weighting_s = c.get("weighting", "binary")
     if weighting_s not in ("binary", "edge_length"):
         raise r.err("controller.weighting", f"'binary' or 'edge_length', got {weighting_s!r}")
+    integ_s = c.get("integration", "strips")
+    if not isinstance(integ_s, str) or integ_s not in INTEGRATION_NAMES:
+        raise r.err("controller.integration",
+                    f"one of {', '.join(map(repr, INTEGRATION_NAMES))}, got {integ_s!r}")
     law_s = c.get("law", "lms")
     if not isinstance(law_s, str) or law_s not in LAW_NAMES:
         raise r.err("controller.law", f"one of {', '.join(map(repr, LAW_NAMES))}, got {law_s!r}")
@@ -283,6 +288,7 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
         pitch=r.number(c, "controller", "pitch", lo=0.0, lo_open=True,
                        hi=float(np.ptp(env, axis=0).min())),
         weighting=Weighting.EDGE_LENGTH if weighting_s == "edge_length" else Weighting.BINARY,
+        integration=INTEGRATION_NAMES[integ_s],
         forget_shift=r.integer(c, "controller", "forget_shift", default=12, lo=1, hi=20),
         law=LAW_NAMES[law_s],
         data_weight=DATA_WEIGHT_NAMES[dw_s],

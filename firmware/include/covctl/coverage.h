@@ -81,10 +81,14 @@
  * law must be COV_LAW_LMS; nu is reported as 0.
  *
  * cell_grid (either mode): 0 sums the cell on the pitch lattice (above);
- * n in 2..COV_CELL_GRID_MAX sums it at the n x n midpoints of the cell's
- * axis-aligned bounding box that lie in the cell (boundary included), each
- * with the area element bbox area / n^2 (Sec. 4.8: n = 7).  pitch_used is
- * then 0 and grid_squares counts the points in the cell.
+ * n in 2..COV_CELL_GRID_MAX sums it on the n x n grid of the cell's
+ * axis-aligned bounding box (Sec. 4.8: n = 7), each rectangle with the area
+ * element bbox area / n^2 and phi_hat at its midpoint, weighted by the
+ * integration rule: COV_INTEGRATE_STRIPS the fraction of its width inside
+ * the cell along its row's centre line (continuous in the positions),
+ * COV_INTEGRATE_CENTRES 1 when its midpoint lies in the cell (boundary
+ * included), else 0.  pitch_used is then 0 and grid_squares counts the
+ * rectangles with a weight.
  */
 #ifndef COVCTL_COVERAGE_H
 #define COVCTL_COVERAGE_H

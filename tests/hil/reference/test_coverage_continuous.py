@@ -11,7 +11,7 @@ import pytest
 from scipy import integrate
 from shapely.geometry import Polygon, box
 
-from hil.problem.coverage_params import CoverageParams
+from hil.problem.coverage_params import CoverageParams, Integration
 from hil.reference import coverage as ref
 from hil.reference.coverage_exact import thesis_4_8
 
@@ -39,11 +39,69 @@ def test_cell_grid_counts_the_midpoints_on_a_diagonal_edge(n: int) -> None:
     """A right triangle spanning its box has the box's diagonal as an edge,
     through n of the midpoints: with the boundary included, n (n + 1) / 2
     points."""
-    p = _params(cell_grid=n)
+    p = _params(cell_grid=n, integration=Integration.CENTRES)
     tri = Polygon([(0.1, 0.1), (0.9, 0.1), (0.9, 0.7)])
-    q, dq = ref.cell_grid_points(p, tri)
+    q, f, dq = ref.cell_grid_points(p, tri)
     assert q.shape[0] == n * (n + 1) // 2
+    assert np.all(f == 1.0)
     assert dq == pytest.approx(0.8 * 0.6 / n**2)
+
+
+@pytest.mark.parametrize("n", [2, 5, 7, 16])
+@pytest.mark.parametrize("corners", [
+    [(0.1, 0.1), (0.9, 0.1), (0.9, 0.7)],  # spans its box, a diagonal edge
+    [(0.2, 0.1), (0.8, 0.3), (0.5, 0.9)],  # no edge on the box's diagonal
+    [(0.1, 0.2), (0.6, 0.15), (0.85, 0.5), (0.55, 0.8), (0.15, 0.6)],
+])
+def test_cell_grid_strips_weigh_the_row_chords(n: int, corners: list[tuple[float, float]]) -> None:
+    """The strips rule's weights in a row add up to the row's chord over the
+    rectangle width, so sum f dq is the midpoint rule in y of the chord
+    length: the exact area for a triangle whose chord is linear in y between
+    vertices, within the midpoint rule's error otherwise; and the weights move
+    continuously with the cell (a 1e-9 m shift moves them by ~1e-9/w)."""
+    p = _params(cell_grid=n)
+    cell = Polygon(corners)
+    q, f, dq = ref.cell_grid_points(p, cell)
+    assert np.all((f > 0.0) & (f <= 1.0 + 1e-12))
+    xmin, ymin, xmax, ymax = cell.bounds
+    w = (xmax - xmin) / n
+    ys = ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n
+    for y in ys:
+        seg = [cx for cx in _chord(corners, y)]
+        row = np.isclose(q[:, 1], y, rtol=0, atol=1e-12)
+        assert f[row].sum() == pytest.approx((seg[1] - seg[0]) / w, rel=1e-9)
+    area = f.sum() * dq
+    hy = (ymax - ymin) / n
+    # midpoint rule in y of a piecewise-linear chord: error <= (max kink) h^2
+    assert area == pytest.approx(cell.area, abs=2.0 * hy * hy)
+    if len(corners) == 3 and corners[1][1] == corners[0][1]:
+        assert area == pytest.approx(cell.area, rel=1e-12)
+    # continuity: move one corner by 1e-9 m (the box with it)
+    moved = [(x + 1e-9, y + 1e-9) if k == 1 else (x, y) for k, (x, y) in enumerate(corners)]
+    assert np.abs(_dense(p, moved) - _dense(p, corners)).max() < 1e-6
+
+
+def _dense(p: CoverageParams, corners: list[tuple[float, float]]) -> np.ndarray:
+    """The strips weights as an n x n array (row, column of the box grid)."""
+    cell = Polygon(corners)
+    q, f, _ = ref.cell_grid_points(p, cell)
+    xmin, ymin, xmax, ymax = cell.bounds
+    n = p.cell_grid
+    out = np.zeros((n, n))
+    cols = np.rint((q[:, 0] - xmin) / ((xmax - xmin) / n) - 0.5).astype(int)
+    rows = np.rint((q[:, 1] - ymin) / ((ymax - ymin) / n) - 0.5).astype(int)
+    out[rows, cols] = f
+    return out
+
+
+def _chord(corners: list[tuple[float, float]], y: float) -> tuple[float, float]:
+    """Where the line at height y enters and leaves the convex polygon, from
+    its edges (the closed form the test checks shapely's result against)."""
+    xs = []
+    for (x0, y0), (x1, y1) in zip(corners, corners[1:] + corners[:1], strict=True):
+        if y0 != y1 and min(y0, y1) <= y <= max(y0, y1):
+            xs.append(x0 + (y - y0) * (x1 - x0) / (y1 - y0))
+    return min(xs), max(xs)
 
 
 def test_moments_converge_to_the_integrals() -> None:

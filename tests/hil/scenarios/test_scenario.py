@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.problem.coverage_params import DataWeight, Law, Mode, Weighting
+from hil.problem.coverage_params import DataWeight, Integration, Law, Mode, Weighting
 from hil.scenarios import scenario
 from hil.scenarios.scenario import SCENARIO_DIR, ScenarioError
 
@@ -106,6 +106,7 @@ def _toml(v: object) -> str:
         ({"controller.law": "kalman"}, None, "controller.law", "'least_squares'"),
         ({"controller.law": 2}, None, "controller.law", "'lms'"),
         ({"controller.data_weight": "sigmoid"}, None, "controller.data_weight", "'window'"),
+        ({"controller.integration": "simpson"}, None, "controller.integration", "'centres'"),
         ({"sensory.a": [1.0, 2.0]}, None, "sensory.a", "9 positive numbers"),
         ({"steps": "many"}, None, "steps", "integer"),
         ({"sensory.lights": [LAMP]}, None, "sensory.lights", "not both"),
@@ -159,6 +160,15 @@ def test_law_and_data_weight_default_and_select(tmp_path: Path) -> None:
         assert p.law == law
     p = scenario.load_coverage(_write(tmp_path, {"controller.data_weight": "exponential"})).params
     assert p.data_weight == DataWeight.EXPONENTIAL
+    p = scenario.load_coverage(_write(tmp_path, {"controller.data_weight": "speed"})).params
+    assert p.data_weight == DataWeight.SPEED
+
+
+def test_integration_default_and_select(tmp_path: Path) -> None:
+    for name in COVERAGE:
+        assert scenario.load_coverage(name).params.integration == Integration.STRIPS
+    p = scenario.load_coverage(_write(tmp_path, {"controller.integration": "centres"})).params
+    assert p.integration == Integration.CENTRES
 
 
 def test_unknown_scenario_lists_the_known_ones() -> None:
