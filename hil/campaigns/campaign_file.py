@@ -12,6 +12,8 @@ cores)::
     steps = 1000                        # optional: the scenario's otherwise
     target = "host"                     # or "cortex-m3": the nodes' images under QEMU
     timeout_s = 1800                    # per task (a variant may set its own)
+    reference = false                   # demo only: skip the independent reference
+                                        # swarm (every step is still shadow-checked)
 
     [[variant]]                         # optional; default: one plain variant
     name = "radio-10"
@@ -55,7 +57,7 @@ from hil.scenarios.scenario_reader import SCENARIO_DIR, ScenarioError, read_file
 CAMPAIGN_DIR = Path(__file__).resolve().parent
 MODES = ("hil", "demo")
 _TOP = {"name", "description", "mode", "scenarios", "seeds", "steps", "target", "timeout_s",
-        "variant", "compare", "series", "sweep"}
+        "reference", "variant", "compare", "series", "sweep"}
 _VARIANT = {"name", "inject", "faults", "set", "timeout_s"}
 _COMPARE = {"a", "b", "metrics"}
 _SERIES = {"columns"}
@@ -87,6 +89,7 @@ class Task:
     steps: int | None
     target: str
     scenario_toml: str  # the scenario file's text with the overrides applied
+    reference: bool = True  # demo: the independent reference swarm too
 
     @property
     def run_name(self) -> str:
@@ -96,10 +99,13 @@ class Task:
     def key(self) -> str:
         """A digest of what determines the result: a rerun with the same key
         skips the task once it has completed."""
-        blob = json.dumps({"scenario": self.scenario_toml, "seed": self.seed,
-                           "steps": self.steps, "mode": self.mode, "target": self.target,
-                           "inject": list(self.variant.inject),
-                           "faults": list(self.variant.faults)}, sort_keys=True)
+        what: dict[str, Any] = {"scenario": self.scenario_toml, "seed": self.seed,
+                                "steps": self.steps, "mode": self.mode, "target": self.target,
+                                "inject": list(self.variant.inject),
+                                "faults": list(self.variant.faults)}
+        if not self.reference:
+            what["reference"] = False  # (absent by default: older keys unchanged)
+        blob = json.dumps(what, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -305,6 +311,12 @@ def parse(path: Path, data: dict[str, Any]) -> Campaign:
     if target != "host" and mode == "demo":
         raise _err(path, "target", "'host' with mode = 'demo' (the cores run in-process; "
                    "the HIL runs a target's node images)")
+    reference = data.get("reference", True)
+    if not isinstance(reference, bool):
+        raise _err(path, "reference", f"true or false, got {reference!r}")
+    if not reference and mode != "demo":
+        raise _err(path, "reference", "true (or absent) with mode = 'hil' (the HIL's "
+                   "reference is its shadow check)")
     timeout = data.get("timeout_s", 3600)
     if isinstance(timeout, bool) or not isinstance(timeout, int | float) or not timeout > 0:
         raise _err(path, "timeout_s", f"a number of seconds > 0, got {timeout!r}")
@@ -344,9 +356,10 @@ def parse(path: Path, data: dict[str, Any]) -> Campaign:
                 text = scenario_text(sc_name, v.overrides)
             except ScenarioError as e:
                 raise _err(path, f"variant[{k}].set", str(e)) from None
-            first = Task(sc_name, seeds[0], v, mode, steps, target, text)
+            first = Task(sc_name, seeds[0], v, mode, steps, target, text, reference)
             _check_task(path, first, k)
-            tasks.extend(Task(sc_name, seed, v, mode, steps, target, text) for seed in seeds)
+            tasks.extend(Task(sc_name, seed, v, mode, steps, target, text, reference)
+                         for seed in seeds)
     return Campaign(name=name, path=path, description=str(data.get("description", "")),
                     mode=mode, scenarios=scenarios, seeds=seeds, steps=steps, target=target,
                     timeout_s=float(timeout), variants=variants, compare=compare,

@@ -37,6 +37,8 @@ def program(task: Task) -> list[str]:
     cmd = [sys.executable, "-m", mod, "--seed", str(task.seed)]
     if task.steps is not None:
         cmd += ["--steps", str(task.steps)]
+    if task.mode == "demo" and not task.reference:
+        cmd += ["--no-reference"]
     if task.mode == "hil":
         cmd += ["--udp", "", "--no-progress", "--target", task.target]
         for item in task.variant.inject:

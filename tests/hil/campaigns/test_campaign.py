@@ -11,6 +11,7 @@ import os
 import signal
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from hil import campaign
-from hil.campaigns import campaign_file, campaign_results
+from hil.campaigns import campaign_file, campaign_results, campaign_task
 from hil.campaigns.campaign_file import CampaignError
 
 SMALL = """
@@ -186,6 +187,10 @@ def test_a_killed_worker_loses_nothing(tmp_path: Path) -> None:
      'target = "cortex-m3"\n', "target", "'host' with mode = 'demo'"),
     ('name = "x"\nscenarios = ["sim20-basic"]\nseeds = [1]\n[compare]\na = "sim20-basic"\n'
      'b = "sim20-consensus"\nmetrics = ["m"]\n', "compare.b", "the campaign's scenarios"),
+    ('name = "x"\nscenarios = ["swarmbot-sim16"]\nseeds = [1]\nreference = false\n',
+     "reference", "with mode = 'hil'"),
+    ('name = "x"\nmode = "demo"\nscenarios = ["swarmbot-sim16"]\nseeds = [1]\n'
+     'reference = "no"\n', "reference", "true or false"),
 ])
 def test_bad_campaign_file(tmp_path: Path, text: str, field: str, expected: str) -> None:
     f = _write(tmp_path, text)
@@ -196,6 +201,18 @@ def test_bad_campaign_file(tmp_path: Path, text: str, field: str, expected: str)
     # and the program says so and runs nothing
     assert campaign.main(["--campaign", str(f), "--out", str(tmp_path / "o")]) == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_demo_without_reference(tmp_path: Path) -> None:
+    """reference = false runs make demo with --no-reference and keys its
+    tasks apart; absent, the command and the key are as before."""
+    base = 'name = "x"\nmode = "demo"\nscenarios = ["swarmbot-sim16"]\nseeds = [1]\n'
+    plain = campaign_file.load(_write(tmp_path, base)).tasks[0]
+    off = campaign_file.load(_write(tmp_path, base + "reference = false\n", "d.toml")).tasks[0]
+    assert "--no-reference" in campaign_task.program(off)
+    assert "--no-reference" not in campaign_task.program(plain)
+    assert off.key != plain.key
+    assert plain.key == replace(plain, reference=True).key
 
 
 def test_shipped_campaigns_load() -> None:
