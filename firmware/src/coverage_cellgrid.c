@@ -277,6 +277,8 @@ void cov_cell_grid_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
     row_run_t run[COV_CELL_GRID_MAX];
     fx30_t gxv[COV_CELL_GRID_MAX];
     fx30_t gyv[COV_CELL_GRID_MAX];
+    cov_vec_t lo;
+    cov_vec_t hi;
     int64_t xmin;
     int64_t xmax;
     int64_t ymin;
@@ -288,17 +290,13 @@ void cov_cell_grid_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos,
     uint32_t count = 0U;
     unsigned r;
     unsigned j;
-    unsigned k;
 
     out->pitch_used = 0;
-    xmin = xmax = c->v[0].x;
-    ymin = ymax = c->v[0].y;
-    for (k = 1; k < c->n; k++) {
-        xmin = (c->v[k].x < xmin) ? c->v[k].x : xmin;
-        xmax = (c->v[k].x > xmax) ? c->v[k].x : xmax;
-        ymin = (c->v[k].y < ymin) ? c->v[k].y : ymin;
-        ymax = (c->v[k].y > ymax) ? c->v[k].y : ymax;
-    }
+    cov_bounds(c, &lo, &hi);
+    xmin = lo.x;
+    xmax = hi.x;
+    ymin = lo.y;
+    ymax = hi.y;
     midpoints(xmin, xmax, n, xs2n, xs);
     midpoints(ymin, ymax, n, ys2n, ys);
     for (r = 0; r < n; r++) {

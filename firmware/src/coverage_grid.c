@@ -83,6 +83,8 @@ void cov_cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, const 
     fx_t h = cfg->pitch;
     fx_t hl;
     cov_vec_t corner;
+    cov_vec_t lo;
+    cov_vec_t hi;
     fx_t xmin;
     fx_t xmax;
     fx_t ymin;
@@ -94,7 +96,6 @@ void cov_cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, const 
     unsigned nr;
     unsigned nc;
     unsigned r;
-    unsigned k;
     unsigned i;
     int64_t M = 0;
     int64_t LX = 0;
@@ -126,14 +127,11 @@ void cov_cell_sums(const cov_config_t *cfg, cov_work_t *w, cov_vec_t pos, const 
         return;
     }
 #endif
-    xmin = xmax = c->v[0].x;
-    ymin = ymax = c->v[0].y;
-    for (k = 1; k < c->n; k++) {
-        xmin = (c->v[k].x < xmin) ? c->v[k].x : xmin;
-        xmax = (c->v[k].x > xmax) ? c->v[k].x : xmax;
-        ymin = (c->v[k].y < ymin) ? c->v[k].y : ymin;
-        ymax = (c->v[k].y > ymax) ? c->v[k].y : ymax;
-    }
+    cov_bounds(c, &lo, &hi);
+    xmin = lo.x;
+    xmax = hi.x;
+    ymin = lo.y;
+    ymax = hi.y;
     /* the lattice corner in the local frame (exact: within 2^28) */
     corner.x = (fx_t)(((int64_t)cfg->origin.x - pos.x) * ((int64_t)1 << s));
     corner.y = (fx_t)(((int64_t)cfg->origin.y - pos.y) * ((int64_t)1 << s));

@@ -196,6 +196,20 @@ static inline int cov_data_forgets(const cov_config_t *cfg, const cov_state_t *s
            (cfg->data_weight == COV_DATA_UNIFORM_FORGET && !in_window);
 }
 
+/* The axis-aligned bounding box of a polygon with n >= 1 vertices. */
+static inline void cov_bounds(const geo_poly_t *c, cov_vec_t *lo, cov_vec_t *hi)
+{
+    unsigned k;
+    *lo = c->v[0];
+    *hi = c->v[0];
+    for (k = 1; k < c->n; k++) {
+        lo->x = (c->v[k].x < lo->x) ? c->v[k].x : lo->x;
+        hi->x = (c->v[k].x > hi->x) ? c->v[k].x : hi->x;
+        lo->y = (c->v[k].y < lo->y) ? c->v[k].y : lo->y;
+        hi->y = (c->v[k].y > hi->y) ? c->v[k].y : hi->y;
+    }
+}
+
 /* Packed upper-triangle index of (j, k), j <= k, for m bases. */
 static inline unsigned cov_lam_index(unsigned m, unsigned j, unsigned k)
 {
