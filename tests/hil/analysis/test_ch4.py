@@ -28,17 +28,19 @@ REC = MaxRecorder("ch4")
 
 
 @cache
-def _run(name: str, steps: int, out: str) -> dict[str, Any]:
+def _run(name: str, steps: int, out: str, seed: int | None = None) -> dict[str, Any]:
     rc = demo.main(["--scenario", name, "--steps", str(steps), "--out", out,
-                    "--no-reference", "--metric-stride", "25"])
+                    "--no-reference", "--metric-stride", "25",
+                    *([] if seed is None else ["--seed", str(seed)])])
     s = json.loads((Path(out) / "summary.json").read_text())
     assert rc == 0, s["reference_check"]
     s["_out"] = out
     return s
 
 
-def _ch4(tmp: Path, name: str, steps: int) -> tuple[dict[str, Any], dict[str, Any]]:
-    s = _run(name, steps, str(tmp / name))
+def _ch4(tmp: Path, name: str, steps: int,
+         seed: int | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+    s = _run(name, steps, str(tmp / name), seed)
     return s, s["metrics"]["firmware"]["ch4"]
 
 
@@ -95,21 +97,26 @@ def test_figures_and_series_written(short: dict[str, tuple[dict[str, Any],
 
 
 @pytest.mark.slow
-def test_thirty_seconds_as_the_thesis(tmp_path: Path) -> None:
+@pytest.mark.parametrize("seed", [1, 2])
+def test_thirty_seconds_as_the_thesis(tmp_path: Path, seed: int) -> None:
     """The full 30 s: consensus drives |a~| and the true position error down
     by >= 100x (Figs. 4-5(b), 4-7(b)); basic does not learn a (|a~| stays
-    above half its start) while its estimated error still falls (Thm 4.1)."""
-    _, c = _ch4(tmp_path, "ch4-consensus", 3000)
-    _, b = _ch4(tmp_path, "ch4-basic", 3000)
-    REC.record("consensus_30s_param_error_fall", c["param_error_fall"])
-    REC.record("consensus_30s_true_error_tail_fall", c["true_error_tail_fall"])
+    above half its start) while its estimated error still falls (Thm 4.1).
+    Measured with the strips cell rule: seed 1 |a~| / 3.6e4, true error
+    / 214; seed 2 / 3.5e4, / 174 (the centres rule: / 123 and / 97, which
+    is why strips is the scenarios' rule)."""
+    _, c = _ch4(tmp_path, "ch4-consensus", 3000, seed)
+    REC.record(f"consensus_30s_param_error_fall_seed{seed}", c["param_error_fall"])
+    REC.record(f"consensus_30s_true_error_tail_fall_seed{seed}", c["true_error_tail_fall"])
     assert c["param_error_fall"] >= 100.0, c
     assert c["true_error_tail_fall"] >= 100.0, c
-    assert b["param_error_final"] > 0.5 * b["param_error_initial"], b
-    assert b["est_error_final_m"] < 0.05 * b["est_error_initial_m"], b
-    # V: no increase while |a~| > 1e-3; after that the 7 x 7 quadrature's
-    # jitter, bounded far below V's fall
+    # V: no increase while |a~| > 1e-3; after that the fixed point's floor
+    # (measured <= 3.0e-12 of V(0) on both seeds; bound 10x)
     if c["lyapunov_increases"]:
         assert c["param_error_at_first_increase"] < 1e-3, c
-        assert c["lyapunov_max_increase_rel"] < 1e-4, c
-    assert b["lyapunov_increases"] == 0, b
+        assert c["lyapunov_max_increase_rel"] < 3e-11, c
+    if seed == 1:
+        _, b = _ch4(tmp_path, "ch4-basic", 3000, seed)
+        assert b["param_error_final"] > 0.5 * b["param_error_initial"], b
+        assert b["est_error_final_m"] < 0.05 * b["est_error_initial_m"], b
+        assert b["lyapunov_increases"] == 0, b
