@@ -176,7 +176,7 @@ static void add_f_term(const cov_config_t *cfg, const cov_moments_t *mom, int64_
     }
 }
 
-/* This step's data (cov_learn_data) and what rounding lambda_g to its Q16
+/* This step's data (cov_learn_data) and what rounding lambda_g to its Q24
  * format left out: resid[j] = (exact - stored lambda_g) in Q46, the exact
  * value being beta lambda_old + omega g phi (the forgetting's rounding and
  * the sample's).  The step uses lambda_g + resid, so the stored format's
@@ -197,13 +197,13 @@ static void step_data(const cov_config_t *cfg, cov_state_t *st, cov_vec_t pos, c
     for (j = 0; j < cfg->m; j++) {
         int64_t r = 0;
         if (forget) {
-            /* round(old / 2^fs) 2^fs - old, in Q(16 + fs) -> Q46 (fs <= 20) */
+            /* round(old / 2^fs) 2^fs - old, in Q(24 + fs) -> Q46 (fs <= 20) */
             r = (fx_rshift_round(old[j], fs) * ((int64_t)1 << fs) - old[j]) *
-                ((int64_t)1 << (30U - fs));
+                ((int64_t)1 << (22U - fs));
         }
         if (omega > 0) {
             int64_t p = cov_weighted((int64_t)g[j] * phi, omega, sat); /* Q46 */
-            r += p - fx_rshift_round(p, 30U) * ((int64_t)1 << 30);
+            r += p - fx_rshift_round(p, 22U) * ((int64_t)1 << 22);
         }
         resid[j] = r;
     }
@@ -223,8 +223,8 @@ static void add_data_terms(const cov_config_t *cfg, const cov_state_t *st, const
     for (j = 0; j < m; j++) {
         unsigned ue;
         int64_t um = norm_mul(cfg->gamma_dt2, cfg->basis[j].c, &ue); /* Q80 / 2^ue */
-        /* Q16 lambda_g: (80 - ue) + 16 -> Q16; Q46 resid: 110 - ue */
-        x[j] += fx_mul64_shift(um, st->lambda[j], 80U - ue, sat) +
+        /* Q24 lambda_g: (80 - ue) + 24 -> Q16; Q46 resid: 110 - ue */
+        x[j] += fx_mul64_shift(um, st->lambda[j], 88U - ue, sat) +
                 fx_mul64_shift(um, resid[j], 110U - ue, sat);
         for (k = j; k < m; k++) {
             unsigned ve;

@@ -249,7 +249,7 @@ static fx_t cov_learn_data(const cov_config_t *cfg, cov_state_t *st, cov_vec_t p
                 st->Lambda[cov_lam_index(m, j, k)] +=
                     cov_shr_round_pos(cov_weighted((int64_t)g[j] * g[k], omega, sat), 30U);
             }
-            st->lambda[j] += fx_rshift_round(cov_weighted((int64_t)g[j] * phi, omega, sat), 30U);
+            st->lambda[j] += fx_rshift_round(cov_weighted((int64_t)g[j] * phi, omega, sat), 22U);
         }
     }
     return omega;
@@ -323,7 +323,7 @@ static void learn_error(const cov_config_t *cfg, const cov_state_t *st, const fx
         if (cfg->law == COV_LAW_INSTANT) {
             continue;
         }
-        e[j] = st->lambda[j] * 256; /* Q16 -> Q24 */
+        e[j] = st->lambda[j]; /* Q24 */
         for (k = 0; k < m; k++) {
             unsigned idx = (j <= k) ? cov_lam_index(m, j, k) : cov_lam_index(m, k, j);
             /* Q30 * Q24 -> Q24; Lambda >= 0 (sums of g g >= 0) and b > 0

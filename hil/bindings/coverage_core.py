@@ -354,7 +354,7 @@ class CoverageRobot:
             for k in range(j, m):
                 lam_g[j, k] = lam_g[k, j] = self.state.Lambda[idx] / 2.0**30
                 idx += 1
-        lam_vec = np.array(self.state.lambda_[:m], dtype=np.float64) / FX_ONE
+        lam_vec = np.array(self.state.lambda_[:m], dtype=np.float64) / 2.0**24  # Q24
         Lam = c[:, None] * lam_g * c[None, :]
         return self.a_hat, Lam, c * lam_vec, int(self.state.steps)
 

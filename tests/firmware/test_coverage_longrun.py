@@ -118,7 +118,7 @@ def check_bounded(p: CoverageParams, robots: list[CoverageRobot], steps: int) ->
         assert r.saturations == 0
         st = r.state
         assert all(0 <= st.Lambda[k] <= lam_bound for k in range(LAMBDA_LEN))
-        assert all(0 <= st.lambda_[k] <= n_w * phi_max * FX_ONE for k in range(9))
+        assert all(0 <= st.lambda_[k] <= n_w * phi_max * 2**24 for k in range(9))  # Q24
         assert st.steps == steps
         assert np.all(r.a_hat >= p.a_min)
     return max(max(r.state.Lambda[k] for k in range(LAMBDA_LEN)) for r in robots) / lam_bound

@@ -54,7 +54,7 @@
  *      learned keeps reaching the others (Theorem 4.2, Fig. 4-7).
  *
  * Internally the basis is split as K_j = c_j g_j with g_j in [0, 1] (see
- * covctl/basis.h); Lambda and lambda are kept for g (Q2.30 and Q16.16 sums in
+ * covctl/basis.h); Lambda and lambda are kept for g (Q2.30 and Q24 sums in
  * int64), and a-hat is kept in the thesis's units (Q16.16).
  *
  * The continuous-time controller of Sec. 4.8 (mode = COV_MODE_CONTINUOUS):
@@ -360,7 +360,9 @@ typedef struct {
 typedef struct {
     fx_t a_hat[COV_MAX_BASIS];        /* Q16.16, thesis units */
     int64_t Lambda[COV_LAMBDA_LEN];   /* sum omega g g^T, Q30, packed upper */
-    int64_t lambda[COV_MAX_BASIS];    /* sum omega g phi, Q16 */
+    int64_t lambda[COV_MAX_BASIS];    /* sum omega g phi, Q24 (a stopped robot's
+                                         repeated sample must not accumulate
+                                         a Q16 rounding: firmware/docs) */
     uint32_t steps;                   /* steps taken (saturates) */
     uint32_t sat;                     /* saturation events, ever */
     cov_vec_t prev_pos;               /* position at the last step (COV_DATA_SPEED) */
