@@ -25,7 +25,7 @@ from hil.boards import swarmbot_frames as frames
 from hil.hil_run import HilResult, HilRun, HilSetupError
 from hil.hil_run import main as hil_main
 from hil.links.link_can import EmulatedCanBus, frame_bits
-from hil.problem.coverage_params import Law
+from hil.problem.coverage_params import DataWeight, Law
 from hil.scenarios import node_params
 from hil.scenarios import scenario as scen
 from tests.node.harness import build_node
@@ -854,6 +854,19 @@ def test_a_scenario_law_runs_on_the_nodes_and_is_shadow_checked(tmp_path: Path,
     assert s["reference_check"]["passed"] and s["reference_check"]["steps_compared"] == 16 * 8
     m = s["metrics"]
     assert m["param_error_final"] < m["param_error_initial"]
+
+
+def test_the_speed_data_weighting_runs_on_the_nodes_and_is_shadow_checked(
+        tmp_path: Path) -> None:
+    """controller.data_weight = speed reaches every node as COV_DATA_WEIGHT
+    = 3 and the shadow check re-runs every step with it (its own p_prev per
+    robot, from the positions the steps report)."""
+    sc = _scenario()
+    sc = replace(sc, params=replace(sc.params, data_weight=DataWeight.SPEED))
+    res = _run(sc, tmp_path / "speed", 8, udp=None)
+    s = res.summary
+    assert res.exit_code == 0 and s["node_params_match_scenario"] is True
+    assert s["reference_check"]["passed"] and s["reference_check"]["steps_compared"] == 16 * 8
 
 
 def test_least_squares_is_refused_by_the_swarmbot_hil(tmp_path: Path,
