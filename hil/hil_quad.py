@@ -59,6 +59,7 @@ from hil.lockstep.lockstep import (
     LinkedRobot,
     Lockstep,
     add_run_arguments,
+    overruns,
     print_crashes,
     print_instructions,
     run_options,
@@ -512,6 +513,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
                 "binary": str(self.sup.binary),
                 "target": self.target,
                 "instructions_per_step": self.instruction_block(self.period_ms),
+                "stack": self.stack_block(),
                 "params_set": self.params_set,
                 "events": self.events,
                 "crashes": [c.as_dict() for c in unscheduled],
@@ -533,7 +535,8 @@ class QuadHilRun(Lockstep[QuadRobot]):
         if h.size:
             cost_over_time(np.array(self.h_t), h, self.removals, self.out / "cost.png",
                            f"{self.sc.name}: coverage cost H (thesis Fig. 6-7)")
-        code = 0 if summary["reference_check"]["passed"] and not unscheduled else 1
+        code = 0 if summary["reference_check"]["passed"] and not unscheduled \
+            and not overruns(summary) else 1
         return HilResult(summary, self.out, code)
 
     def _series(self, poses: FArray) -> None:

@@ -76,6 +76,7 @@ from hil.lockstep.lockstep import (
     LinkedRobot,
     Lockstep,
     add_run_arguments,
+    overruns,
     print_crashes,
     print_instructions,
     run_options,
@@ -722,6 +723,7 @@ class HilRun(Lockstep[Robot]):
                 "binary": str(self.sup.binary),
                 "target": self.target,
                 "instructions_per_step": self.instruction_block(self.period_ms),
+                "stack": self.stack_block(),
                 "events": self.events,
                 "crashes": [c.as_dict() for c in unscheduled],
                 "stopped": [c.as_dict() for c in self.crashes if c.scheduled]
@@ -740,7 +742,8 @@ class HilRun(Lockstep[Robot]):
         if metrics.cost is not None:
             cost_figure((metrics.t + 1) * self.period_ms / 1000.0, metrics.cost, self.events,
                         self.out / "cost.png", f"{title}: coverage cost")
-        code = 0 if summary["reference_check"]["passed"] and not unscheduled else 1
+        code = 0 if summary["reference_check"]["passed"] and not unscheduled \
+            and not overruns(summary) else 1
         return HilResult(summary, self.out, code)
 
     def _sensory_block(self) -> dict[str, Any]:

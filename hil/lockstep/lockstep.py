@@ -38,6 +38,7 @@ import numpy as np
 from covwire import mav_fast, mavlink_dialect, signing
 from hil.links.link_can import EmulatedCanBus
 from hil.links.link_serial import PtyLink
+from hil.lockstep import qemu_node
 from hil.lockstep.qemu_node import CM3_IMAGES, TARGETS, step_count
 from hil.lockstep.supervisor import NodeReport, Supervisor
 from hil.scenarios import scenario as scen
@@ -56,9 +57,6 @@ LOCKSTEP_ECHOES = frozenset({"SYSTEM_TIME", "TIMESYNC"})
 UDP_FIRST = frozenset({"HEARTBEAT", "STATUSTEXT", "COMMAND_ACK"})
 #: a node's report of a control step (the tick it answers is a step's)
 STEP_MESSAGES = frozenset({"COVCTL_STEP", "COVCTL_CAM_STEP"})
-#: the clock the instruction counts are set against (CPI 1 assumed): the
-#: SwarmBot's 40 MHz ARM
-BOARD_HZ = 40_000_000
 
 
 class HilSetupError(RuntimeError):
@@ -424,7 +422,8 @@ class Lockstep(Generic[R]):
         says)."""
         if not self.sup.counts_instructions:
             return None
-        cycles = BOARD_HZ * period_ms / 1000.0
+        board_hz = self.board_hz
+        cycles = board_hz * period_ms / 1000.0
         per = []
         for rid in sorted(self.step_instructions):
             v = np.array(self.step_instructions[rid], dtype=np.int64)
@@ -440,13 +439,44 @@ class Lockstep(Generic[R]):
                       "its answer to the step's (the tick's CAN frames, pose and SYSTEM_TIME "
                       "read, the step, its telemetry and CAN frames sent)",
             "idle_wakeup_instructions": float(np.median(costs)) if costs else None,
-            "board_hz": BOARD_HZ, "cpi_assumed": 1, "period_ms": period_ms,
+            "board_hz": board_hz, "cpi_assumed": 1, "period_ms": period_ms,
             "per_step": "instructions.csv",
             "min": int(allv.min()) if allv.size else None,
             "median": float(np.median(allv)) if allv.size else None,
             "max": int(allv.max()) if allv.size else None,
             "period_share_median": float(np.median(allv)) / cycles if allv.size else None,
             "period_share_max": float(allv.max()) / cycles if allv.size else None,
+            "per_node": per,
+            # steps that would not finish within their period on the board: a failure
+            "overruns": [{"robot": r, "t_s": t / 1000.0, "instructions": n}
+                         for r, t, n, *_ in sorted(self.step_counts) if n > cycles],
+        }
+
+    @property
+    def board_hz(self) -> int:
+        """The clock of the nodes' board (qemu_node.BOARD_HZ, by program)."""
+        program = self.sup.binary.stem
+        if program not in qemu_node.BOARD_HZ:
+            raise ValueError(f"{self.sup.binary}: no board clock known for node program "
+                             f"{program!r} (known: {', '.join(sorted(qemu_node.BOARD_HZ))})")
+        return qemu_node.BOARD_HZ[program]
+
+    def stack_block(self) -> dict[str, Any] | None:
+        """The stack high-water mark of each node, measured by painting
+        (Supervisor._read_stack), against its stack region; None for a
+        target that does not paint."""
+        region = self.sup.stack_region_bytes
+        if region is None:
+            return None
+        used = self.sup.stack_used
+        per = [{"robot": r, "high_water_bytes": used[r], "margin_bytes": region - used[r]}
+               for r in sorted(used)]
+        return {
+            "method": "stack region painted at reset (hal_cm3.c), read back through QEMU's "
+                      "monitor when the node ends; the lowest changed word is the mark",
+            "region_bytes": region,
+            "high_water_bytes_max": max((p["high_water_bytes"] for p in per), default=None),
+            "margin_bytes_min": min((p["margin_bytes"] for p in per), default=None),
             "per_node": per,
         }
 
@@ -552,6 +582,20 @@ def print_instructions(summary: dict[str, Any]) -> None:
     print(f"  instructions / step   {ins['min']:,} / {ins['median']:,.0f} / {ins['max']:,} "
           f"(min / median / max); median {ins['period_share_median'] * 100:.2f} % of the "
           f"{ins['period_ms']} ms period at {ins['board_hz'] / 1e6:.0f} MHz, CPI 1 assumed")
+    for o in ins["overruns"][:5]:
+        print(f"  OVERRUN robot {o['robot']} at {o['t_s']:.2f} s: {o['instructions']:,} "
+              f"instructions > the {ins['period_ms']} ms period at {ins['board_hz'] / 1e6:.0f} MHz")
+    st = summary["nodes"].get("stack")
+    if st and st.get("high_water_bytes_max") is not None:
+        print(f"  stack (painted)       {st['high_water_bytes_max']:,} of {st['region_bytes']:,} B "
+              f"used at most; margin {st['margin_bytes_min']:,} B")
+
+
+def overruns(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """The control steps that would overrun their period on the board (a
+    failure of the run), from the summary's instruction counts."""
+    ins = summary["nodes"].get("instructions_per_step")
+    return list(ins["overruns"]) if ins else []
 
 
 def print_crashes(summary: dict[str, Any]) -> None:

@@ -35,6 +35,13 @@ counter.  So a reading is the pair (icount, SysTick interrupts so far: the
 HAL's ``ms_ticks``, read from guest memory at its address in the image's
 symbol table), and :func:`step_count` takes the idle turns out at their
 cost measured on the idle node (Supervisor.idle_costs).
+
+The stack's high-water mark is measured, not only bounded by the call
+graph: the HAL paints the stack region at reset (hal_cm3.c), and when a
+node ends the supervisor reads the region back (QMP ``pmemsave``); the
+lowest word that no longer holds the paint is the deepest the stack went
+(:func:`stack_high_water`).  The region's bounds and the paint come from
+the image's symbols (STACK_SYMBOLS).
 """
 
 from __future__ import annotations
@@ -63,6 +70,10 @@ CM3_IMAGES = {
     "swarmbot": REPO / "build" / "node" / "cortex-m3" / "swarmbot.elf",
     "quad": REPO / "build" / "node" / "cortex-m3" / "quad.elf",
 }
+#: the clock of each node program's board, which the instruction counts are
+#: set against (CPI 1 assumed): the SwarmBot's 40 MHz ARM, the quad-rotor's
+#: 60 MHz ARM module (thesis §5.3, §6.5)
+BOARD_HZ = {"swarmbot": 40_000_000, "quad": 60_000_000}
 # hal_cm3.c and mps2_an385.ld: the NVRAM region and the records in it
 NVRAM_ADDR = 0x20100000
 NVRAM_SIZE = 1024
@@ -76,6 +87,9 @@ _QEMU_TERMINATED = re.compile(r"terminating on signal (\d+)")
 QMP_TIMEOUT_S = 10.0
 #: the HAL's SysTick interrupt count (hal_cm3.c), a 32-bit word in RAM
 TICKS_SYMBOL = "ms_ticks"
+#: hal_cm3.c and mps2_an385.ld: the stack region [bottom, top) and the word
+#: its unused part holds (the symbol's address; the value is in the image)
+STACK_SYMBOLS = ("cm3_stack_bottom", "cm3_stack_top", "cm3_stack_paint")
 IDLE_CALIBRATION_S = 0.05  # wall time the idle node is watched for idle_cost
 
 
@@ -135,6 +149,19 @@ def elf_symbol(path: Path, name: str) -> int:
             if data[at:at + len(want) + 1] == want + b"\0":
                 return int(st_value)
     raise KeyError(f"{path}: no symbol {name}")
+
+
+def stack_high_water(region: bytes, paint: int) -> int:
+    """Bytes of a painted stack region (its bytes from the bottom up) that
+    have been used: from the lowest word that no longer holds ``paint`` to
+    the top (0: never touched below the paint; the whole region: the stack
+    reached its bottom and may have overflowed)."""
+    if len(region) % 4:
+        raise ValueError(f"stack region of {len(region)} bytes: not whole words")
+    for k, (w,) in enumerate(struct.iter_unpack("<I", region)):
+        if w != paint:
+            return len(region) - 4 * k
+    return 0
 
 
 def step_count(start: tuple[int, int], end: tuple[int, int], idle_cost: float) -> int:
@@ -237,19 +264,23 @@ class Qmp:
         ticks = self.read_word(ticks_addr)
         return self.icount(), ticks
 
-    def save_nvram(self, path: Path) -> bytes:
-        """Stops the guest and returns its NVRAM (pmemsave to ``path``,
-        created owner-only first: it holds the signing key)."""
-        self.execute("stop")
+    def read_memory(self, addr: int, size: int, path: Path) -> bytes:
+        """``size`` bytes of guest memory from ``addr`` (QMP pmemsave to
+        ``path``, created owner-only first: RAM can hold the signing key;
+        removed after)."""
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         os.close(fd)
         try:
-            self.execute("pmemsave", {"val": NVRAM_ADDR, "size": NVRAM_SIZE,
-                                      "filename": str(path)})
+            self.execute("pmemsave", {"val": addr, "size": size, "filename": str(path)})
             return path.read_bytes()
         finally:
             with contextlib.suppress(OSError):
                 path.unlink()
+
+    def save_nvram(self, path: Path) -> bytes:
+        """Stops the guest and returns its NVRAM (through ``path``)."""
+        self.execute("stop")
+        return self.read_memory(NVRAM_ADDR, NVRAM_SIZE, path)
 
     def close(self) -> None:
         with contextlib.suppress(OSError):

@@ -87,9 +87,16 @@ class Supervisor:
                               f"{self.env} cannot be given")
         (self.rundir / "nodes").mkdir(parents=True, exist_ok=True)
         self.ticks_addr: int | None = None  # cortex-m3: the HAL's SysTick count
+        # cortex-m3: the painted stack region's bottom, top and the paint's address
+        self.stack_symbols: tuple[int, int, int] | None = None
+        # per robot: the most stack any of its starts used (bytes), read at its end
+        self.stack_used: dict[int, int] = {}
         if self.target == "cortex-m3":
             with contextlib.suppress(KeyError, ValueError, OSError):
                 self.ticks_addr = qemu_node.elf_symbol(self.binary, qemu_node.TICKS_SYMBOL)
+            with contextlib.suppress(KeyError, ValueError, OSError):
+                b, t, p = (qemu_node.elf_symbol(self.binary, n) for n in qemu_node.STACK_SYMBOLS)
+                self.stack_symbols = (b, t, p)
 
     @property
     def counts_instructions(self) -> bool:
@@ -200,6 +207,29 @@ class Supervisor:
         return {r: c for r in robots if (n := self.nodes.get(r)) is not None
                 and (c := n.idle_cost) is not None}
 
+    @property
+    def stack_region_bytes(self) -> int | None:
+        """The image's stack region (bytes), for a target that paints it."""
+        return None if self.stack_symbols is None else \
+            self.stack_symbols[1] - self.stack_symbols[0]
+
+    def _read_stack(self, node: NodeProcess) -> None:
+        """cortex-m3: the node's painted stack read back before it ends
+        (qemu_node.stack_high_water); not for a node that is stopped
+        (SIGSTOP) or does not answer."""
+        if node.qmp is None or self.stack_symbols is None or node.proc.poll() is not None \
+                or qemu_node.stopped(node.proc.pid):
+            return
+        bottom, top, paint_at = self.stack_symbols
+        try:
+            paint = node.qmp.read_word(paint_at)
+            region = node.qmp.read_memory(
+                bottom, top - bottom, self.rundir / "nodes" / f"robot{node.robot}.stack.bin")
+        except _QMP_ERRORS:
+            return
+        used = qemu_node.stack_high_water(region, paint)
+        self.stack_used[node.robot] = max(used, self.stack_used.get(node.robot, 0))
+
     def _save_storage(self, node: NodeProcess) -> None:
         """cortex-m3: the NVRAM back to the storage file before the node is
         killed (a host node writes its file as it goes); not for a node that
@@ -256,6 +286,7 @@ class Supervisor:
         node = self.nodes.get(robot)
         if node is None:
             return None
+        self._read_stack(node)
         if sig == signal.SIGKILL:
             self._save_storage(node)
         with contextlib.suppress(ProcessLookupError):
@@ -279,6 +310,7 @@ class Supervisor:
         exit on their own; stragglers are killed)."""
         for _robot, node in list(self.nodes.items()):
             if node.qmp is not None:  # QEMU does not end with its radio link
+                self._read_stack(node)
                 node.qmp.close()
                 node.proc.kill()
             try:

@@ -42,7 +42,10 @@ from hil.lockstep.supervisor import Supervisor
 from hil.scenarios import scenario as scen
 from tests.firmware.build_helpers import REPO, describe, make, require_tool, run
 from tests.node import test_cm3_node as cm3_node_tests
+from tests.node import test_node_stack as node_stack
 from tests.node.harness import build_node
+
+PAINT_GAP = 64  # hal_cm3.c: bytes left unpainted below the reset handler's frame
 
 STEPS = 6  # sim16 as it is (16 robots, seed 1), 3 s simulated
 
@@ -127,6 +130,55 @@ def test_cortex_m3_instructions_per_step_in_the_summary(pair: dict[str, HilResul
         # the idle turns out (the cost is written to 0.1 instruction)
         assert abs(int(n) - (int(delta) - int(wakes) * float(cost))) <= int(wakes) * 0.05 + 1
     assert not (pair["host"].out / "instructions.csv").exists()
+
+
+def test_cortex_m3_stack_high_water_painted_and_within_the_call_graph(
+        pair: dict[str, HilResult], tmp_path: Path) -> None:
+    """The stack painted at reset and read back at each node's end: every
+    node's mark is more than the control step alone needs (a few hundred
+    bytes: it ran) and no more than the call graph's deepest path from main
+    plus its interrupt reserve and the unpainted gap above main's frame."""
+    assert pair["host"].summary["nodes"]["stack"] is None
+    st = pair["cortex-m3"].summary["nodes"]["stack"]
+    depth, path = node_stack.deepest_stack("swarmbot", tmp_path)
+    bound = depth + node_stack.RESERVE + PAINT_GAP
+    assert st["region_bytes"] == node_stack.STACK_REGION
+    assert [p["robot"] for p in st["per_node"]] == list(range(1, 17))
+    for p in st["per_node"]:
+        assert 256 < p["high_water_bytes"] <= bound, (p, depth, path)
+        assert p["margin_bytes"] == st["region_bytes"] - p["high_water_bytes"]
+    assert st["margin_bytes_min"] == min(p["margin_bytes"] for p in st["per_node"])
+    assert pair["cortex-m3"].summary["nodes"]["instructions_per_step"]["overruns"] == []
+
+
+def test_stack_high_water_of_a_painted_region() -> None:
+    paint = 0xA5A5A5A5
+    region = struct.pack("<I", paint) * 100
+    assert qemu_node.stack_high_water(region, paint) == 0
+    used = region[:4 * 37] + struct.pack("<I", 0) + region[4 * 38:]
+    assert qemu_node.stack_high_water(used, paint) == 400 - 4 * 37
+    assert qemu_node.stack_high_water(b"\0" * 400, paint) == 400  # to the bottom
+    with pytest.raises(ValueError, match="whole words"):
+        qemu_node.stack_high_water(region[:-1], paint)
+
+
+def test_a_step_longer_than_its_period_fails_the_run(
+        pair: dict[str, HilResult], monkeypatch: pytest.MonkeyPatch) -> None:
+    """A board 1,000 times slower: every counted step overruns its period,
+    each is listed, and the run fails."""
+    ins = pair["cortex-m3"].summary["nodes"]["instructions_per_step"]
+    slow = {**ins, "board_hz": ins["board_hz"] // 1000}
+    cycles = slow["board_hz"] * slow["period_ms"] / 1000.0
+    assert ins["min"] > cycles  # so every step overruns on the slow board
+    summary = {"nodes": {"instructions_per_step": {**slow, "overruns": [
+        {"robot": 1, "t_s": 0.5, "instructions": ins["min"]}]}}}
+    assert lockstep_mod.overruns(summary) == summary["nodes"]["instructions_per_step"]["overruns"]
+    monkeypatch.setitem(qemu_node.BOARD_HZ, "swarmbot", ins["board_hz"] // 1000)
+    sc = replace(scen.load_coverage("swarmbot-sim16"), n_robots=2)
+    res = _run("cortex-m3", pair["cortex-m3"].out.parent / "slow-board", 2, sc)
+    over = res.summary["nodes"]["instructions_per_step"]["overruns"]
+    assert res.exit_code == 1 and res.summary["reference_check"]["passed"]
+    assert len(over) == 2 * 2 and {o["robot"] for o in over} == {1, 2}
 
 
 def test_faults_on_cortex_m3_as_on_the_host(tmp_path: Path) -> None:
@@ -280,6 +332,10 @@ def test_quad3_on_cortex_m3_as_on_the_host(tmp_path: Path) -> None:
         [r["final_pose"] for r in cm3.summary["robots"]]
     ins = cm3.summary["nodes"]["instructions_per_step"]
     assert ins["period_ms"] == 1000 and ins["min"] > 10_000
+    assert ins["board_hz"] == 60_000_000 and ins["overruns"] == []  # the ARM module
+    st = cm3.summary["nodes"]["stack"]
+    assert [p["robot"] for p in st["per_node"]] == [1, 2, 3]
+    assert all(256 < p["high_water_bytes"] < st["region_bytes"] for p in st["per_node"])
     assert host.summary["nodes"]["instructions_per_step"] is None
 
 

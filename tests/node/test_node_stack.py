@@ -38,12 +38,13 @@ def make_var(name: str) -> list[str]:
     return shlex.split(proc.stdout.strip())
 
 
-@pytest.mark.parametrize("program", sorted(PROGRAMS))
-def test_worst_case_stack_fits(program: str, tmp_path: Path) -> None:
+def deepest_stack(program: str, tmp_path: Path) -> tuple[int, list[str]]:
+    """The deepest path of a node program's Cortex-M3 call graph from main:
+    its bytes (frames from -fstack-usage) and the functions on it."""
     gcc = require_tool("arm-none-eabi-gcc")
     proc = make("protocol")
     assert proc.returncode == 0, describe(proc)
-    flags_var, sources_var, margin = PROGRAMS[program]
+    flags_var, sources_var, _ = PROGRAMS[program]
     flags = make_var(flags_var)
     sources = make_var(sources_var)
     assert any(src.endswith("_main.c") for src in sources)
@@ -56,6 +57,13 @@ def test_worst_case_stack_fits(program: str, tmp_path: Path) -> None:
     roots = [k for k, v in nodes.items() if v.name == "main"]
     assert len(roots) == 1
     depth, path, _ = deepest_path(nodes, roots[0])
+    return depth, path
+
+
+@pytest.mark.parametrize("program", sorted(PROGRAMS))
+def test_worst_case_stack_fits(program: str, tmp_path: Path) -> None:
+    depth, path = deepest_stack(program, tmp_path)
+    margin = PROGRAMS[program][2]
     assert depth + RESERVE + margin <= STACK_REGION, (
         f"{program}: {depth} B deepest ({' -> '.join(path)}) + {RESERVE} B reserve "
         f"+ {margin} B margin > {STACK_REGION} B stack"

@@ -22,6 +22,14 @@
  * overrides the controller parameters.  The .nvram region is not cleared at
  * reset, so a loader (QEMU: -device loader,file=nv.bin,addr=0x20100000)
  * can provision it.
+ *
+ * Stack painting: at reset every word of the stack region below the reset
+ * handler's own frame is set to cm3_stack_paint before anything else runs;
+ * a word that no longer holds it has been used.  The harness reads the
+ * region back through QEMU's monitor when a node ends (the lowest changed
+ * word is the high-water mark), taking the pattern and the region's bounds
+ * from the image's symbols, so they are defined here and in the linker
+ * script only.
  */
 #include <stdint.h>
 #include <string.h>
@@ -75,13 +83,19 @@ typedef struct {
 
 /* From mps2_an385.ld (arrays of unknown size: only their addresses count). */
 extern uint32_t cm3_data_load[], cm3_data_start[], cm3_data_end[];
-extern uint32_t cm3_bss_start[], cm3_bss_end[], cm3_stack_top[];
+extern uint32_t cm3_bss_start[], cm3_bss_end[], cm3_stack_bottom[], cm3_stack_top[];
 int main(int argc, char **argv);
 void cm3_reset(void);
 void cm3_default(void);
 void cm3_systick(void);
 void cm3_uart0_rx(void);
 void cm3_uart1_rx(void);
+
+/* The stack's paint (see the header); read by the harness from the image. */
+__attribute__((used)) const uint32_t cm3_stack_paint = 0xA5A5A5A5UL;
+/* Bytes left unpainted below the reset handler's frame: that frame and the
+ * calls the handler makes before main (none) stay above this. */
+#define PAINT_GAP 64U
 
 static volatile uint32_t ms_ticks;
 static uint64_t clock_last; /* newest hal_clock_us value */
@@ -109,6 +123,17 @@ void cm3_reset(void)
     size_t n_data = ((uintptr_t)cm3_data_end - (uintptr_t)cm3_data_start) / sizeof(uint32_t);
     size_t n_bss = ((uintptr_t)cm3_bss_end - (uintptr_t)cm3_bss_start) / sizeof(uint32_t);
     size_t i;
+    {
+        /* the paint: volatile stores, so no library call does it below us */
+        volatile uint32_t *stack = cm3_stack_bottom;
+        uint32_t here = 0U;
+        uintptr_t lim = (uintptr_t)&here - PAINT_GAP;
+        size_t n_stack = (lim - (uintptr_t)cm3_stack_bottom) / sizeof(uint32_t);
+        for (i = 0; i < n_stack; i++) {
+            stack[i] = cm3_stack_paint;
+        }
+        (void)here;
+    }
     for (i = 0; i < n_data; i++) {
         cm3_data_start[i] = cm3_data_load[i];
     }

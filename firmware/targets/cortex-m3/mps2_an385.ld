@@ -24,6 +24,7 @@ SECTIONS
     .text :
     {
         KEEP(*(.vectors))
+        KEEP(*(.rodata.cm3_stack_paint)) /* read by the harness (hal_cm3.c) */
         *(.text*)
         *(.rodata*)
         . = ALIGN(4);
@@ -55,6 +56,7 @@ SECTIONS
     .stack (NOLOAD) :
     {
         . = ALIGN(8);
+        cm3_stack_bottom = .;
         . = . + STACK_SIZE;
         cm3_stack_top = .;
     } > RAM
