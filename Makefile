@@ -4,6 +4,8 @@
 #                  (SCENARIO=swarmbot-sim16, OUT=runs/SCENARIO, SEED and STEPS
 #                  default to the scenario's)
 #   make ch4       Sec. 4.8 (continuous time): ch4-consensus and ch4-basic, Figs. 4-5..4-7
+#   make halpha    a Chapter 3 scenario on the float reference (SCENARIO=halpha10-minvar, OUT, SEED, STEPS)
+#   make ch3       Sec. 3.5: every halpha10-* scenario, Fig. 3-6 in runs/ch3
 #   make test      everything CI runs (firmware build, analysis, pytest)
 #   make firmware  host libraries + Cortex-M3 and ARM7TDMI cross builds
 #   make bench     instruction counts, code/RAM sizes, stack depth, HIL, console and campaign speed
@@ -52,7 +54,7 @@ ARM7_OBJ := $(patsubst firmware/src/%.c,$(BUILD)/arm7tdmi/obj/%.o,$(CORE_SRC))
 STAMP_DEPS := $(BUILD)/.deps-stamp
 STAMP_VENV := $(VENV)/.stamp
 
-.PHONY: all firmware host arm deps venv test test-slow demo ch4 bench lint clean \
+.PHONY: all firmware host arm deps venv test test-slow demo ch4 halpha ch3 bench lint clean \
         check-float sanitizers analysis print-warn
 
 all: firmware
@@ -159,6 +161,16 @@ ch4: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m hil.demo --scenario ch4-consensus --out runs/ch4-consensus $(RUN_SEED_STEPS)
 	$(PY) -m hil.demo --scenario ch4-basic --out runs/ch4-basic $(RUN_SEED_STEPS)
 	$(PY) -m hil.analysis.ch4_figures runs/ch4-consensus runs/ch4-basic --out runs/ch4
+
+# Chapter 3 (Sec. 3.5): the H_alpha family on the float reference (the nodes
+# do not run it yet); one scenario, or all of them with Fig. 3-6.
+halpha: $(STAMP_VENV)
+	$(PY) -m hil.halpha_run --scenario $(if $(call HIL_GIVEN,SCENARIO),$(SCENARIO),halpha10-minvar) \
+		$(if $(call HIL_GIVEN,OUT),--out $(OUT)) $(RUN_SEED_STEPS)
+
+ch3: $(STAMP_VENV)
+	$(PY) -m hil.halpha_run --chapter --out $(if $(call HIL_GIVEN,OUT),$(OUT),runs/ch3) \
+		$(RUN_SEED_STEPS)
 
 # BENCH_HIL_ROBOTS: swarm sizes of the HIL real-time-factor table
 BENCH_HIL_ROBOTS ?= 16 32 64 128

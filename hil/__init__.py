@@ -21,8 +21,9 @@ it; tests/test_imports.py checks this on the source.
 
 The programs come last and may use everything: ``python -m hil.hil_run``
 (SwarmBot HIL), ``python -m hil.hil_quad`` (quad-rotor HIL),
-``python -m hil.demo`` (the firmware core beside the reference) and
-``python -m hil.campaign`` (a campaign on Dask).
+``python -m hil.demo`` (the firmware core beside the reference),
+``python -m hil.campaign`` (a campaign on Dask) and ``python -m
+hil.halpha_run`` (Chapter 3's controllers on the reference).
 """
 
 LOOP: tuple[str, ...] = (
@@ -39,4 +40,4 @@ LOOP: tuple[str, ...] = (
     "analysis",
     "campaigns",
 )
-PROGRAMS: tuple[str, ...] = ("hil_run", "hil_quad", "demo", "campaign")
+PROGRAMS: tuple[str, ...] = ("hil_run", "hil_quad", "demo", "campaign", "halpha_run")

@@ -2,11 +2,12 @@
 
 Contract (docs in README, "Run records"):
 
-    scenario, algorithm ("coverage" | "camera"), seed, steps, sim_time_s,
+    scenario, algorithm ("coverage" | "camera" | "halpha"), seed, steps, sim_time_s,
     environment: {polygons: [[[x, y], ...], ...]},
     sensory: {centers, sigma, a}      (true phi, when known)
     basis:   {centers, sigma}         (coverage)
     camera:  {a, b, theta, w}         (camera, SI units)
+    controller: {law, alpha, ...}     (halpha: Chapter 3's family)
     robots:  [{id, alive, final_pose, final_a_hat}]
     metrics: {...}   reference_check: {..., passed}   links: {...}
 """
@@ -52,13 +53,16 @@ def validate(summary: dict[str, Any]) -> None:
     for key in REQUIRED:
         if key not in summary:
             raise RecordError(f"summary.json: missing field '{key}'")
-    if summary["algorithm"] not in ("coverage", "camera"):
-        raise RecordError("summary.json: 'algorithm' must be 'coverage' or 'camera'")
+    if summary["algorithm"] not in ("coverage", "camera", "halpha"):
+        raise RecordError("summary.json: 'algorithm' must be 'coverage', 'camera' or 'halpha'")
     polys = summary["environment"].get("polygons")
     if not isinstance(polys, list) or not polys:
         raise RecordError("summary.json: 'environment.polygons' must be a non-empty list")
     if summary["algorithm"] == "coverage" and "basis" not in summary:
         raise RecordError("summary.json: coverage runs need 'basis'")
+    if summary["algorithm"] == "halpha" and not {"law", "alpha"} <= set(
+            summary.get("controller") or {}):
+        raise RecordError("summary.json: halpha runs need 'controller' with 'law' and 'alpha'")
     if summary["algorithm"] == "camera" and "camera" not in summary:
         raise RecordError("summary.json: camera runs need 'camera'")
     if summary["algorithm"] == "camera":

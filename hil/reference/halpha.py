@@ -69,12 +69,33 @@ def cost(P: npt.ArrayLike, q: FArray, phi: FArray, pitch: float, alpha: float) -
     return float((np.exp(log_g) * phi).sum() * pitch**2)
 
 
+def weights(P: npt.ArrayLike, q: FArray, phi: FArray, alpha: float) -> FArray:
+    """(f_i / g_alpha)^(alpha - 1) phi at every grid point for every robot
+    (n x K): the integrand of (3.4) without df_i/dp_i; with phi = 1, Fig.
+    3-3's approximation of the Voronoi cells' indicator functions."""
+    log_f = _log_f(np.asarray(P, dtype=np.float64), q)
+    return np.asarray(np.exp((alpha - 1.0) * (log_f - _log_g(log_f, alpha))) * phi[None, :])
+
+
+def mass_centroid(P: npt.ArrayLike, q: FArray, phi: FArray, pitch: float,
+                  alpha: float) -> tuple[FArray, FArray]:
+    """Each robot's mass m_i = int (f_i / g_alpha)^(alpha - 1) phi dq and
+    centroid c_i (that weight's mean of q; p_i where the weight underflows
+    to 0 at every point), so that (3.4) with (3.5) is
+    dH_alpha/dp_i = m_i (p_i - c_i): the weights' generalisation of the
+    Voronoi cell's mass and centroid (2.19)."""
+    p = np.asarray(P, dtype=np.float64)
+    w = weights(p, q, phi, alpha)
+    m = w.sum(axis=1) * pitch**2
+    c = p.copy()  # where a robot's weight underflows everywhere: its own position
+    np.divide((w @ q) * pitch**2, m[:, None], out=c, where=m[:, None] > 0)
+    return np.asarray(m), c
+
+
 def gradient(P: npt.ArrayLike, q: FArray, phi: FArray, pitch: float, alpha: float) -> FArray:
     """dH_alpha/dp_i (3.4) for every robot (n x 2)."""
-    p = np.asarray(P, dtype=np.float64)
-    log_f = _log_f(p, q)
-    w = np.exp((alpha - 1.0) * (log_f - _log_g(log_f, alpha))) * phi[None, :]  # n x K
-    return np.asarray((w.sum(axis=1)[:, None] * p - w @ q) * pitch**2)
+    m, c = mass_centroid(P, q, phi, pitch, alpha)
+    return np.asarray(m[:, None] * (np.asarray(P, dtype=np.float64) - c))
 
 
 def voronoi_cost(P: npt.ArrayLike, q: FArray, phi: FArray, pitch: float) -> float:
@@ -84,19 +105,27 @@ def voronoi_cost(P: npt.ArrayLike, q: FArray, phi: FArray, pitch: float) -> floa
     return float((0.5 * d2.min(axis=0) * phi).sum() * pitch**2)
 
 
-def voronoi_gradient(P: npt.ArrayLike, q: FArray, phi: FArray, pitch: float) -> FArray:
-    """dH_V/dp_i = M_i (p_i - C_i) over the grid points nearest to p_i (2.19)."""
+def voronoi_mass_centroid(P: npt.ArrayLike, q: FArray, phi: FArray,
+                          pitch: float) -> tuple[FArray, FArray]:
+    """M_i and C_i of each robot's Voronoi cell over the grid points nearest
+    to it (a robot with no point: mass 0, centroid its own position)."""
     p = np.asarray(P, dtype=np.float64)
     d2 = ((p[:, None, :] - q[None, :, :]) ** 2).sum(axis=2)
     owner = d2.argmin(axis=0)
-    out = np.zeros_like(p)
+    m = np.zeros(p.shape[0])
+    c = p.copy()
     for i in range(p.shape[0]):
         mine = owner == i
-        m = phi[mine].sum() * pitch**2
-        if m > 0:
-            c = (q[mine] * phi[mine, None]).sum(axis=0) * pitch**2 / m
-            out[i] = m * (p[i] - c)
-    return out
+        m[i] = phi[mine].sum() * pitch**2
+        if m[i] > 0:
+            c[i] = (q[mine] * phi[mine, None]).sum(axis=0) * pitch**2 / m[i]
+    return m, c
+
+
+def voronoi_gradient(P: npt.ArrayLike, q: FArray, phi: FArray, pitch: float) -> FArray:
+    """dH_V/dp_i = M_i (p_i - C_i) over the grid points nearest to p_i (2.19)."""
+    m, c = voronoi_mass_centroid(P, q, phi, pitch)
+    return np.asarray(m[:, None] * (np.asarray(P, dtype=np.float64) - c))
 
 
 def _pair_distances(P: FArray) -> tuple[FArray, FArray]:

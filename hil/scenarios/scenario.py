@@ -31,7 +31,13 @@ from hil.problem.coverage_params import (
 from hil.scenarios.scenario_reader import FAULT_ACTIONS as FAULT_ACTIONS
 from hil.scenarios.scenario_reader import SCENARIO_DIR as SCENARIO_DIR
 from hil.scenarios.scenario_reader import Fault as Fault
-from hil.scenarios.scenario_reader import Reader, ScenarioError, override_table, read_file
+from hil.scenarios.scenario_reader import (
+    Reader,
+    ScenarioError,
+    override_table,
+    read_file,
+    uniform_starts,
+)
 from hil.scenarios.scenario_reader import read_faults as read_faults
 from hil.sensors.sensor_light import Light as Light
 
@@ -109,16 +115,8 @@ class CoverageScenario:
         environment, at least ``start_margin`` from its boundary."""
         if self.start is not None:
             return self.start.copy()
-        rng = np.random.default_rng(self.seed if seed is None else seed)
-        env = Polygon(self.params.env)
-        inner = env.buffer(-self.start_margin)
-        x0, y0, x1, y1 = inner.bounds
-        pts: list[list[float]] = []
-        while len(pts) < self.n_robots:
-            q = rng.uniform([x0, y0], [x1, y1])
-            if inner.contains(Point(q)):
-                pts.append([float(q[0]), float(q[1])])
-        return np.array(pts)
+        return uniform_starts(self.params.env, self.n_robots, self.start_margin,
+                              self.seed if seed is None else seed)
 
 
 _TOP = {"name", "algorithm", "description", "thesis_section", "steps", "seed",
@@ -151,6 +149,10 @@ def load(name_or_path: str | Path) -> CoverageScenario | CameraScenario:
     ``algorithm = "camera"`` files (Algorithm 2) are read by
     hil/scenarios/scenario_camera.py."""
     path, data = read_file(name_or_path)
+    if data.get("algorithm") == "halpha":
+        raise ScenarioError(path, "algorithm", "'coverage' or 'camera' here; a 'halpha' "
+                            "(Chapter 3) scenario runs on the float reference with `make halpha "
+                            f"SCENARIO={path.stem}` (the nodes do not run the H_alpha family)")
     if data.get("algorithm") == "camera":
         from hil.scenarios import scenario_camera
 

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from shapely.geometry import Point, Polygon
 
 SCENARIO_DIR = Path(__file__).resolve().parent  # the TOML files beside this module
 FArray = npt.NDArray[np.float64]
@@ -124,6 +125,20 @@ class Reader:
 
     def points(self, v: Any, name: str, min_len: int = 1) -> FArray:
         return self.array(v, name, 2, min_len)
+
+
+def uniform_starts(env: npt.ArrayLike, n: int, margin: float, seed: int) -> FArray:
+    """``n`` seeded uniform draws inside the polygon ``env``, at least
+    ``margin`` from its boundary (rejection sampling in its bounding box)."""
+    rng = np.random.default_rng(seed)
+    inner = Polygon(np.asarray(env, dtype=np.float64)).buffer(-margin)
+    x0, y0, x1, y1 = inner.bounds
+    pts: list[list[float]] = []
+    while len(pts) < n:
+        q = rng.uniform([x0, y0], [x1, y1])
+        if inner.contains(Point(q)):
+            pts.append([float(q[0]), float(q[1])])
+    return np.array(pts)
 
 
 def override_table(config: Any, items: Sequence[str], source: str) -> dict[str, Any]:

@@ -29,14 +29,15 @@ def _algorithm(path_stem: str) -> str:
 SCENARIOS = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 COVERAGE = [s for s in SCENARIOS if _algorithm(s) == "coverage"]
 CAMERA = [s for s in SCENARIOS if _algorithm(s) == "camera"]
+HALPHA = [s for s in SCENARIOS if _algorithm(s) == "halpha"]  # Chapter 3: no node parameters
 # the SwarmBot node runs the discrete Algorithm 1: the continuous-time Sec. 4.8
 # scenarios (controller.mode = "continuous") run on the core only (make demo)
 SWARMBOT = [s for s in COVERAGE if scen.load_coverage(s).params.mode == Mode.DISCRETE]
 
 
 def test_every_scenario_is_of_one_algorithm() -> None:
-    assert COVERAGE and CAMERA
-    assert sorted(COVERAGE + CAMERA) == SCENARIOS
+    assert COVERAGE and CAMERA and HALPHA
+    assert sorted(COVERAGE + CAMERA + HALPHA) == SCENARIOS
 
 
 def _check(spec: params.ParamSpec, sent: list[tuple[str, float]]) -> None:
