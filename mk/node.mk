@@ -29,7 +29,7 @@ NODE_DEFS := -DCOV_GRID_MAX=128 -DCOV_MAX_BASIS=9 -DCOV_MAX_NEIGHBOURS=16 -DCOV_
 GEN ?= $(BUILD)/gen
 NODE_GEN_HDR := $(GEN)/mavlink/c/covctl/mavlink.h $(GEN)/can/swarmbot_ir.h $(GEN)/can/swarmbot_light.h $(GEN)/can/swarmbot_motor.h \
     $(GEN)/params/swarmbot_params.h
-NODE_INC := -Ifirmware/include -Ifirmware/node -isystem $(GEN)/mavlink/c -isystem $(GEN)/can \
+NODE_INC := -Ifirmware/include -Ifirmware/node -Ifirmware/targets/mcu -isystem $(GEN)/mavlink/c -isystem $(GEN)/can \
     -isystem $(GEN)/params
 # Every node program: the runtime (node_runtime.c: link, parameters,
 # commands, time) and its one event loop (node_main.c) around the program's
@@ -56,7 +56,9 @@ NODE_CM3_CFLAGS := $(WARN) $(NODE_INC) $(NODE_DEFS) -Os -ffunction-sections -fda
     -mfloat-abi=soft $(CM3_FLAGS) -fstack-usage
 NODE_CM3_LDFLAGS := -nostartfiles --specs=nano.specs --specs=nosys.specs -Wl,--gc-sections \
     -T firmware/targets/cortex-m3/mps2_an385.ld -Wl,-Map,$(BUILD)/node/cortex-m3/swarmbot.map
-CM3_HAL_SRC := $(wildcard firmware/targets/cortex-m3/*.c)
+# the bare-metal HAL the targets share, and each target's port of it
+MCU_HAL_SRC := $(wildcard firmware/targets/mcu/*.c)
+CM3_HAL_SRC := $(MCU_HAL_SRC) $(wildcard firmware/targets/cortex-m3/*.c)
 
 .PHONY: node node-host node-san node-cm3 node-sizes
 

@@ -472,7 +472,7 @@ class Lockstep(Generic[R]):
         per = [{"robot": r, "high_water_bytes": used[r], "margin_bytes": region - used[r]}
                for r in sorted(used)]
         return {
-            "method": "stack region painted at reset (hal_cm3.c), read back through QEMU's "
+            "method": "stack region painted at reset (hal_mcu.c), read back through QEMU's "
                       "monitor when the node ends; the lowest changed word is the mark",
             "region_bytes": region,
             "high_water_bytes_max": max((p["high_water_bytes"] for p in per), default=None),

@@ -37,7 +37,7 @@ symbol table), and :func:`step_count` takes the idle turns out at their
 cost measured on the idle node (Supervisor.idle_costs).
 
 The stack's high-water mark is measured, not only bounded by the call
-graph: the HAL paints the stack region at reset (hal_cm3.c), and when a
+graph: the HAL paints the stack region at reset (hal_mcu.c), and when a
 node ends the supervisor reads the region back (QMP ``pmemsave``); the
 lowest word that no longer holds the paint is the deepest the stack went
 (:func:`stack_high_water`).  The region's bounds and the paint come from
@@ -87,9 +87,9 @@ _QEMU_TERMINATED = re.compile(r"terminating on signal (\d+)")
 QMP_TIMEOUT_S = 10.0
 #: the HAL's SysTick interrupt count (hal_cm3.c), a 32-bit word in RAM
 TICKS_SYMBOL = "ms_ticks"
-#: hal_cm3.c and mps2_an385.ld: the stack region [bottom, top) and the word
+#: hal_mcu.c and the linker script: the stack region [bottom, top) and the word
 #: its unused part holds (the symbol's address; the value is in the image)
-STACK_SYMBOLS = ("cm3_stack_bottom", "cm3_stack_top", "cm3_stack_paint")
+STACK_SYMBOLS = ("hal_stack_bottom", "hal_stack_top", "hal_stack_paint")
 IDLE_CALIBRATION_S = 0.05  # wall time the idle node is watched for idle_cost
 
 

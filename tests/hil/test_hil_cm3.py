@@ -45,7 +45,7 @@ from tests.node import test_cm3_node as cm3_node_tests
 from tests.node import test_node_stack as node_stack
 from tests.node.harness import build_node
 
-PAINT_GAP = 64  # hal_cm3.c: bytes left unpainted below the reset handler's frame
+PAINT_GAP = 64  # hal_mcu.c: bytes left unpainted below mcu_paint_stack's frame
 
 STEPS = 6  # sim16 as it is (16 robots, seed 1), 3 s simulated
 

@@ -49,7 +49,7 @@ def deepest_stack(program: str, tmp_path: Path) -> tuple[int, list[str]]:
     sources = make_var(sources_var)
     assert any(src.endswith("_main.c") for src in sources)
     assert "-fstack-usage" in flags
-    for src in [*sources, "firmware/targets/cortex-m3/hal_cm3.c"]:
+    for src in [*sources, *make_var("CM3_HAL_SRC")]:
         obj = tmp_path / (Path(src).stem + ".o")
         p = run([gcc, *flags, "-fcallgraph-info=su", "-c", str(REPO / src), "-o", str(obj)])
         assert p.returncode == 0, describe(p)

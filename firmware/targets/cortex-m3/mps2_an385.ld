@@ -24,7 +24,7 @@ SECTIONS
     .text :
     {
         KEEP(*(.vectors))
-        KEEP(*(.rodata.cm3_stack_paint)) /* read by the harness (hal_cm3.c) */
+        KEEP(*(.rodata.hal_stack_paint)) /* read by the harness (hal_mcu.c) */
         *(.text*)
         *(.rodata*)
         . = ALIGN(4);
@@ -56,9 +56,9 @@ SECTIONS
     .stack (NOLOAD) :
     {
         . = ALIGN(8);
-        cm3_stack_bottom = .;
+        hal_stack_bottom = .;
         . = . + STACK_SIZE;
-        cm3_stack_top = .;
+        hal_stack_top = .;
     } > RAM
 
     .nvram (COPY) :
