@@ -1,20 +1,23 @@
 # The hardware-in-the-loop run (included by the Makefile):
 #
 #   make hil [SCENARIO=swarmbot-sim16|file.toml] [OUT=dir] [SEED=n] [STEPS=n]
-#            [INJECT="radio_loss=0.05 can_loss=0.01"] [PACE=x] [TARGET=host|cortex-m3]
+#            [INJECT="radio_loss=0.05 can_loss=0.01"] [PACE=x] [TARGET=host|cortex-m3|arm7tdmi]
 #
 # runs the scenario's SwarmBot swarm as node processes (the host build of
 # the node, build/node/host/swarmbot; TARGET=cortex-m3: each node its
 # Cortex-M3 image, build/node/cortex-m3/swarmbot.elf, under qemu-system-arm
-# -M mps2-an385 -icount shift=0, hil/lockstep/qemu_node.py) in lockstep with the emulated world
+# -M mps2-an385 -icount shift=0, hil/lockstep/qemu_node.py; TARGET=arm7tdmi:
+# the ARMv4T image build/node/arm7tdmi/swarmbot.elf under -M versatilepb, the
+# SwarmBot only) in lockstep with the emulated world
 # (hil/hil_run.py): radio over ptys, each robot's CAN bus through the
 # emulator, telemetry also on udpout 127.0.0.1:14550, every control step
 # shadow-checked.  The run directory defaults to runs/hil-SCENARIO.
 # STEPS counts control steps (the scenario's node period each: 0.5 s for
 # swarmbot-sim16 and -light16, 0.1 s for sim20-*).  INJECT overrides [hil]
 # fields of the scenario (fault injection); PACE holds the run to at most
-# PACE x real time.  With TARGET=cortex-m3 summary.json also has each
-# node's instructions per control step (nodes.instructions_per_step).
+# PACE x real time.  With a board target summary.json also has each
+# node's instructions per control step (nodes.instructions_per_step) and its
+# stack's high-water mark (nodes.stack).
 
 SCENARIO ?= swarmbot-sim16
 HIL_TOML = $(if $(filter %.toml,$(SCENARIO)),$(SCENARIO),hil/scenarios/$(SCENARIO).toml)
@@ -28,11 +31,12 @@ HIL_COMMON = --scenario $(SCENARIO) --out $(HIL_OUT) $(RUN_SEED_STEPS)
 HIL_INJECT = $(foreach i,$(INJECT),--inject $(i))
 HIL_FLAGS = $(HIL_INJECT) $(if $(PACE),--pace $(PACE))
 TARGET ?= host
-HIL_TARGETS := host cortex-m3
+HIL_TARGETS := host cortex-m3 arm7tdmi
 # host: the command line as before (no --target)
 HIL_TARGET = $(if $(filter-out host,$(TARGET)), --target $(TARGET))
 HIL_NODES_host := $(BUILD)/node/host/swarmbot $(BUILD)/node/host/quad
 HIL_NODES_cortex-m3 := $(BUILD)/node/cortex-m3/swarmbot.elf $(BUILD)/node/cortex-m3/quad.elf
+HIL_NODES_arm7tdmi := $(BUILD)/node/arm7tdmi/swarmbot.elf
 
 .PHONY: hil
 

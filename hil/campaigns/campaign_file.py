@@ -10,7 +10,7 @@ cores)::
     scenarios = ["sim20-consensus", "sim20-basic"]
     seeds = {first = 1, count = 20}     # or a list: [1, 2, 3]
     steps = 1000                        # optional: the scenario's otherwise
-    target = "host"                     # or "cortex-m3": the nodes' images under QEMU
+    target = "host"                     # or "cortex-m3", "arm7tdmi": the nodes' images under QEMU
     timeout_s = 1800                    # per task (a variant may set its own)
     reference = false                   # demo only: skip the independent reference
                                         # swarm (every step is still shadow-checked)

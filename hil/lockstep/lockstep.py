@@ -39,7 +39,7 @@ from covwire import mav_fast, mavlink_dialect, signing
 from hil.links.link_can import EmulatedCanBus
 from hil.links.link_serial import PtyLink
 from hil.lockstep import qemu_node
-from hil.lockstep.qemu_node import CM3_IMAGES, TARGETS, step_count
+from hil.lockstep.qemu_node import BOARDS, TARGETS, TargetError, board_image, step_count
 from hil.lockstep.supervisor import NodeReport, Supervisor
 from hil.scenarios import scenario as scen
 from hil.scenarios.scenario_reader import signal_problem
@@ -557,7 +557,10 @@ def run_options(args: argparse.Namespace, name: str, n_robots: int, seed: int,
     binary = args.binary
     if binary is None:
         host = getattr(args, "host_binary", None)
-        binary = host if target == "host" else CM3_IMAGES[node_program(host)]
+        try:
+            binary = host if target == "host" else board_image(target, node_program(host))
+        except TargetError as e:
+            raise ValueError(f"{name} on target {target}: {e}") from None
     return RunOptions(seed=seed if args.seed is None else args.seed, steps=steps,
                       udp=parse_endpoints(args.udp), gcs_key=gcs_key,
                       out=args.out or Path("runs") / f"hil-{name}", target=target,
@@ -567,9 +570,10 @@ def run_options(args: argparse.Namespace, name: str, n_robots: int, seed: int,
 def node_program(host_binary: Path | None) -> str:
     """The node program a host binary is (its name: swarmbot, quad)."""
     name = host_binary.name if host_binary is not None else ""
-    if name not in CM3_IMAGES:
-        raise ValueError(f"no Cortex-M3 image of the node program {name!r} (known: "
-                         f"{', '.join(sorted(CM3_IMAGES))})")
+    known = sorted({p for b in BOARDS.values() for p in b.images})
+    if name not in known:
+        raise ValueError(f"no board image of the node program {name!r} (known: "
+                         f"{', '.join(known)})")
     return name
 
 

@@ -55,6 +55,7 @@ import shutil
 import socket
 import struct
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -62,20 +63,37 @@ from pymavlink.generator.mavcrc import x25crc
 
 REPO = Path(__file__).resolve().parents[2]
 QEMU = "qemu-system-arm"
-MACHINE = "mps2-an385"
 ICOUNT = "shift=0"
-TARGETS = ("host", "cortex-m3")
-#: the Cortex-M3 image of each node program (mk/node.mk, mk/quad.mk)
-CM3_IMAGES = {
-    "swarmbot": REPO / "build" / "node" / "cortex-m3" / "swarmbot.elf",
-    "quad": REPO / "build" / "node" / "cortex-m3" / "quad.elf",
+
+
+@dataclass(frozen=True)
+class Board:
+    """A target board under QEMU: its machine options and the image of each
+    node program built for it."""
+    machine: tuple[str, ...]
+    images: dict[str, Path]
+
+
+_NODE_BUILD = REPO / "build" / "node"
+#: the board targets (mk/node.mk, mk/quad.mk): the firmware's HAL ports
+#: firmware/targets/cortex-m3 and firmware/targets/arm7tdmi
+BOARDS = {
+    "cortex-m3": Board(("-M", "mps2-an385"), {
+        "swarmbot": _NODE_BUILD / "cortex-m3" / "swarmbot.elf",
+        "quad": _NODE_BUILD / "cortex-m3" / "quad.elf"}),
+    # ARMv4T images run on an ARMv5TE core (hal_vpb.c says why not ti925t)
+    "arm7tdmi": Board(("-M", "versatilepb", "-cpu", "arm926", "-audiodev", "none,id=none",
+                         "-global", "pl041.audiodev=none"), {
+        "swarmbot": _NODE_BUILD / "arm7tdmi" / "swarmbot.elf"}),
 }
+TARGETS = ("host", *BOARDS)
+CM3_IMAGES = BOARDS["cortex-m3"].images
 #: the clock of each node program's board, which the instruction counts are
 #: set against (CPI 1 assumed): the SwarmBot's 40 MHz ARM, the quad-rotor's
 #: 60 MHz ARM module (thesis §5.3, §6.5)
 BOARD_HZ = {"swarmbot": 40_000_000, "quad": 60_000_000}
-# hal_cm3.c and mps2_an385.ld: the NVRAM region and the records in it
-NVRAM_ADDR = 0x20100000
+# hal_mcu.c: the NVRAM region (its address the image's symbol) and the records in it
+NVRAM_SYMBOL = "nvram"
 NVRAM_SIZE = 1024
 KEY_OFF = 0x300
 KEY_MAGIC = 0x2159454B  # "KEY!"
@@ -85,7 +103,7 @@ BOOT_MAGIC = 0x544F4F42  # "BOOT"
 #: host node is killed by them
 _QEMU_TERMINATED = re.compile(r"terminating on signal (\d+)")
 QMP_TIMEOUT_S = 10.0
-#: the HAL's SysTick interrupt count (hal_cm3.c), a 32-bit word in RAM
+#: the HAL's tick interrupt count (hal_cm3.c, hal_vpb.c), a 32-bit word in RAM
 TICKS_SYMBOL = "ms_ticks"
 #: hal_mcu.c and the linker script: the stack region [bottom, top) and the word
 #: its unused part holds (the symbol's address; the value is in the image)
@@ -175,16 +193,31 @@ def check_target(target: str, image: Path) -> None:
     """Raises TargetError when ``target`` cannot run ``image`` here."""
     if target not in TARGETS:
         raise TargetError(f"no target {target!r} (expected one of {', '.join(TARGETS)})")
-    if target == "cortex-m3" and shutil.which(QEMU) is None:
+    if target in BOARDS and shutil.which(QEMU) is None:
         raise TargetError(f"{QEMU} not found, which runs the {image.name} image "
                           "(apt-get install qemu-system-arm)")
 
 
-def qemu_command(image: Path, nvram: Path, radio_fd: int, can_fd: int, qmp_fd: int) -> list[str]:
+def board_image(target: str, program: str) -> Path:
+    """The image of node program ``program`` for board ``target``."""
+    if target not in BOARDS:
+        raise TargetError(f"no board target {target!r} (expected one of {', '.join(BOARDS)})")
+    images = BOARDS[target].images
+    if program not in images:
+        raise TargetError(f"the {target} target has no image of the {program!r} node program "
+                          f"(it has: {', '.join(sorted(images))})")
+    return images[program]
+
+
+def qemu_command(target: str, image: Path, nvram: Path, radio_fd: int, can_fd: int,
+                 qmp_fd: int) -> list[str]:
+    """QEMU running ``image`` on ``target``'s board: the NVRAM file loaded at
+    the image's storage region, the radio pty and the CAN stream as its first
+    two UARTs, QMP on a socket."""
     return [
-        QEMU, "-M", MACHINE, "-nographic", "-monitor", "none", "-icount", ICOUNT,
+        QEMU, *BOARDS[target].machine, "-nographic", "-monitor", "none", "-icount", ICOUNT,
         "-kernel", str(image),
-        "-device", f"loader,file={nvram},addr={NVRAM_ADDR:#x},force-raw=on",
+        "-device", f"loader,file={nvram},addr={elf_symbol(image, NVRAM_SYMBOL):#x},force-raw=on",
         "-chardev", f"serial,id=radio,path=/dev/fd/{radio_fd}", "-serial", "chardev:radio",
         "-chardev", f"socket,id=can,fd={can_fd}", "-serial", "chardev:can",
         "-chardev", f"socket,id=qmp,fd={qmp_fd}", "-mon", "chardev=qmp,mode=control",
@@ -277,10 +310,10 @@ class Qmp:
             with contextlib.suppress(OSError):
                 path.unlink()
 
-    def save_nvram(self, path: Path) -> bytes:
-        """Stops the guest and returns its NVRAM (through ``path``)."""
+    def save_nvram(self, addr: int, path: Path) -> bytes:
+        """Stops the guest and returns its NVRAM, at ``addr`` (through ``path``)."""
         self.execute("stop")
-        return self.read_memory(NVRAM_ADDR, NVRAM_SIZE, path)
+        return self.read_memory(addr, NVRAM_SIZE, path)
 
     def close(self) -> None:
         with contextlib.suppress(OSError):

@@ -73,7 +73,7 @@ class Supervisor:
     reports: list[NodeReport] = field(default_factory=list)
     starts: dict[int, int] = field(default_factory=dict)
     env: dict[str, str] = field(default_factory=dict)  # added to the nodes' environment
-    target: str = "host"  # what runs a node: "host" (the binary) or "cortex-m3" (QEMU)
+    target: str = "host"  # what runs a node: "host" (the binary) or a board under QEMU
 
     def __post_init__(self) -> None:
         qemu_node.check_target(self.target, self.binary)
@@ -91,7 +91,9 @@ class Supervisor:
         self.stack_symbols: tuple[int, int, int] | None = None
         # per robot: the most stack any of its starts used (bytes), read at its end
         self.stack_used: dict[int, int] = {}
-        if self.target == "cortex-m3":
+        self.nvram_addr: int | None = None  # a board's storage region
+        if self.target in qemu_node.BOARDS:
+            self.nvram_addr = qemu_node.elf_symbol(self.binary, qemu_node.NVRAM_SYMBOL)
             with contextlib.suppress(KeyError, ValueError, OSError):
                 self.ticks_addr = qemu_node.elf_symbol(self.binary, qemu_node.TICKS_SYMBOL)
             with contextlib.suppress(KeyError, ValueError, OSError):
@@ -102,7 +104,7 @@ class Supervisor:
     def counts_instructions(self) -> bool:
         """Whether :meth:`counter` reads the nodes' instruction counters (a
         cortex-m3 image with its symbol table)."""
-        return self.target == "cortex-m3" and self.ticks_addr is not None
+        return self.target in qemu_node.BOARDS and self.ticks_addr is not None
 
     def start(self, robot: int, radio_fd: int, can_fd: int,
               key_file: Path | None = None, lockstep: bool = True, armed: bool = True,
@@ -115,7 +117,7 @@ class Supervisor:
         self.starts[robot] = n
         log = self.rundir / "nodes" / f"robot{robot}.stderr"
         storage = storage or self.rundir / "nodes" / f"robot{robot}.nv"
-        if self.target == "cortex-m3":
+        if self.target in qemu_node.BOARDS:
             return self._start_qemu(robot, n, log, radio_fd, can_fd, key_file, lockstep, armed,
                                     storage)
         args = [str(self.binary), "--id", str(robot), "--radio", f"fd:{radio_fd}",
@@ -152,7 +154,8 @@ class Supervisor:
             fh.write(qemu_node.nvram_image(stored, robot, lockstep=lockstep, armed=armed,
                                            insecure=False, key=key))
         mine, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-        args = qemu_node.qemu_command(self.binary, boot, radio_fd, can_fd, theirs.fileno())
+        args = qemu_node.qemu_command(self.target, self.binary, boot, radio_fd, can_fd,
+                                      theirs.fileno())
         try:
             with log.open("ab") as fh:
                 fh.write(f"--- start {n}: {' '.join(args)}\n".encode())
@@ -234,11 +237,12 @@ class Supervisor:
         """cortex-m3: the NVRAM back to the storage file before the node is
         killed (a host node writes its file as it goes); not for a node that
         is stopped (SIGSTOP) or does not answer."""
-        if node.qmp is None or node.storage is None or node.proc.poll() is not None \
-                or qemu_node.stopped(node.proc.pid):
+        if node.qmp is None or node.storage is None or self.nvram_addr is None \
+                or node.proc.poll() is not None or qemu_node.stopped(node.proc.pid):
             return
         try:
-            nv = node.qmp.save_nvram(self.rundir / "nodes" / f"robot{node.robot}.save.nv")
+            nv = node.qmp.save_nvram(self.nvram_addr,
+                                     self.rundir / "nodes" / f"robot{node.robot}.save.nv")
         except _QMP_ERRORS:
             return
         fd = os.open(node.storage, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)

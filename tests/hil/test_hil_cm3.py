@@ -246,9 +246,10 @@ def test_make_hil_passes_the_target() -> None:
 
     assert not any("--target" in x for x in commands())
     assert all("--target cortex-m3" in x for x in commands("TARGET=cortex-m3"))
-    proc = run(["make", "-C", str(REPO), "hil", "TARGET=arm7tdmi"])
+    assert all("--target arm7tdmi" in x for x in commands("TARGET=arm7tdmi"))
+    proc = run(["make", "-C", str(REPO), "hil", "TARGET=avr"])
     assert proc.returncode == 2
-    assert "TARGET=arm7tdmi: expected one of host cortex-m3" in proc.stderr
+    assert "TARGET=avr: expected one of host cortex-m3 arm7tdmi" in proc.stderr
 
 
 def test_what_the_target_cannot_run_is_an_error(tmp_path: Path,
@@ -274,8 +275,8 @@ def test_what_the_target_cannot_run_is_an_error(tmp_path: Path,
     with pytest.raises(TargetError, match="no command-line options"):
         Supervisor(tmp_path / "c", binary=CM3_IMAGES["swarmbot"], target="cortex-m3",
                    extra_args={1: ["--insecure"]})
-    with pytest.raises(TargetError, match="no target 'arm7tdmi'"):
-        Supervisor(tmp_path / "d", binary=CM3_IMAGES["swarmbot"], target="arm7tdmi")
+    with pytest.raises(TargetError, match="no target 'avr'"):
+        Supervisor(tmp_path / "d", binary=CM3_IMAGES["swarmbot"], target="avr")
 
 
 def test_nvram_image_carries_boot_record_key_and_storage() -> None:
