@@ -3,6 +3,7 @@
 #include "covctl/abi.h"
 
 #include "covctl/coverage.h"
+#include "covctl/halpha.h"
 
 uint32_t covctl_struct_size(uint32_t which)
 {
@@ -17,6 +18,12 @@ uint32_t covctl_struct_size(uint32_t which)
         return (uint32_t)sizeof(cov_work_t);
     case COVCTL_ABI_OUTPUT:
         return (uint32_t)sizeof(cov_output_t);
+    case COVCTL_ABI_HALPHA_CONFIG:
+        return (uint32_t)sizeof(halpha_config_t);
+    case COVCTL_ABI_HALPHA_WORK:
+        return (uint32_t)sizeof(halpha_work_t);
+    case COVCTL_ABI_HALPHA_OUTPUT:
+        return (uint32_t)sizeof(halpha_output_t);
     default:
         return 0U;
     }

@@ -16,7 +16,10 @@ enum {
     COVCTL_ABI_STATE = 2,
     COVCTL_ABI_NEIGHBOUR = 3,
     COVCTL_ABI_WORK = 4,
-    COVCTL_ABI_OUTPUT = 5
+    COVCTL_ABI_OUTPUT = 5,
+    COVCTL_ABI_HALPHA_CONFIG = 6, /* covctl/halpha.h */
+    COVCTL_ABI_HALPHA_WORK = 7,
+    COVCTL_ABI_HALPHA_OUTPUT = 8
 };
 
 /* sizeof the struct named by `which`, or 0 for an unknown one. */
