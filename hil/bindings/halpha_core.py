@@ -17,8 +17,8 @@ from functools import lru_cache
 import numpy as np
 import numpy.typing as npt
 
-from hil.bindings.coverage_core import Config as CovConfig
 from hil.bindings.coverage_core import GRID_MAX, Vec, make_config
+from hil.bindings.coverage_core import Config as CovConfig
 from hil.bindings.coverage_core import load_library as load_coverage_library
 from hil.bindings.firmware_lib import check_abi
 from hil.problem.coverage_params import MAX_BASIS, MAX_NEIGHBOURS, CoverageParams
