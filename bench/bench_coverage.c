@@ -60,6 +60,9 @@
  * set-up part is shared with the Cortex-M3 image (bench/arm/main.c includes
  * this file with BENCH_NO_MAIN defined).
  */
+#ifndef BENCH_COVERAGE_C
+#define BENCH_COVERAGE_C /* included by bench/arm/main.c and bench/bench_halpha.c */
+
 #include <stdint.h>
 
 #include "covctl/coverage.h"
@@ -607,3 +610,5 @@ int main(int argc, char **argv)
     return 0;
 }
 #endif /* BENCH_NO_MAIN */
+
+#endif /* BENCH_COVERAGE_C */

@@ -190,7 +190,7 @@ def ensure_libraries() -> None:
     )
 
 
-def build_host_bench(out: Path = HOST_BIN) -> None:
+def build_host_bench(out: Path = HOST_BIN, src: Path = BENCH_SRC) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     # -z now: no lazy PLT binding (dynamic-linker work) inside the first step
     run(
@@ -201,7 +201,7 @@ def build_host_bench(out: Path = HOST_BIN) -> None:
             "-O2",
             "-g",
             "-mgeneral-regs-only",
-            BENCH_SRC,
+            src,
             BUILD / "host" / "libcovctl.a",
             "-Wl,-z,now",
             "-o",
@@ -210,9 +210,9 @@ def build_host_bench(out: Path = HOST_BIN) -> None:
     )
 
 
-def build_arm_image() -> None:
+def build_arm_image(main: Path = ARM_SRC / "main.c", elf: Path = ARM_ELF) -> None:
     """Bare-metal Cortex-M3 image for QEMU mps2-an385 linking the M3 core."""
-    ARM_ELF.parent.mkdir(parents=True, exist_ok=True)
+    elf.parent.mkdir(parents=True, exist_ok=True)
     run(
         [
             "arm-none-eabi-gcc",
@@ -231,12 +231,12 @@ def build_arm_image() -> None:
             ARM_SRC / "mps2_an385.ld",
             "-Wl,--gc-sections",
             ARM_SRC / "startup.c",
-            ARM_SRC / "main.c",
+            main,
             CM3_LIB,
             "-lgcc",
             "-lc",
             "-o",
-            ARM_ELF,
+            elf,
         ]
     )
 
@@ -385,7 +385,7 @@ class ArmResult:
     stack_used: int
 
 
-def qemu_cmd(extra: Sequence[str], append: str) -> list[str]:
+def qemu_cmd(extra: Sequence[str], append: str, elf: Path = ARM_ELF) -> list[str]:
     return [
         "qemu-system-arm",
         "-M",
@@ -399,7 +399,7 @@ def qemu_cmd(extra: Sequence[str], append: str) -> list[str]:
         "-semihosting-config",
         "enable=on,target=native",
         "-kernel",
-        str(ARM_ELF),
+        str(elf),
         "-append",
         append,
     ]
