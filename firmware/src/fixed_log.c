@@ -164,5 +164,8 @@ fx30_t fx_exp2_neg_q32(int64_t y, uint32_t *sat)
         return 0;
     }
     m = fx_exp2_q32(-y, &e, sat); /* e = ceil(-y) in -31 .. 0 */
+    if (e > 0 || e < -62) {
+        return 0; /* not reached: the guard for the shift */
+    }
     return (fx30_t)fx_rshift_round(m, (unsigned)(-e));
 }
