@@ -27,7 +27,8 @@
  *        nu=NU sat=SAT_STEP,SAT_TOTAL n=STEPS a=A_HAT,... w=WEIGHT,...
  *        e=EDGE_LEN,... cell=VERTICES,HASH st=HASH
  * (st hashes Lambda, lambda and prev_pos; cell the cell's vertices and
- * labels), then `done cases=N steps=M`.  The image also prints, outside
+ * labels), then the H_alpha steps (ha_cases below), then
+ * `done cases=N steps=M halpha_steps=K`.  The image also prints, outside
  * those lines, the timer ticks of each step (main.c).
  *
  * Integer only, C99, no heap: the same code runs on both builds.
@@ -36,7 +37,8 @@
 #include <string.h>
 
 #define BENCH_NO_MAIN
-#include "../bench_coverage.c"
+#define BENCH_NO_HA_MAIN
+#include "../bench_halpha.c" /* bench_coverage.c and the H_alpha set-up */
 
 /* The platform's output: one NUL-terminated string, written as it is. */
 static void cases_write(const char *s);
@@ -404,12 +406,115 @@ static void case_move(const arm7_case_t *cs)
     }
 }
 
+/* ---------------------------------------------------------------- H_alpha */
+
+/* H_alpha steps (covctl/halpha.h) on bench_halpha.c's set-ups: KIND (0..3),
+ * neighbours, pitch (mm), alpha (Q16.16; 0 keeps the kind's), range (mm;
+ * 0 keeps HA_RANGE_MAX), steps (the robot moves to its waypoint, gain
+ * 1/500, between them).  Printed per step:
+ *   halpha c=CASE s=STEP kind=K rc=RC g=GX,GY wp=X,Y np=N_POINTS nu=N_USED
+ *          used=MASK fl=FLAGS sat=SAT */
+typedef struct {
+    uint8_t kind;
+    uint8_t n_nb;
+    uint16_t pitch_mm;
+    int32_t alpha;
+    uint16_t range_mm;
+    uint8_t steps;
+} ha_case_t;
+
+static const ha_case_t ha_cases[] = {
+    {0, 5, 100, 0, 0, 2},                   /* alpha = -1 */
+    {1, 5, 100, 0, 0, 2},                   /* alpha = -20 */
+    {0, 5, 100, -5 * 65536, 0, 2},          /* alpha = -5 */
+    {0, 5, 100, -32768, 0, 2},              /* alpha = -1/2 */
+    {0, 5, 100, 32768, 0, 2},               /* alpha = 1/2 */
+    {2, 5, 100, 0, 0, 2},                   /* alpha = 1 */
+    {0, 5, 100, 2 * 65536, 0, 2},           /* alpha = 2 */
+    {0, 5, 100, 5 * 65536, 0, 2},           /* alpha = 5 */
+    {0, 5, 100, -4096 * 65536, 0, 1},       /* alpha = -4096 */
+    {0, 16, 80, 0, 900, 2},                 /* a communication range */
+    {3, 16, 20, 0, 0, 3},                   /* the potential field */
+    {3, 16, 20, 0, 700, 2},                 /* ... within a range */
+};
+
+#define N_HA_CASES (sizeof ha_cases / sizeof ha_cases[0])
+
+static void put_ha_step(unsigned c, unsigned s, int rc, const ha_case_t *hs)
+{
+    const halpha_output_t *o = &bench_ha.out;
+    uint32_t used = 0U;
+    unsigned j;
+    put_str("halpha c=");
+    put_u64(c);
+    put_str(" s=");
+    put_u64(s);
+    put_key_i64(" kind=", hs->kind);
+    put_key_i64(" rc=", rc);
+    put_pair(" g=", o->grad[0], o->grad[1]);
+    put_pair(" wp=", o->waypoint.x, o->waypoint.y);
+    put_key_i64(" np=", o->n_points);
+    put_key_i64(" nu=", o->n_used);
+    for (j = 0; j < hs->n_nb; j++) {
+        used |= (uint32_t)(o->used[j] != 0U) << j;
+    }
+    put_str(" used=");
+    put_hex(used);
+    put_str(" fl=");
+    put_hex(o->flags);
+    put_key_i64(" sat=", o->sat_step);
+    line_flush();
+}
+
+/* Every H_alpha case; returns the number of steps, *bad set on a set-up
+ * error. */
+static unsigned ha_run(int *bad)
+{
+    unsigned c;
+    unsigned n_steps = 0U;
+    for (c = 0; c < N_HA_CASES; c++) {
+        const ha_case_t *hs = &ha_cases[c];
+        unsigned s;
+        int rc;
+        memset(&bench, 0, sizeof bench);
+        rc = bench_ha_setup(&bench, hs->n_nb, hs->pitch_mm, hs->kind, BENCH_LAYOUT_SWARM,
+                            BENCH_RING_RADIUS_MM);
+        if (rc == 0) {
+            /* a small gain: phi peaks at ~230 here, the gradient at ~10 */
+            bench_ha.cfg.gain = FX_RATIO(1, 500);
+            if (hs->alpha != 0) {
+                bench_ha.cfg.alpha = hs->alpha;
+            }
+            if (hs->range_mm != 0U) {
+                bench_ha.cfg.range = bench_fx_mm(hs->range_mm);
+            }
+            rc = halpha_config_init(&bench_ha.cfg, &bench.cfg);
+        }
+        if (rc != 0) {
+            put_str("setup_error halpha c=");
+            put_u64(c);
+            put_key_i64(" rc=", rc);
+            line_flush();
+            *bad = 1;
+            continue;
+        }
+        for (s = 0; s < hs->steps; s++) {
+            rc = bench_ha_step(&bench);
+            put_ha_step(c, s, rc, hs);
+            n_steps++;
+            bench.pos = bench_ha.out.waypoint;
+        }
+    }
+    return n_steps;
+}
+
 /* Every case; 0 when every set-up succeeded (a step's error is printed as
  * its rc and compared like the rest). */
 static int cases_run(cases_clock_t clock)
 {
     unsigned c;
     unsigned n_steps = 0U;
+    unsigned n_ha;
     int bad = 0;
     for (c = 0; c < N_CASES; c++) {
         const arm7_case_t *cs = &cases[c];
@@ -450,10 +555,13 @@ static int cases_run(cases_clock_t clock)
             }
         }
     }
+    n_ha = ha_run(&bad);
     put_str("done cases=");
     put_u64(N_CASES);
     put_str(" steps=");
     put_u64(n_steps);
+    put_str(" halpha_steps=");
+    put_u64(n_ha);
     line_flush();
     return bad;
 }
