@@ -20,8 +20,9 @@ static inline void ha_acc_zero(ha_acc_t *a)
     a->lo = 0U;
 }
 
-/* a += v 2^s for s in -126 .. 63: right shifts round to nearest (a term
- * below half an LSB adds nothing). */
+/* a += v 2^s for s <= 126 - bitlen(|v|) (larger s are taken as that: the
+ * callers' bounds keep every term below 2^127): right shifts round to
+ * nearest (a term below half an LSB adds nothing). */
 static inline void ha_acc_add(ha_acc_t *a, int64_t v, int s)
 {
     uint64_t mag;
@@ -42,12 +43,18 @@ static inline void ha_acc_add(ha_acc_t *a, int64_t v, int s)
         }
     }
     mag = (v < 0) ? (uint64_t)0 - (uint64_t)v : (uint64_t)v;
+    if (s > 126 - int_bit_length(mag)) {
+        s = 126 - int_bit_length(mag);
+    }
     if (s == 0) {
         hi = 0U;
         lo = mag;
-    } else {
+    } else if (s < 64) {
         hi = mag >> (64U - (unsigned)s);
         lo = mag << (unsigned)s;
+    } else {
+        hi = mag << (unsigned)(s - 64);
+        lo = 0U;
     }
     old = a->lo;
     if (v > 0) {

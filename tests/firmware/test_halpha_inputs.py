@@ -88,3 +88,17 @@ def test_extreme_pair_saturates_and_counts() -> None:
     s = p.step([0.5, 0.5], [[0.5 + 2.0**-16, 0.5]])
     assert "saturated" in s.flags and s.sat_step > 0
     assert s.grad[0] > 0  # repelled: u points away (-x), dH/dp = -2 u > 0
+
+
+@pytest.mark.parametrize("alpha", [0.5, 0.75])
+def test_robot_next_to_a_grid_centre(alpha: float) -> None:
+    """1/2 <= alpha < 1: w_i grows without bound as a grid centre nears
+    p_i (w_i |p_i - q| stays bounded); one LSB off a centre the weight
+    there is ~2^40 and the sum still agrees with the reference."""
+    q = halpha.grid(PARAMS.env, PARAMS.pitch)
+    P = ROBOTS.copy()
+    P[0] = q[1234] + np.array([2.0**-16, 0.0])
+    s = HAlphaRobot(PARAMS, alpha=alpha).step(P[0], P[1:], a=A)
+    ref = halpha.gradient(P, q, cov_ref.phi_hat(PARAMS, A, q), PARAMS.pitch, alpha)[0]
+    assert s.sat_step == 0
+    assert np.linalg.norm(s.grad - ref) <= 1e-6 * np.linalg.norm(ref), (s.grad, ref)
