@@ -78,6 +78,13 @@
  * neighbour on a grid centre (d_j = 0) makes w_i = 0 there for alpha < 0
  * and drops out of g for alpha > 0, as in the limit.
  *
+ * Memory (caller-owned): halpha_config_t 1.1 KB (the lattice's row spans),
+ * halpha_work_t 8 COV_MAX_BASIS COV_GRID_MAX + 4 COV_GRID_MAX + 16
+ * COV_MAX_NEIGHBOURS bytes (34 KB with the default limits, 10 KB with the
+ * SwarmBot node's 9 bases and 128 columns); on Cortex-M3 the step's stack is
+ * about 1.2 KB (halpha_step 208 + ha_mixing_sum 952 bytes, -Os, default
+ * limits).  Code: 5.1 KB on Cortex-M3 with fixed_log.c's 1.5 KB.
+ *
  * Input ranges (checked): Q's bounding box at most HA_ENV_MAX wide and high,
  * at most COV_GRID_MAX lattice columns and rows; the robot within HA_ENV_MAX
  * of the bounding box (mixing law); R in (0, HA_RANGE_MAX]; k >= 0; at most
