@@ -95,8 +95,9 @@ node-sizes: $(BUILD)/node/cortex-m3/swarmbot.elf
 	          if (code > 65536 || ram > 16384) { print "over budget"; exit 1 } }'
 
 # libFuzzer targets (tests/protocol/fuzz_*.c) over the node's decoders:
-# build/fuzz/<target>; tests/protocol/test_fuzz.py runs them.
-FUZZ_TARGETS := radio can can_stream
+# build/fuzz/<target>; tests/protocol/test_fuzz.py runs them.  fuzz_nmea
+# (the herd box's GPS link) needs the decoder alone: its own rule below.
+FUZZ_TARGETS := radio can can_stream nmea
 FUZZ_CFLAGS := -std=c99 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
     $(NODE_INC) $(NODE_DEFS) -Itests/protocol
 FUZZ_SRC = $(COV_CORE_SRC) $(SWARMBOT_SRC) $(SWARMBOT_GEN)
@@ -107,3 +108,7 @@ fuzzers: $(addprefix $(BUILD)/fuzz/fuzz_,$(FUZZ_TARGETS))
 $(BUILD)/fuzz/fuzz_%: tests/protocol/fuzz_%.c tests/protocol/fuzz_common.h $(FUZZ_SRC) $(NODE_HDR)
 	@mkdir -p $(dir $@)
 	clang $(FUZZ_CFLAGS) $< $(FUZZ_SRC) -o $@
+
+$(BUILD)/fuzz/fuzz_nmea: tests/protocol/fuzz_nmea.c firmware/src/nmea.c firmware/include/covctl/nmea.h
+	@mkdir -p $(dir $@)
+	clang $(FUZZ_CFLAGS) $(WARN) $< firmware/src/nmea.c -o $@

@@ -1,5 +1,5 @@
 """Writes the seed corpora of the fuzz targets (valid traffic of every kind)
-into a directory: ``make_seeds.py OUT`` makes OUT/{radio,can,can_stream}/."""
+into a directory: ``make_seeds.py OUT`` makes OUT/{radio,can,can_stream,nmea}/."""
 
 from __future__ import annotations
 
@@ -7,7 +7,10 @@ import struct
 import sys
 from pathlib import Path
 
+import pynmea2
+
 from covwire import can_db, can_stream, mavlink_dialect, ned, signing
+from herd.tracks_write import nmea_sentences
 
 KEY = bytes([0x42]) * 32
 
@@ -63,7 +66,27 @@ def can_records() -> dict[str, list[tuple[int, bytes]]]:
     }
 
 
+def nmea_seeds() -> dict[str, bytes]:
+    """The herd box's GPS traffic: GGA and RMC of fixes (pynmea2, as the
+    herd logs are written), a sentence of another type, a no-fix GGA."""
+    fixes = [nmea_sentences(1.7e9 + k, 32.6166 + 1e-5 * k, -106.75 - 2e-5 * k, 0.3, 45.0)
+             for k in range(4)]
+    lines = [s for f in fixes for s in f]
+    other = [str(pynmea2.GSA("GP", "GSA", ("A", "3", "04", "05", "", "09", "12", "", "", "24", "",
+                                           "", "", "", "2.5", "1.3", "2.1"))),
+             str(pynmea2.GGA("GP", "GGA", ("123519", "", "", "", "", "0", "00", "99.99", "", "",
+                                           "", "", "", "")))]
+    crlf = "\r\n"
+    return {"fixes": (crlf.join(lines) + crlf).encode(),
+            "mixed": (crlf.join([lines[0], *other, lines[1]]) + crlf).encode(),
+            "garbage": b"xx\x00$GPGGA,12" + (crlf.join(lines[2:]) + crlf).encode()}
+
+
 def main(out: Path) -> None:
+    for name, data in nmea_seeds().items():
+        d = out / "nmea"
+        d.mkdir(parents=True, exist_ok=True)
+        (d / name).write_bytes(data)
     for name, data in radio_seeds().items():
         d = out / "radio"
         d.mkdir(parents=True, exist_ok=True)

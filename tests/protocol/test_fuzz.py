@@ -1,6 +1,7 @@
 """libFuzzer on every decoder entry point of the node (radio byte stream,
-CAN frames, CAN-over-stream bytes) from generated seed corpora; the
-executions each target ran without a crash go to build/reports/fuzz.json."""
+CAN frames, CAN-over-stream bytes, the herd box's NMEA 0183 GPS bytes)
+from generated seed corpora; the executions each target ran without a
+crash go to build/reports/fuzz.json."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import pytest
 
 from tests.firmware.build_helpers import BUILD, REPO, describe, make, require_tool
 
-TARGETS = ("radio", "can", "can_stream")
+TARGETS = ("radio", "can", "can_stream", "nmea")
 REPORT = BUILD / "reports" / "fuzz.json"
 
 
