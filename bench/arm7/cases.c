@@ -27,7 +27,9 @@
  *        nu=NU sat=SAT_STEP,SAT_TOTAL n=STEPS a=A_HAT,... w=WEIGHT,...
  *        e=EDGE_LEN,... cell=VERTICES,HASH st=HASH
  * (st hashes Lambda, lambda and prev_pos; cell the cell's vertices and
- * labels), then `done cases=N steps=M`.  The image also prints, outside
+ * labels), then the herd box's recursive least squares cases
+ * (herd_cases.c: `herd` and `hstep` lines) and
+ * `done cases=N steps=M herd_updates=U`.  The image also prints, outside
  * those lines, the timer ticks of each step (main.c).
  *
  * Integer only, C99, no heap: the same code runs on both builds.
@@ -406,10 +408,13 @@ static void case_move(const arm7_case_t *cs)
 
 /* Every case; 0 when every set-up succeeded (a step's error is printed as
  * its rc and compared like the rest). */
+#include "herd_cases.c"
+
 static int cases_run(cases_clock_t clock)
 {
     unsigned c;
     unsigned n_steps = 0U;
+    unsigned n_herd;
     int bad = 0;
     for (c = 0; c < N_CASES; c++) {
         const arm7_case_t *cs = &cases[c];
@@ -450,10 +455,13 @@ static int cases_run(cases_clock_t clock)
             }
         }
     }
+    n_herd = herd_cases_run(clock, &bad);
     put_str("done cases=");
     put_u64(N_CASES);
     put_str(" steps=");
     put_u64(n_steps);
+    put_str(" herd_updates=");
+    put_u64(n_herd);
     line_flush();
     return bad;
 }

@@ -15,6 +15,7 @@ A missing qemu-system-arm or arm-none-eabi-gcc fails the tests
 from __future__ import annotations
 
 import functools
+import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +51,7 @@ class Runs:
     arm7: list[str]  # the image's lines without its timing lines
     calib: tuple[int, int]  # instructions, ticks of the calibration loop
     ticks: list[int]  # per step
+    herd_ticks: dict[int, list[int]]  # per herd case, per herd_rls_update
     elf: Path
 
 
@@ -102,17 +104,21 @@ def _runs() -> Runs:
     assert qp.returncode == 0, describe(qp)
     arm7: list[str] = []
     ticks: list[int] = []
+    herd_ticks: dict[int, list[int]] = {}
     calib = (0, 0)
     for ln in qp.stdout.splitlines():
         if ln.startswith("ticks "):
             ticks.append(int(ln.rsplit("t=", 1)[1]))
+        elif ln.startswith("hticks "):
+            f = _fields(ln)
+            herd_ticks.setdefault(int(f["c"]), []).append(int(f["t"]))
         elif ln.startswith("calib "):
             m = re.fullmatch(r"calib insns=(\d+) ticks=(\d+)", ln)
             assert m is not None, ln
             calib = (int(m.group(1)), int(m.group(2)))
         else:
             arm7.append(ln)
-    return Runs(hp.stdout.splitlines(), arm7, calib, ticks, elf)
+    return Runs(hp.stdout.splitlines(), arm7, calib, ticks, herd_ticks, elf)
 
 
 def _fields(line: str) -> dict[str, str]:
@@ -190,3 +196,44 @@ def test_arm7tdmi_image_is_armv4t_and_counts_its_steps() -> None:
     assert abs(insns / 1000 - ticks) <= 1, r.calib
     assert len(r.ticks) == len([ln for ln in r.arm7 if ln.startswith("step ")])
     assert min(r.ticks) > 0
+
+
+LPC2148_HZ = 60_000_000  # the sensor box's ARM7TDMI at 60 MHz, one update per 1 Hz GPS fix
+HERD_REPORT = BUILD / "reports" / "herd_rls_arm7.json"
+
+
+def test_herd_rls_on_arm7tdmi_equals_the_host_and_fits_the_gps_rate() -> None:
+    """The herd box's recursive least squares (bench/arm7/herd_cases.c):
+    every update's theta, P hash and counters equal to the host build's
+    (the whole output already compares above), no input refused, nothing
+    saturated; instructions per update from the SP804 ticks (1000 each)
+    written to build/reports/herd_rls_arm7.json with the share of a 60 MHz
+    LPC2148 at one update per second (counting one instruction per cycle:
+    a lower bound, the ARM7TDMI takes more than one cycle for loads,
+    multiplies and branches)."""
+    r = _runs()
+    herd = {int(_fields(ln)["c"]): _fields(ln) for ln in r.host if ln.startswith("herd ")}
+    steps = [_fields(ln) for ln in r.host if ln.startswith("hstep ")]
+    assert len(herd) == 3 and len(steps) == sum(int(h["steps"]) for h in herd.values())
+    assert [ln for ln in r.arm7 if ln.startswith("hstep ")] == \
+        [ln for ln in r.host if ln.startswith("hstep ")]
+    assert all(s["rc"] == "0" and s["sat"] == "0" for s in steps), steps
+    assert len({s["th"] for s in steps}) == len(steps)  # the state moves every update
+    assert _fields(r.host[-1])["herd_updates"] == str(len(steps))
+    insns, ticks = r.calib
+    per_tick = insns / ticks
+    report = {}
+    for c, h in herd.items():
+        t = r.herd_ticks[c]
+        assert len(t) == int(h["steps"]) and min(t) > 0
+        mean = sum(t) / len(t) * per_tick
+        report[f"m{h['m']}_n{h['n']}_p{h['p']}"] = {
+            "instructions_per_update": round(mean), "max": round(max(t) * per_tick),
+            "share_of_60MHz_at_1Hz": mean / LPC2148_HZ}
+    HERD_REPORT.parent.mkdir(parents=True, exist_ok=True)
+    HERD_REPORT.write_text(json.dumps(report, indent=2))
+    # measured: 1.02e6 (3 animals, p = 29), 2.39e6 (10, p = 43) and 3.18e6
+    # (10 with 16 Gaussians, the build limit, p = 51): 1.7, 4.0 and 5.3 %.
+    # The box's budget for it: a tenth of the processor, the rest for the
+    # node (GPS, radio at 1,000 b/s, SD logging)
+    assert all(v["share_of_60MHz_at_1Hz"] < 0.10 for v in report.values()), report
