@@ -40,7 +40,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from tools import bench_camera
+from tools import bench_camera, bench_herd
 from tools.bench_common import BUILD, OUT, REPO, key_values, run
 from tools.cflags import warn_core
 
@@ -1376,15 +1376,19 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run_all(argv: Sequence[str] | None = None) -> int:
-    """Algorithm 1 benchmarks, then Algorithm 2 and the PID (tools/bench_camera.py);
-    with ``--laws`` only the learning-law table."""
+    """Algorithm 1 benchmarks, then Algorithm 2 and the PID (tools/bench_camera.py)
+    and the herd box's recursive least squares (tools/bench_herd.py); with
+    ``--laws`` only the learning-law table."""
     args = list(sys.argv[1:] if argv is None else argv)
     rc = main(args)
     if "--laws" in args:
         return rc
     print()
     sys.stdout.flush()
-    return rc or bench_camera.main()
+    rc = rc or bench_camera.main()
+    print()
+    sys.stdout.flush()
+    return rc or bench_herd.main()
 
 
 if __name__ == "__main__":
