@@ -20,15 +20,18 @@ static uint64_t mag64(int64_t v)
     return (v < 0) ? (uint64_t)(-(v + 1)) + 1U : (uint64_t)v;
 }
 
+/* (hi, lo) = -(hi, lo) in two's complement: ~(hi, lo) + 1, the carry into
+ * hi when lo is 0. */
+static void neg128(uint64_t *hi, uint64_t *lo)
+{
+    *hi = ~*hi + ((*lo == 0U) ? 1U : 0U);
+    *lo = 0U - *lo;
+}
+
 static void acc_add_u(acc128_t *a, uint64_t hi, uint64_t lo, int negative)
 {
     if (negative) {
-        /* -(hi, lo) = (~hi, ~lo) + 1 */
-        hi = ~hi;
-        lo = ~lo + 1U;
-        if (lo == 0U) {
-            hi++;
-        }
+        neg128(&hi, &lo);
     }
     a->lo += lo;
     a->hi += hi + ((a->lo < lo) ? 1U : 0U);
@@ -54,11 +57,7 @@ static int64_t acc_round(acc128_t acc, unsigned s, uint32_t *sat)
     uint64_t rlo;
     uint64_t rhi;
     if (negative) {
-        hi = ~hi;
-        lo = ~lo + 1U;
-        if (lo == 0U) {
-            hi++;
-        }
+        neg128(&hi, &lo);
     }
     /* + 2^(s-1) */
     if (s - 1U >= 64U) {
@@ -410,7 +409,6 @@ int herd_rls_update(const herd_rls_config_t *cfg, herd_rls_state_t *st, const he
     int64_t y[2];
     uint32_t sat = 0U;
     int rc;
-    unsigned r;
     if (cfg == 0 || st == 0 || self == 0 || (nb == 0 && cfg->n_nb > 0U)) {
         return HERD_ERR_NULL;
     }
@@ -425,6 +423,7 @@ int herd_rls_update(const herd_rls_config_t *cfg, herd_rls_state_t *st, const he
         return rc;
     }
     if (out != 0) {
+        unsigned r;
         for (r = 0U; r < 2U; r++) {
             acc128_t a = {0U, 0U};
             unsigned j;
