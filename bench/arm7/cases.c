@@ -408,6 +408,30 @@ static void case_move(const arm7_case_t *cs)
 
 /* Every case; 0 when every set-up succeeded (a step's error is printed as
  * its rc and compared like the rest). */
+/* A `ticks` line (kind "ticks" or "hticks"): the timer ticks of one step. */
+static void put_ticks(const char *kind, unsigned c, unsigned s, uint32_t t)
+{
+    put_str(kind);
+    put_str(" c=");
+    put_u64(c);
+    put_str(" s=");
+    put_u64(s);
+    put_str(" t=");
+    put_u64(t);
+    line_flush();
+}
+
+/* `setup_error` line of a case that did not set up (what: "" or "herd "). */
+static void put_setup_error(const char *what, unsigned c, int rc)
+{
+    put_str("setup_error ");
+    put_str(what);
+    put_str("c=");
+    put_u64(c);
+    put_key_i64(" rc=", rc);
+    line_flush();
+}
+
 #include "herd_cases.c"
 
 static int cases_run(cases_clock_t clock)
@@ -421,10 +445,7 @@ static int cases_run(cases_clock_t clock)
         unsigned s;
         int rc = case_setup(cs);
         if (rc != COV_OK) {
-            put_str("setup_error c=");
-            put_u64(c);
-            put_key_i64(" rc=", rc);
-            line_flush();
+            put_setup_error("", c, rc);
             bad = 1;
             continue;
         }
@@ -442,13 +463,7 @@ static int cases_run(cases_clock_t clock)
             put_step(c, s, rc, cs);
             n_steps++;
             if (clock != 0) {
-                put_str("ticks c=");
-                put_u64(c);
-                put_str(" s=");
-                put_u64(s);
-                put_str(" t=");
-                put_u64(t1 - t0);
-                line_flush();
+                put_ticks("ticks", c, s, t1 - t0);
             }
             if (cs->move) {
                 case_move(cs);

@@ -97,10 +97,7 @@ static unsigned herd_cases_run(cases_clock_t clock, int *bad)
         unsigned s;
         int rc = herd_setup(hc);
         if (rc != HERD_OK) {
-            put_str("setup_error herd c=");
-            put_u64(c);
-            put_key_i64(" rc=", rc);
-            line_flush();
+            put_setup_error("herd ", c, rc);
             *bad = 1;
             continue;
         }
@@ -144,13 +141,7 @@ static unsigned herd_cases_run(cases_clock_t clock, int *bad)
             line_flush();
             n++;
             if (clock != 0) {
-                put_str("hticks c=");
-                put_u64(c);
-                put_str(" s=");
-                put_u64(s);
-                put_str(" t=");
-                put_u64(t1 - t0);
-                line_flush();
+                put_ticks("hticks", c, s, t1 - t0);
             }
         }
     }

@@ -1,11 +1,7 @@
 /* Division with round-to-nearest and defined behaviour at zero. */
 #include "covctl/fixed.h"
 
-static uint64_t mag64(int64_t v)
-{
-    /* |v| as unsigned, valid for INT64_MIN too. */
-    return (v < 0) ? (uint64_t)(-(v + 1)) + 1U : (uint64_t)v;
-}
+#include "int_util.h"
 
 int64_t fx_div64(int64_t num, int64_t den, uint32_t *sat)
 {
@@ -28,8 +24,8 @@ int64_t fx_div64(int64_t num, int64_t den, uint32_t *sat)
         return (num > 0) ? INT64_MAX : INT64_MIN;
     }
     negative = ((num < 0) != (den < 0));
-    n = mag64(num);
-    d = mag64(den);
+    n = int_mag64(num);
+    d = int_mag64(den);
     q = n / d;
     r = n % d;
     if (r >= d - r) {

@@ -15,11 +15,6 @@ typedef struct {
     uint64_t lo;
 } acc128_t;
 
-static uint64_t mag64(int64_t v)
-{
-    return (v < 0) ? (uint64_t)(-(v + 1)) + 1U : (uint64_t)v;
-}
-
 /* (hi, lo) = -(hi, lo) in two's complement: ~(hi, lo) + 1, the carry into
  * hi when lo is 0. */
 static void neg128(uint64_t *hi, uint64_t *lo)
@@ -44,7 +39,7 @@ static void acc_mac(acc128_t *acc, int64_t a, int64_t b)
     if (a == 0 || b == 0) {
         return;
     }
-    p = int_mul_u64(mag64(a), mag64(b));
+    p = int_mul_u64(int_mag64(a), int_mag64(b));
     acc_add_u(acc, p.hi, p.lo, (a < 0) != (b < 0));
 }
 
@@ -107,7 +102,7 @@ static uint64_t divu128(uint64_t hi, uint64_t lo, uint64_t d, uint64_t *rem)
 static int64_t muldiv(int64_t a, int64_t b, int64_t c, uint32_t *sat)
 {
     int negative = (a < 0) != (b < 0);
-    int_u128_t p = int_mul_u64(mag64(a), mag64(b));
+    int_u128_t p = int_mul_u64(int_mag64(a), int_mag64(b));
     uint64_t uc = (uint64_t)c;
     uint64_t rem;
     uint64_t q;

@@ -1,7 +1,8 @@
 /*
  * int_util.h - private integer helpers of the core (firmware/src only; not
  * part of the public API): bit length, floor and ceiling division, absolute
- * value, and the 64 x 64 -> 128-bit unsigned product.
+ * value (and magnitude as unsigned), and the 64 x 64 -> 128-bit unsigned
+ * product.
  *
  * Static inline, so that every core file (and every node program that
  * compiles a subset of them) gets them without another source file.
@@ -72,6 +73,12 @@ static inline int64_t int_ceil_div(int64_t a, int64_t b)
         q++;
     }
     return q;
+}
+
+/* |v| as unsigned, valid for INT64_MIN too. */
+static inline uint64_t int_mag64(int64_t v)
+{
+    return (v < 0) ? (uint64_t)(-(v + 1)) + 1U : (uint64_t)v;
 }
 
 /* |v| for v > INT64_MIN. */
