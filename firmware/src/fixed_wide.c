@@ -4,6 +4,18 @@
 
 #include "int_util.h"
 
+#ifdef INT_MUL_U64_ARM
+/* int_util.h's product in ARM state, where a 32 x 32 -> 64-bit multiply is
+ * one UMULL (Thumb-1 has none); called through the linker's interworking
+ * veneer, returns with BX. */
+__attribute__((target("arm"), noinline)) int_u128_t int_mul_u64_arm(uint64_t a, uint64_t b)
+{
+    int_u128_t r;
+    INT_MUL_U64_BODY(a, b, r);
+    return r;
+}
+#endif
+
 static int_u128_t shr_u128(int_u128_t v, unsigned s)
 {
     int_u128_t r;

@@ -94,22 +94,43 @@ typedef struct {
     uint64_t lo;
 } int_u128_t;
 
-/* a b in 128 bits, from four 32 x 32-bit multiplies. */
+/* r = a b in 128 bits, from four 32 x 32-bit multiplies (a, b uint64_t
+ * lvalues or values, r an int_u128_t). */
+#define INT_MUL_U64_BODY(a, b, r)                                                           \
+    do {                                                                                    \
+        uint64_t a0_ = (a) & 0xFFFFFFFFU;                                                   \
+        uint64_t a1_ = (a) >> 32;                                                           \
+        uint64_t b0_ = (b) & 0xFFFFFFFFU;                                                   \
+        uint64_t b1_ = (b) >> 32;                                                           \
+        uint64_t p00_ = a0_ * b0_;                                                          \
+        uint64_t p01_ = a0_ * b1_;                                                          \
+        uint64_t p10_ = a1_ * b0_;                                                          \
+        uint64_t p11_ = a1_ * b1_;                                                          \
+        uint64_t mid_ = (p00_ >> 32) + (p01_ & 0xFFFFFFFFU) + (p10_ & 0xFFFFFFFFU);         \
+        (r).lo = (mid_ << 32) | (p00_ & 0xFFFFFFFFU);                                       \
+        (r).hi = p11_ + (p01_ >> 32) + (p10_ >> 32) + (mid_ >> 32);                         \
+    } while (0)
+
+/* ARMv4T Thumb (the ARM7TDMI build) has no 32 x 32 -> 64-bit multiply in
+ * Thumb state: each of the four becomes a libgcc call (__aeabi_lmul, ~50
+ * instructions).  That build takes the product from a function in ARM
+ * state instead (fixed_wide.c: the same body, four UMULL), the same exact
+ * product. */
+#if defined(__GNUC__) && defined(__thumb__) && !defined(__thumb2__) && defined(__ARM_ARCH_4T__)
+#define INT_MUL_U64_ARM 1
+int_u128_t int_mul_u64_arm(uint64_t a, uint64_t b);
+#endif
+
+/* a b in 128 bits. */
 static inline int_u128_t int_mul_u64(uint64_t a, uint64_t b)
 {
-    uint64_t a0 = a & 0xFFFFFFFFU;
-    uint64_t a1 = a >> 32;
-    uint64_t b0 = b & 0xFFFFFFFFU;
-    uint64_t b1 = b >> 32;
-    uint64_t p00 = a0 * b0;
-    uint64_t p01 = a0 * b1;
-    uint64_t p10 = a1 * b0;
-    uint64_t p11 = a1 * b1;
-    uint64_t mid = (p00 >> 32) + (p01 & 0xFFFFFFFFU) + (p10 & 0xFFFFFFFFU);
+#ifdef INT_MUL_U64_ARM
+    return int_mul_u64_arm(a, b);
+#else
     int_u128_t r;
-    r.lo = (mid << 32) | (p00 & 0xFFFFFFFFU);
-    r.hi = p11 + (p01 >> 32) + (p10 >> 32) + (mid >> 32);
+    INT_MUL_U64_BODY(a, b, r);
     return r;
+#endif
 }
 
 #endif /* COVCTL_INT_UTIL_H */
