@@ -232,8 +232,8 @@ def test_herd_rls_on_arm7tdmi_equals_the_host_and_fits_the_gps_rate() -> None:
             "share_of_60MHz_at_1Hz": mean / LPC2148_HZ}
     HERD_REPORT.parent.mkdir(parents=True, exist_ok=True)
     HERD_REPORT.write_text(json.dumps(report, indent=2))
-    # measured: 1.02e6 (3 animals, p = 29), 2.39e6 (10, p = 43) and 3.18e6
-    # (10 with 16 Gaussians, the build limit, p = 51): 1.7, 4.0 and 5.3 %.
+    # measured: 0.51e6 (3 animals, p = 29), 1.19e6 (10, p = 43) and 1.56e6
+    # (10 with 16 Gaussians, the build limit, p = 51): 0.9, 2.0 and 2.6 %.
     # The box's budget for it: a tenth of the processor, the rest for the
     # node (GPS, radio at 1,000 b/s, SD logging)
     assert all(v["share_of_60MHz_at_1Hz"] < 0.10 for v in report.values()), report

@@ -58,8 +58,14 @@
  * 27,424 B, leaving 12 KB for the rest of the node.  The synthetic herds
  * keep 8 to 12 Gaussians per animal (herd/basis.py's 100 m grid).  The
  * config is 24 n + 24 bytes.  Stack (-fstack-usage, ARM7TDMI): frames
- * herd_rls_update 288 B, scalar_update 96 B, muldiv 64 B, acc_mac 64 B,
- * int_mul_u64 56 B; the deepest path is below 0.6 KB.
+ * herd_rls_update 288 B, scalar_update 96 B, muldiv, fx_mul64_shift 64 B,
+ * acc_mac 56 B, int_mul_u64_arm 32 B; the deepest path is below 0.6 KB.
+ *
+ * Cost on ARM7TDMI (Thumb, QEMU versatilepb/ti925t -icount,
+ * bench/arm7/herd_cases.c; `make bench`): 0.51e6 instructions per update
+ * for p = 29 (3 animals, 12 Gaussians), 1.19e6 for p = 43 (10, 12),
+ * 1.56e6 for p = 51 (10, 16): 0.9, 2.0, 2.6 % of a 60 MHz LPC2148 at one
+ * update a second, counting one instruction a cycle.
  *
  * No floating point, no heap, no recursion; all state caller-owned.
  */
