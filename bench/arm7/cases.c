@@ -27,8 +27,10 @@
  *        nu=NU sat=SAT_STEP,SAT_TOTAL n=STEPS a=A_HAT,... w=WEIGHT,...
  *        e=EDGE_LEN,... cell=VERTICES,HASH st=HASH
  * (st hashes Lambda, lambda and prev_pos; cell the cell's vertices and
- * labels), then the H_alpha steps (ha_cases below), then
- * `done cases=N steps=M halpha_steps=K`.  The image also prints, outside
+ * labels), then the H_alpha steps (ha_cases below), then the herd box's
+ * recursive least squares cases (herd_cases.c: `herd` and `hstep` lines)
+ * and `done cases=N steps=M halpha_steps=K herd_updates=U`.  The image also
+ * prints, outside
  * those lines, the timer ticks of each step (main.c).
  *
  * Integer only, C99, no heap: the same code runs on both builds.
@@ -510,21 +512,45 @@ static unsigned ha_run(int *bad)
 
 /* Every case; 0 when every set-up succeeded (a step's error is printed as
  * its rc and compared like the rest). */
+/* A `ticks` line (kind "ticks" or "hticks"): the timer ticks of one step. */
+static void put_ticks(const char *kind, unsigned c, unsigned s, uint32_t t)
+{
+    put_str(kind);
+    put_str(" c=");
+    put_u64(c);
+    put_str(" s=");
+    put_u64(s);
+    put_str(" t=");
+    put_u64(t);
+    line_flush();
+}
+
+/* `setup_error` line of a case that did not set up (what: "" or "herd "). */
+static void put_setup_error(const char *what, unsigned c, int rc)
+{
+    put_str("setup_error ");
+    put_str(what);
+    put_str("c=");
+    put_u64(c);
+    put_key_i64(" rc=", rc);
+    line_flush();
+}
+
+#include "herd_cases.c"
+
 static int cases_run(cases_clock_t clock)
 {
     unsigned c;
     unsigned n_steps = 0U;
     unsigned n_ha;
+    unsigned n_herd;
     int bad = 0;
     for (c = 0; c < N_CASES; c++) {
         const arm7_case_t *cs = &cases[c];
         unsigned s;
         int rc = case_setup(cs);
         if (rc != COV_OK) {
-            put_str("setup_error c=");
-            put_u64(c);
-            put_key_i64(" rc=", rc);
-            line_flush();
+            put_setup_error("", c, rc);
             bad = 1;
             continue;
         }
@@ -542,13 +568,7 @@ static int cases_run(cases_clock_t clock)
             put_step(c, s, rc, cs);
             n_steps++;
             if (clock != 0) {
-                put_str("ticks c=");
-                put_u64(c);
-                put_str(" s=");
-                put_u64(s);
-                put_str(" t=");
-                put_u64(t1 - t0);
-                line_flush();
+                put_ticks("ticks", c, s, t1 - t0);
             }
             if (cs->move) {
                 case_move(cs);
@@ -556,12 +576,15 @@ static int cases_run(cases_clock_t clock)
         }
     }
     n_ha = ha_run(&bad);
+    n_herd = herd_cases_run(clock, &bad);
     put_str("done cases=");
     put_u64(N_CASES);
     put_str(" steps=");
     put_u64(n_steps);
     put_str(" halpha_steps=");
     put_u64(n_ha);
+    put_str(" herd_updates=");
+    put_u64(n_herd);
     line_flush();
     return bad;
 }
