@@ -33,6 +33,9 @@ void qd_default_settings(qd_settings_t *s)
     s->cam_adapt_down = 32768;   /* 0.5 */
     s->cam_gain_min = 1311;      /* 0.02 */
     s->cam_gain_max = FX_ONE;    /* 1 */
+    s->cam_fov = CAM_FOV_CIRCLE;
+    s->cam_theta1 = 40034;       /* 35 deg */
+    s->cam_theta2 = 40034;       /* 35 deg */
     s->fc_hover = 32768;         /* 0.5 */
     s->period_ms = 1000U;
     s->pose_timeout_ms = 200U;   /* 10 Vicon periods */
@@ -55,14 +58,18 @@ void qd_default_settings(qd_settings_t *s)
 
 int qd_camera_config(cam_config_t *c, const qd_settings_t *s)
 {
-    /* Sec. 6.4: a = 1e-6, b = 1e-2 m, w = 1e-6 m^2 (a~ = 1), theta = 35 deg,
-     * phi = 1, dq = 0.01 m, pitch = 0.02 m; the environment of s (counts
-     * beyond the limits are left for cam_config_init to refuse). */
+    /* Sec. 6.4: a = 1e-6, b = 1e-2 m, w = 1e-6 m^2 (a~ = 1), phi = 1,
+     * dq = 0.01 m, pitch = 0.02 m; the field of view and the environment of
+     * s (counts beyond the limits and half-angles beyond (0, 80 deg] are
+     * left for cam_config_init to refuse). */
     unsigned p;
     unsigned k;
     unsigned base = 0;
     memset(c, 0, sizeof *c);
-    c->fov = CAM_FOV_CIRCLE;
+    if (s->cam_fov != CAM_FOV_CIRCLE && s->cam_fov != CAM_FOV_RECT) {
+        return CAM_ERR_FOV;
+    }
+    c->fov = (uint8_t)s->cam_fov;
     if (s->env.n_polys < 1U || s->env.n_polys > CAM_MAX_POLYS) {
         return CAM_ERR_POLY_COUNT;
     }
@@ -81,7 +88,8 @@ int qd_camera_config(cam_config_t *c, const qd_settings_t *s)
     }
     c->a_w = FX_ONE;
     c->b = 655;
-    c->theta[0] = 40034;
+    c->theta[0] = s->cam_theta1;
+    c->theta[1] = s->cam_fov == CAM_FOV_RECT ? s->cam_theta2 : 0;
     c->phi_c0 = FX_ONE;
     c->n_basis = 0U;
     c->dq = 655;

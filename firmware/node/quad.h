@@ -83,8 +83,12 @@ typedef struct {
     int32_t y[QD_ENV_VERTS];          /* ENV_Y<k> */
 } qd_env_t;
 
-/* Everything PARAM_* edits and storage keeps (the camera and the
- * discretisation are the Sec. 6.4 set-up, compiled in). */
+/* Everything PARAM_* edits and storage keeps (the camera's a, b and w,
+ * phi and the discretisation are the Sec. 6.4 set-up, compiled in; the
+ * field of view's shape and half-angles are parameters: CAM_FOV, a circle
+ * of half-angle CAM_THETA1 (Theorem 6.1, the default) or a rectangle of
+ * half-angles CAM_THETA1 x CAM_THETA2 turned by the robot's yaw (Theorem
+ * 6.3), whose yaw waypoint is the PID's yaw target). */
 typedef struct {
     pid_config_t pid;        /* dt, g and magic are not parameters */
     fx_t cam_gain;
@@ -96,6 +100,9 @@ typedef struct {
     fx_t cam_adapt_down;
     fx_t cam_gain_min;
     fx_t cam_gain_max;
+    uint32_t cam_fov;        /* enum cam_fov: circle or rectangle with yaw */
+    fx_t cam_theta1;         /* half-angle: the circle's, or along the camera's first axis */
+    fx_t cam_theta2;         /* the rectangle's across it */
     fx_t fc_hover;           /* hover thrust as a fraction of full thrust */
     uint32_t period_ms;      /* coverage step period */
     uint32_t pose_timeout_ms;
@@ -145,8 +152,8 @@ typedef struct {
  * hover at half thrust. */
 void qd_default_settings(qd_settings_t *s);
 
-/* The Sec. 6.4 camera problem with the step rule of s (cam_config_init's
- * result). */
+/* The Sec. 6.4 camera problem with the field of view and the step rule of
+ * s (cam_config_init's result). */
 int qd_camera_config(cam_config_t *c, const qd_settings_t *s);
 
 #endif /* COVCTL_NODE_QUAD_H */

@@ -92,7 +92,8 @@ def test_environment_parameters_stage_commit_refuse_persist(tmp_path: Path) -> N
         assert (p0["ENV_NP"], p0["ENV_NV0"]) == (1.0, 4.0)
         assert [(p0[f"ENV_X{k}"], p0[f"ENV_Y{k}"]) for k in range(4)] == \
             [(fxq(x), fxq(y)) for x, y in QUAD3_POLYGON]
-        assert len(p0) == 34 + 2 + 32  # settings, ENV_NP, ENV_NV0, 16 x ENV_X, 16 x ENV_Y
+        # settings (3 of the field of view), ENV_NP, ENV_NV0, 16 x ENV_X, 16 x ENV_Y
+        assert len(p0) == 37 + 2 + 32
         q3, q10 = problem(QUAD3_POLYGON), problem(u_shape)
         # the camera over (-0.4, -0.65) differs in the two environments: the
         # U's bottom arm covers more of the field of view than the rectangle's corner
