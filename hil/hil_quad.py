@@ -36,7 +36,7 @@ import select
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -81,8 +81,9 @@ FArray = npt.NDArray[np.float64]
 QUAD_BINARY = REPO / "build" / "node" / "host" / "quad"
 SIGNING_TIMESTAMP0 = 10**11  # the harness's first signing timestamp (10 us units)
 PARAM_TIMEOUT_S = 10.0
-# What the quad node compiles in (firmware/node/quad.c qd_camera_config).
-NODE_CAMERA = {"a": 1e-6, "b": 1e-2, "theta_deg": 35.0, "w": 1e-6}
+# What the quad node compiles in (firmware/node/quad.c qd_camera_config; the
+# field of view's shape and half-angles are parameters, quad_params.wanted).
+NODE_CAMERA = {"a": 1e-6, "b": 1e-2, "w": 1e-6}
 NODE_DQ = 0.01
 NODE_PITCH = 0.02
 NODE_MAX_POLYS = quad_params.MAX_POLYS
@@ -153,8 +154,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
     def _check_node_problem(self) -> None:
         """The node compiles the Sec. 6.4 camera, phi and discretisation in."""
         sc = self.sc
-        have = {"a": sc.camera.a, "b": sc.camera.b, "theta_deg": math.degrees(sc.theta),
-                "w": sc.camera.w}
+        have = {"a": sc.camera.a, "b": sc.camera.b, "w": sc.camera.w}
         for k, v in NODE_CAMERA.items():
             if not math.isclose(have[k], v, rel_tol=1e-9):
                 raise HilSetupError(f"{sc.path}: field 'camera.{k}': the quad node compiles "
@@ -224,13 +224,14 @@ class QuadHilRun(Lockstep[QuadRobot]):
         self.node_problem = self._problem_from_node(r)
 
     def _problem_from_node(self, r: QuadRobot) -> CameraProblem:
-        """The problem as the node reports it (environment and step rule by
-        PARAM_VALUE; camera, phi and discretisation compiled in)."""
+        """The problem as the node reports it (environment, field of view and
+        step rule by PARAM_VALUE; the camera's a, b and w, phi and the
+        discretisation compiled in)."""
         p = r.params
         polys = quad_params.polygons(p)
         rule = StepRule(**quad_params.rule_values(p))
-        return quantise_problem(Environment(polys), self.sc.camera, self.sc.phi, self.sc.disc,
-                                rule)
+        camera = replace(self.sc.camera, fov=quad_params.fov_of(p))
+        return quantise_problem(Environment(polys), camera, self.sc.phi, self.sc.disc, rule)
 
     # ------------------------------------------------------------ nodes
     def _start(self, r: QuadRobot) -> None:
@@ -352,7 +353,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
     # ------------------------------------------------------------ run
     def _cost(self, t_s: float) -> None:
         live = [i for i in range(self.world.n) if not self.world.removed[i]]
-        st = self.world.pos[live]
+        st = self.world.poses[live, :self.sc.camera.state_dim]
         h = cost_grid(st, self.sc.env, self.sc.camera.scaled(), self.sc.phi, self.sc.disc.pitch)
         self.h_t.append(t_s)
         self.h.append(h)
@@ -468,19 +469,21 @@ class QuadHilRun(Lockstep[QuadRobot]):
         live_final = poses[-1][final_present]
         h = np.array(self.h)
         cam = self.sc.camera
+        dim = cam.state_dim
         metrics: dict[str, Any] = {
             "h_units": "prior units (H / w), float reference on the true poses",
             "h_initial": float(h[0]) if h.size else None,
             "h_final": float(h[-1]) if h.size else None,
             "stages": self._stages(),
-            "covered_fraction_initial": float(covered_fraction(poses[0][:, :3], self.sc.env,
+            "covered_fraction_initial": float(covered_fraction(poses[0][:, :dim], self.sc.env,
                                                                cam)),
-            "covered_fraction_final": float(covered_fraction(live_final[:, :3], self.sc.env,
+            "covered_fraction_final": float(covered_fraction(live_final[:, :dim], self.sc.env,
                                                              cam)) if live_final.size else 0.0,
             "mean_z_initial_m": float(poses[0][:, 2].mean()),
             "mean_z_final_m": float(live_final[:, 2].mean()) if live_final.size else None,
             "spread_x_initial_m": float(np.ptp(poses[0][:, 0])),
             "spread_x_final_m": float(np.ptp(live_final[:, 0])) if live_final.size else None,
+            "yaw_span_rad": yaw_spans(poses, present),
             "wall_time_s": wall,
             "real_time_factor": sim_time / wall if wall > 0 else None,
             "node_steps": len(self.shadow.records),
@@ -496,8 +499,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
             "sim_time_s": sim_time,
             "tick_ms": self.cfg.tick_ms,
             "environment": {"polygons": self.sc.env.polygons},
-            "camera": {"a": cam.a, "b": cam.b, "theta": self.sc.theta, "w": cam.w,
-                       "fov": "circle"},
+            "camera": camera_record(self.sc),
             "importance": {"constant": self.sc.phi.constant},
             "step_rule": {k: getattr(self.sc.rule, k) for k in RULE_PARAMS},
             "robots": [
@@ -530,8 +532,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
         self._series(poses)
         title = f"{self.sc.name}: HIL, {len(self.robots)} nodes, {self.steps} steps, " \
                 f"seed {self.seed}"
-        fields_of_view(self.sc.env, self.sc.theta, cam.b, poses, final_present,
-                       self.out / "fov.png", title)
+        fields_of_view(self.sc.env, cam, poses, final_present, self.out / "fov.png", title)
         if h.size:
             cost_over_time(np.array(self.h_t), h, self.removals, self.out / "cost.png",
                            f"{self.sc.name}: coverage cost H (thesis Fig. 6-7)")
@@ -551,6 +552,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
                 "cosine_deficit": np.array([d.cosine_deficit for d in devs]),
                 "magnitude_rel": np.array([d.magnitude_rel for d in devs]),
                 "waypoint_dev_m": np.array([d.waypoint_m for d in devs]),
+                "waypoint_yaw_dev_rad": np.array([d.waypoint_yaw_rad for d in devs]),
                 "grad_norm": np.array([d.grad_norm for d in devs]),
                 "n_nb": np.array([d.n_nb for d in devs]),
                 "passed": np.array([d.passed for d in devs], dtype=np.float64),
@@ -564,6 +566,25 @@ class QuadHilRun(Lockstep[QuadRobot]):
             step_t_s=np.array([x.t_s for x in recs]),
             step_pose=np.array([x.pose for x in recs]).reshape(-1, 4),
             step_waypoint=np.array([x.waypoint for x in recs]).reshape(-1, 4))
+
+
+def camera_record(sc: scam.CameraScenario) -> dict[str, Any]:
+    """summary.json's camera (SI units): a, b, w, the field of view's shape
+    and its half-angles (theta for a circle; theta1, theta2 for a rectangle)."""
+    cam = sc.camera
+    names = ("theta",) if sc.fov_kind == scam.FOV_CIRCLE else ("theta1", "theta2")
+    return {"a": cam.a, "b": cam.b, "w": cam.w, "fov": sc.fov_kind,
+            **dict(zip(names, sc.half_angles, strict=True))}
+
+
+def yaw_spans(poses: FArray, present: npt.NDArray[np.bool_]) -> list[float]:
+    """Each robot's yaw range over the run while present (rad; the tick
+    poses' yaw unwrapped), 0 for a robot never present."""
+    out = []
+    for i in range(poses.shape[1]):
+        yaw = np.unwrap(poses[present[:, i], i, 3])
+        out.append(float(np.ptp(yaw)) if yaw.size else 0.0)
+    return out
 
 
 def print_summary(s: dict[str, Any], out: Path) -> None:
@@ -589,6 +610,11 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"  covered fraction      {mt['covered_fraction_initial']:.3f} -> "
           f"{mt['covered_fraction_final']:.3f}; mean z {mt['mean_z_initial_m']:.3f} -> "
           f"{mt['mean_z_final_m'] or float('nan'):.3f} m")
+    cam = s["camera"]
+    angles = " x ".join(f"{math.degrees(cam[k]):.1f}" for k in ("theta", "theta1", "theta2")
+                        if k in cam)
+    spans = ", ".join(f"{v:.3f}" for v in mt["yaw_span_rad"])
+    print(f"  field of view         {cam['fov']} {angles} deg; yaw span per robot {spans} rad")
 
     def v(key: str) -> float:
         x = rc[key]["value"]
@@ -596,7 +622,8 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
 
     print(f"  shadow check          {rc['steps_compared']} steps of {rc['nodes_compared']} "
           f"nodes; max cosine deficit {v('max_cosine_deficit'):.2e}, magnitude rel "
-          f"{v('max_magnitude_rel'):.2e}, waypoint {v('max_waypoint_dev_m') * 1e3:.4f} mm; "
+          f"{v('max_magnitude_rel'):.2e}, waypoint {v('max_waypoint_dev_m') * 1e3:.4f} mm, "
+          f"yaw {v('max_waypoint_yaw_dev_rad'):.1e} rad; "
           f"{rc['ambiguous_steps']} matched with a knife-edge sample flipped; "
           f"{rc['failures']} failures -> {'PASSED' if rc['passed'] else 'FAILED'}")
     c = ln["can"]

@@ -15,7 +15,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import numpy.typing as npt
 
-from hil.reference.camera_model import Environment
+from hil.reference.camera_fov import fov_polygon
+from hil.reference.camera_model import Camera, Environment
 
 FArray = npt.NDArray[np.float64]
 
@@ -27,13 +28,16 @@ def _env(ax: plt.Axes, env: Environment) -> None:
         ax.plot(v[:, 0], v[:, 1], "k-", lw=1.5)
 
 
-def fields_of_view(env: Environment, theta: float, b: float, tracks: FArray,
+def fields_of_view(env: Environment, camera: Camera, tracks: FArray,
                    present: npt.NDArray[np.bool_], path: Path, title: str) -> Path:
-    """Two panels, start and end: each present robot's circular field of view
-    (radius (z - b) tan theta) over Q, with the x, y tracks (tracks (T, N, >=3);
-    present (N,) at the end)."""
+    """Two panels, start and end: each present robot's field of view over Q
+    (the reference's B_i, hil/reference/camera_fov.fov_polygon: a circle of
+    radius z tan theta, or a rectangle of half sizes z tan theta1 x z tan
+    theta2 turned by the robot's yaw, a tick on its first axis), with the
+    x, y tracks (tracks (T, N, 4): x, y, z, yaw; present (N,) at the end)."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 5), sharex=True, sharey=True)
     colours = plt.get_cmap("tab10")
+    rect = camera.state_dim == 4
     for ax, k, label in ((axes[0], 0, "start"), (axes[1], -1, "end")):
         _env(ax, env)
         for i in range(tracks.shape[1]):
@@ -42,10 +46,18 @@ def fields_of_view(env: Environment, theta: float, b: float, tracks: FArray,
                         alpha=0.4)
                 ax.plot(*tracks[-1, i, :2], "x", color="grey", ms=6)
                 continue
-            x, y, z = tracks[k, i, :3]
-            r = max(0.0, z - b) * math.tan(theta)
-            ax.add_patch(plt.Circle((x, y), r, fill=True, alpha=0.12, color=colours(i % 10)))
-            ax.add_patch(plt.Circle((x, y), r, fill=False, color=colours(i % 10), lw=1.0))
+            state = tracks[k, i, :camera.state_dim].copy()
+            state[2] = max(0.0, float(state[2]))
+            x, y = float(state[0]), float(state[1])
+            if state[2] > 0.0:
+                fx, fy = fov_polygon(state, camera, n_arc=128).exterior.xy
+                ax.fill(fx, fy, alpha=0.12, color=colours(i % 10))
+                ax.plot(fx, fy, "-", color=colours(i % 10), lw=1.0)
+            if rect:  # the first axis, half its half size long
+                half = 0.5 * float(camera.half_widths(float(state[2]))[0])
+                yaw = float(state[3])
+                ax.plot([x, x + half * math.cos(yaw)], [y, y + half * math.sin(yaw)], "-",
+                        color=colours(i % 10), lw=1.0)
             ax.plot(x, y, "x", color=colours(i % 10), ms=7)
             if k == -1:
                 ax.plot(tracks[:, i, 0], tracks[:, i, 1], "-", color=colours(i % 10), lw=0.8)

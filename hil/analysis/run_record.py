@@ -66,7 +66,11 @@ def validate(summary: dict[str, Any]) -> None:
     if summary["algorithm"] == "camera" and "camera" not in summary:
         raise RecordError("summary.json: camera runs need 'camera'")
     if summary["algorithm"] == "camera":
-        for key in ("a", "b", "theta", "w"):
+        fov = summary["camera"].get("fov", "circle")
+        if fov not in ("circle", "rect"):
+            raise RecordError("summary.json: 'camera.fov' must be 'circle' or 'rect'")
+        angles = ("theta",) if fov == "circle" else ("theta1", "theta2")
+        for key in ("a", "b", *angles, "w"):
             v = summary["camera"].get(key)
             if isinstance(v, bool) or not isinstance(v, int | float):
                 raise RecordError(f"summary.json: 'camera.{key}' must be a number (SI units)")

@@ -7,7 +7,10 @@ Layout (SI units; East-North-Up; see hil/scenarios/quad3-failures.toml)::
 
     name, algorithm = "camera", description, thesis_section, steps, seed
     [environment] polygons = [[[x, y], ...], ...]     simple, disjoint
-    [camera]      a, b, theta_deg, w                  circular field of view
+    [camera]      a, b, w, fov = "circle" (default) with theta_deg, or
+                  fov = "rect" with theta1_deg, theta2_deg: the
+                  rectangle's half-angles along and across the camera's
+                  first axis, which points the robot's yaw from East
     [importance]  constant                            phi (constant)
     [controller]  gain, max_step, max_yaw_step, z_min, z_max, adapt_up,
                   adapt_down, gain_min, gain_max, dq, pitch, period_ms
@@ -33,19 +36,27 @@ from shapely.geometry import Point, Polygon
 from shapely.ops import unary_union
 
 from hil.reference.camera import Discretisation, StepRule
-from hil.reference.camera_model import Camera, CircularFov, Environment, Importance
+from hil.reference.camera_model import (
+    Camera,
+    CircularFov,
+    Environment,
+    Importance,
+    RectangularFov,
+)
 from hil.scenarios.scenario_reader import Fault, Reader, override_table, read_faults, read_file
 
 FArray = npt.NDArray[np.float64]
 MAX_POLYS = 4
 MAX_POLY_VERTS = 16
 MAX_ROBOTS = 64
+FOV_CIRCLE, FOV_RECT = "circle", "rect"
+THETA_MAX_DEG = 80.0  # the firmware core's largest half-angle (covctl/camera.h)
 
 _TOP = {"name", "algorithm", "description", "thesis_section", "steps", "seed", "environment",
         "camera", "importance", "controller", "robots", "dynamics", "links", "hil"}
 _SECTIONS: dict[str, set[str]] = {
     "environment": {"polygons"},
-    "camera": {"a", "b", "theta_deg", "w"},
+    "camera": {"a", "b", "theta_deg", "w", "fov", "theta1_deg", "theta2_deg"},
     "importance": {"constant"},
     "controller": {"gain", "max_step", "max_yaw_step", "z_min", "z_max", "adapt_up",
                    "adapt_down", "gain_min", "gain_max", "dq", "pitch", "period_ms"},
@@ -123,9 +134,26 @@ class CameraScenario:
         return out
 
     @property
-    def theta(self) -> float:
+    def fov_kind(self) -> str:
+        """"circle" (Theorem 6.1) or "rect" (Theorem 6.3, with yaw)."""
+        return FOV_CIRCLE if isinstance(self.camera.fov, CircularFov) else FOV_RECT
+
+    @property
+    def half_angles(self) -> tuple[float, ...]:
+        """The field of view's half-angles in radians: (theta,) for a circle,
+        (theta1, theta2) for a rectangle."""
         fov = self.camera.fov
-        assert isinstance(fov, CircularFov)
+        if isinstance(fov, CircularFov):
+            return (fov.theta,)
+        return (fov.theta1, fov.theta2)
+
+    @property
+    def theta(self) -> float:
+        """A circular field of view's half-angle (a rectangle has two:
+        :attr:`half_angles`)."""
+        fov = self.camera.fov
+        if not isinstance(fov, CircularFov):
+            raise ValueError(f"{self.name}: a rectangular field of view has two half-angles")
         return fov.theta
 
     @property
@@ -171,6 +199,23 @@ def _polygons(r: _Reader, sec: dict[str, Any]) -> Environment:
     return Environment(polys)
 
 
+def _fov(r: _Reader, cam: dict[str, Any]) -> CircularFov | RectangularFov:
+    """[camera] fov and its half-angles (degrees in the file, each in (0, 80]
+    as the firmware core takes them)."""
+    kind = cam.get("fov", FOV_CIRCLE)
+    if kind not in (FOV_CIRCLE, FOV_RECT):
+        raise r.err("camera.fov", f"'{FOV_CIRCLE}' or '{FOV_RECT}', got {kind!r}")
+    own, other = (("theta_deg",), ("theta1_deg", "theta2_deg")) if kind == FOV_CIRCLE \
+        else (("theta1_deg", "theta2_deg"), ("theta_deg",))
+    for key in other:
+        if key in cam:
+            raise r.err(f"camera.{key}", f"no {key} with fov = '{kind}' (it takes "
+                        f"{' and '.join(own)})")
+    t = [math.radians(r.number(cam, "camera", key, lo=0.0, lo_open=True, hi=THETA_MAX_DEG))
+         for key in own]
+    return CircularFov(t[0]) if kind == FOV_CIRCLE else RectangularFov(t[0], t[1])
+
+
 def parse(path: Path, data: dict[str, Any]) -> CameraScenario:
     """Validate parsed TOML ``data`` read from ``path``."""
     r = _Reader(path, data)
@@ -193,11 +238,10 @@ def parse(path: Path, data: dict[str, Any]) -> CameraScenario:
     region = unary_union([Polygon(p) for p in env.polygons])
 
     cam = r.section("camera")
-    theta = r.number(cam, "camera", "theta_deg", lo=0.0, lo_open=True, hi=80.0)
     camera = Camera(a=r.number(cam, "camera", "a", lo=0.0, lo_open=True),
                     b=r.number(cam, "camera", "b", lo=0.0),
                     w=r.number(cam, "camera", "w", lo=0.0, lo_open=True),
-                    fov=CircularFov(math.radians(theta)))
+                    fov=_fov(r, cam))
 
     imp = r.section("importance", required=False)
     phi = Importance(constant=r.number(imp, "importance", "constant", default=1.0, lo=0.0,

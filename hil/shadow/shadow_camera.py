@@ -5,10 +5,17 @@ neighbours' poses as decoded, Q16.16), with the problem as the node holds
 it (hil.bindings.camera_core.quantise_problem of the environment and step rule the
 node reports by PARAM_VALUE).
 
+The problem's field of view is the node's (CAM_FOV and its half-angles by
+PARAM_VALUE): a circle's state is [x, y, z]; a rectangle's [x, y, z, psi],
+own and neighbours' yaw as the node decoded them, and its gradient has the
+yaw component dH/dpsi (Theorem 6.3).
+
 Tolerances are those of Algorithm 2's equivalence tests
 (tests/firmware/test_camera_equivalence.py, tests/node/test_quad_node.py):
-gradient direction cosine deficit <= 1e-3, magnitude within 1 %, waypoint
-(the reference's StepRule.step with the gain the node used) within 1 mm.
+gradient direction cosine deficit <= 1e-3 (over the whole gradient, yaw
+component included), magnitude within 1 %, waypoint (the reference's
+StepRule.step with the gain the node used) within 1 mm and, with yaw,
+within 1e-3 rad.
 Steps the reference cannot evaluate (a camera at or below its lens height
 b, e.g. a robot on the ground) are counted apart, as are steps the node
 reports failed (rc != 0).  A reference gradient below GRAD_ZERO (the field of view misses Q, Proof
@@ -32,6 +39,7 @@ wrong by anything but such a sample still fails.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -47,6 +55,7 @@ Q32 = float(1 << 32)
 COSINE_DEFICIT_TOL = 1e-3
 MAGNITUDE_REL_TOL = 0.01
 WAYPOINT_TOL_M = 1e-3
+WAYPOINT_YAW_TOL_RAD = 1e-3
 GRAD_ZERO = 1e-9
 GRAD_ZERO_FW = 1e-6
 # The firmware's sample placement error, in LSB of its camera frame (2^-F m,
@@ -94,6 +103,7 @@ class CamDeviation:
     n_nb: int
     passed: bool
     flipped: int = 0  # knife-edge decisions decided the other way to match (0: none)
+    waypoint_yaw_rad: float = 0.0  # the yaw part (0 for a circular field of view)
 
 
 @dataclass
@@ -118,8 +128,9 @@ class CameraShadow:
 
     def _compare(self, g: npt.NDArray[np.float64], g_ref: npt.NDArray[np.float64],
                  own: npt.NDArray[np.float64], wp: tuple[float, ...],
-                 gain: float) -> tuple[float, float, float, bool]:
-        """Cosine deficit, relative magnitude error, waypoint deviation, pass."""
+                 gain: float) -> tuple[float, float, float, float, bool]:
+        """Cosine deficit, relative magnitude error, waypoint deviation (m and,
+        with yaw, rad), pass."""
         p = self.problem
         assert p is not None
         n_ref = float(np.linalg.norm(g_ref))
@@ -132,8 +143,11 @@ class CameraShadow:
             mag = abs(n_fw / n_ref - 1.0)
         wp_ref = p.rule.step(own, g_ref, gain=gain)
         wdev = float(np.linalg.norm(np.array(wp[:3]) - wp_ref[:3]))
-        ok = cos_def <= COSINE_DEFICIT_TOL and mag <= MAGNITUDE_REL_TOL and wdev <= WAYPOINT_TOL_M
-        return cos_def, mag, wdev, ok
+        ydev = abs(math.remainder(wp[3] - float(wp_ref[3]), 2.0 * math.pi)) \
+            if wp_ref.size == 4 else 0.0
+        ok = cos_def <= COSINE_DEFICIT_TOL and mag <= MAGNITUDE_REL_TOL \
+            and wdev <= WAYPOINT_TOL_M and ydev <= WAYPOINT_YAW_TOL_RAD
+        return cos_def, mag, wdev, ydev, ok
 
     def feed(self, robot: int, st: Any, t_s: float) -> CamDeviation | None:
         """One COVCTL_CAM_STEP from ``robot``."""
@@ -149,9 +163,10 @@ class CameraShadow:
             return None
         p = self.problem
         assert p is not None, "the shadow check needs the nodes' problem first"
-        own = np.array(pose[:3])
-        others = np.array([[st.nb_x[k], st.nb_y[k], st.nb_z[k]] for k in range(n)],
-                          dtype=np.float64).reshape(-1, 3) / FX_ONE
+        dim = p.state_dim
+        own = np.array(pose[:dim])
+        others = np.array([[st.nb_x[k], st.nb_y[k], st.nb_z[k], st.nb_psi[k]][:dim]
+                           for k in range(n)], dtype=np.float64).reshape(-1, dim) / FX_ONE
         # as the core does (covctl/camera.h, "Heights"): a height outside
         # [z_min, z_max], own or a neighbour's (a quad on the ground after it
         # lost its Vicon pose), is used at the clamped height
@@ -162,9 +177,9 @@ class CameraShadow:
         except ValueError:  # a camera at or below its lens height b: no reference
             self.out_of_domain += 1
             return None
-        g = np.array(st.grad[:3], dtype=np.float64) / Q32
+        g = np.array(st.grad[:dim], dtype=np.float64) / Q32
         n_ref = float(np.linalg.norm(g_ref))
-        cos_def, mag, wdev, ok = self._compare(g, g_ref, own, wp, rec.gain_used)
+        cos_def, mag, wdev, ydev, ok = self._compare(g, g_ref, own, wp, rec.gain_used)
         flipped = 0
         if not ok:
             eps = decision_eps(self.frame_shift(), p, float(own[2]))
@@ -178,13 +193,13 @@ class CameraShadow:
                     if not np.all(np.isfinite(alt.gradients[b])):
                         continue
                     c = self._compare(g, alt.gradients[b], own, wp, rec.gain_used)
-                    if c[3]:
-                        cos_def, mag, wdev, ok = c
+                    if c[4]:
+                        cos_def, mag, wdev, ydev, ok = c
                         flipped = int(alt.flips[b])
                         n_ref = float(np.linalg.norm(alt.gradients[b]))
                         self.ambiguous += 1
                         break
-        dev = CamDeviation(robot, rec.step, t_s, cos_def, mag, wdev, n_ref, n, ok, flipped)
+        dev = CamDeviation(robot, rec.step, t_s, cos_def, mag, wdev, n_ref, n, ok, flipped, ydev)
         self.deviations.append(dev)
         if not ok:
             self.failures += 1
@@ -211,11 +226,13 @@ class CameraShadow:
             "max_cosine_deficit": worst("cosine_deficit"),
             "max_magnitude_rel": worst("magnitude_rel"),
             "max_waypoint_dev_m": worst("waypoint_m"),
+            "max_waypoint_yaw_dev_rad": worst("waypoint_yaw_rad"),
             "failures": self.failures,
             "failed_steps_rc": self.skipped_rc,
             "out_of_domain_steps": self.out_of_domain,
             "ambiguous_steps": self.ambiguous,
             "tolerances": {"cosine_deficit": COSINE_DEFICIT_TOL,
-                           "magnitude_rel": MAGNITUDE_REL_TOL, "waypoint_m": WAYPOINT_TOL_M},
+                           "magnitude_rel": MAGNITUDE_REL_TOL, "waypoint_m": WAYPOINT_TOL_M,
+                           "waypoint_yaw_rad": WAYPOINT_YAW_TOL_RAD},
             "passed": self.passed,
         }

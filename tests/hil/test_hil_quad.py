@@ -38,6 +38,7 @@ from tests.hil.test_hil_swarmbot import _UdpSink
 REPO = Path(__file__).resolve().parents[2]
 STAGE_S = 40  # the short Sec. 6.4 run: three stages of 40 updates (the thesis's are longer)
 QUAD10_STEPS = 30
+RECT_STAGE_S = 15  # the short rectangular run: three stages of 15 updates
 
 _built: list[Path] = []
 
@@ -50,9 +51,11 @@ def quad_binary() -> Path:
     return _built[0]
 
 
-def short_quad3(tmp: Path, stage_s: int = STAGE_S, **hil: Any) -> scam.CameraScenario:
-    """quad3-failures with the kills after ``stage_s`` and 2 ``stage_s`` updates."""
-    sc = scam.load("quad3-failures")
+def short_quad3(tmp: Path, stage_s: int = STAGE_S, name: str = "quad3-failures",
+                **hil: Any) -> scam.CameraScenario:
+    """quad3-failures (or ``name``, another of its set-up) with the kills
+    after ``stage_s`` and 2 ``stage_s`` updates."""
+    sc = scam.load(name)
     faults = (scen.Fault(1, "kill", float(stage_s)), scen.Fault(2, "kill", 2.0 * stage_s))
     return replace(sc, steps=3 * stage_s, hil=replace(sc.hil, faults=faults, **hil))
 
@@ -68,6 +71,12 @@ def run(sc: scam.CameraScenario, out: Path, steps: int | None = None,
 def quad3(tmp_path_factory: pytest.TempPathFactory) -> HilResult:
     out = tmp_path_factory.mktemp("quad3")
     return run(short_quad3(out), out / "run")
+
+
+@pytest.fixture(scope="module")
+def quad3_rect(tmp_path_factory: pytest.TempPathFactory) -> HilResult:
+    out = tmp_path_factory.mktemp("quad3-rect")
+    return run(short_quad3(out, RECT_STAGE_S, "quad3-rect"), out / "run")
 
 
 @pytest.fixture(scope="module")
@@ -131,17 +140,24 @@ def test_quad3_last_robot_recentres(quad3: HilResult) -> None:
     assert abs(final[2] - best.state[2]) < 0.05, (final, best.state)
 
 
-def test_quad3_every_step_shadow_checked(quad3: HilResult) -> None:
-    s = quad3.summary
-    rc = s["reference_check"]
-    assert quad3.exit_code == 0 and rc["passed"] and rc["failures"] == 0
-    # one step a second while alive: robot 1 for 40 s, robot 2 for 80, robot 3 for 120
+def every_step_checked(res: HilResult, stage_s: int) -> dict[str, Any]:
+    """Asserts a short three-stage run shadow-checked every step of every
+    node within the tolerances; its reference_check."""
+    s = res.summary
+    rc: dict[str, Any] = s["reference_check"]
+    assert res.exit_code == 0 and rc["passed"] and rc["failures"] == 0
+    # one step a second while alive: robot 1 for one stage, robot 2 for two, robot 3 for three
     steps = {r["id"]: r["steps"] for r in s["robots"]}
-    assert steps == {1: STAGE_S, 2: 2 * STAGE_S, 3: 3 * STAGE_S + 1}, steps
+    assert steps == {1: stage_s, 2: 2 * stage_s, 3: 3 * stage_s + 1}, steps
     assert rc["steps_compared"] == sum(steps.values())
     assert rc["max_cosine_deficit"]["value"] <= 1e-3
     assert rc["max_magnitude_rel"]["value"] <= 0.01
     assert rc["max_waypoint_dev_m"]["value"] <= 1e-3
+    return rc
+
+
+def test_quad3_every_step_shadow_checked(quad3: HilResult) -> None:
+    every_step_checked(quad3, STAGE_S)
 
 
 def test_quad3_faults_counted_and_nodes_configured(quad3: HilResult) -> None:
@@ -151,7 +167,9 @@ def test_quad3_faults_counted_and_nodes_configured(quad3: HilResult) -> None:
                                                                            (2, "SIGKILL")]
     assert [(x["robot"], x["t_s"]) for x in s["removals"]] == [(1, STAGE_S), (2, 2 * STAGE_S)]
     assert not s["nodes"]["crashes"]
-    assert s["nodes"]["params_set"] == 3 * 21
+    # per node: 9 of the step rule, 2 of the field of view (CAM_THETA1, CAM_FOV),
+    # hover, period, 4 vertices (8), ENV_NV0, ENV_NP
+    assert s["nodes"]["params_set"] == 3 * 23
     fc = s["links"]["flight_controller"]
     assert fc["bad"] == 0 and fc["commands"] > 0 and fc["armed_commands"] == fc["commands"]
 
@@ -213,7 +231,7 @@ def test_quad10_fields_of_view_spread_and_rise(quad10: tuple[HilResult, _UdpSink
     nr = s["links"]["neighbour_relay"]
     assert nr["lost"] > 0 and nr["delivered"] > 0  # the Sec. 6.5 link failures happened
     # the nodes took the U-shaped environment (8 vertices) by PARAM_SET
-    assert s["nodes"]["params_set"] == 10 * (11 + 16 + 2)
+    assert s["nodes"]["params_set"] == 10 * (11 + 2 + 16 + 2)
 
 
 def test_quad10_udp_endpoint_carries_every_robot(quad10: tuple[HilResult, _UdpSink]) -> None:
@@ -260,7 +278,7 @@ def test_kill_revive_and_crash_reported_and_the_rest_continue(tmp_path: Path) ->
     assert not r[2]["alive"] and r[2]["steps"] == 3  # 0, 1, 2
     assert r[3]["steps"] == 7
     assert s["reference_check"]["passed"]
-    assert s["nodes"]["params_set"] == 4 * 21  # the revived node configured again
+    assert s["nodes"]["params_set"] == 4 * 23  # the revived node configured again
 
 
 def test_run_record_contract_for_camera_runs(quad3: HilResult) -> None:
@@ -330,6 +348,46 @@ def test_quad3_full_length(tmp_path: Path) -> None:
     for k in (0, 1):
         assert st[k]["h_after_removal"] - st[k]["h_end"] > 0.1 * st[k]["h_end"]
         assert st[k + 1]["h_end"] < st[k + 1]["h_start"]
+
+
+# ---------------------------------------------------------------- Theorem 6.3
+
+
+def test_quad3_rect_every_step_shadow_checked_with_yaw(quad3_rect: HilResult) -> None:
+    """The rectangular field of view with yaw in the loop: the nodes take it
+    by PARAM_SET, and every step (x, y, z and psi) matches the float
+    reference's Theorem 6.3 gradient and step."""
+    s = quad3_rect.summary
+    rc = every_step_checked(quad3_rect, RECT_STAGE_S)
+    assert rc["out_of_domain_steps"] == 0 and rc["failed_steps_rc"] == 0
+    assert rc["max_waypoint_yaw_dev_rad"]["value"] <= 1e-3
+    assert s["camera"]["fov"] == "rect"
+    assert (s["camera"]["theta1"], s["camera"]["theta2"]) == pytest.approx(
+        (math.radians(35.0), math.radians(27.7065)))
+    assert (quad3_rect.out / "fov.png").stat().st_size > 0
+
+
+def test_quad3_rect_yaw_moves_and_h_falls(quad3_rect: HilResult) -> None:
+    """The yaw step is exercised (the nodes' yaw waypoints differ from their
+    yaw, and the bodies turn: the reference run of the same set-up turns
+    each robot by 0.17 to 0.43 rad over 120 updates), and the coverage cost
+    falls in every stage."""
+    s = quad3_rect.summary
+    data = np.load(quad3_rect.out / "timeseries.npz")
+    dyaw = np.abs(np.remainder(data["step_waypoint"][:, 3] - data["step_pose"][:, 3] + math.pi,
+                               2 * math.pi) - math.pi)
+    assert dyaw.max() > 0.01, dyaw.max()
+    spans = s["metrics"]["yaw_span_rad"]
+    assert max(spans) > 0.05, spans
+    present = data["tick_present"]
+    for i in range(present.shape[1]):
+        yaw = np.unwrap(data["tick_poses"][present[:, i], i, 3])
+        assert float(np.ptp(yaw)) == pytest.approx(spans[i])
+    st = s["metrics"]["stages"]
+    assert len(st) == 3
+    for x in st:
+        assert x["h_end"] < x["h_start"], x
+    assert st[0]["h_end"] < 0.8 * st[0]["h_start"]
 
 
 # ---------------------------------------------------------------- scenario loader
@@ -518,7 +576,7 @@ def test_console_kill_and_revive_requests(tmp_path: Path) -> None:
                        "robot 1 is already up", "robot: expected 1..3, got 9"]
     r = {x["id"]: x for x in s["robots"]}
     assert r[1]["starts"] == 2 and r[1]["alive"] and r[1]["steps"] == 2 + 3
-    assert s["nodes"]["params_set"] == 4 * 21  # the revived node configured again
+    assert s["nodes"]["params_set"] == 4 * 23  # the revived node configured again
     assert s["reference_check"]["passed"]
 
 
