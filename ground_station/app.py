@@ -319,7 +319,9 @@ class Console(App[None]):
                        for i in drawn],
                 a_hat=[m.robots[i].a_hat for i in drawn],
                 quad_z=[m.robots[i].z if m.robots[i].is_quad else None for i in drawn],
-                mu=m.basis_mu, sigma=m.basis_sigma, half_angle=m.cam_half_angle)
+                mu=m.basis_mu, sigma=m.basis_sigma, half_angle=m.cam_fov.theta1,
+                fov=[m.fov_of(m.robots[i]) if m.robots[i].is_quad else None for i in drawn],
+                heading=[m.robots[i].heading for i in drawn])
             map_text, self.map_layout = mapview.render_rows(mi, mw_w, mw_h)
         cost = [c for _, c in m.cost if math.isfinite(c)]
         ev = Text(no_wrap=True, overflow="ellipsis")

@@ -1,5 +1,6 @@
-"""``save``: the map (environment, Voronoi cells, robots, fields of view) and
-the cost over time as matplotlib PNGs."""
+"""``save``: the map (environment, Voronoi cells, robots, fields of view: a
+quad's circle, or its rectangle turned by its yaw) and the cost over time as
+matplotlib PNGs."""
 
 from __future__ import annotations
 
@@ -11,7 +12,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ground_station import geometry
 from ground_station.model import SwarmModel
 
 
@@ -21,9 +21,10 @@ def save(model: SwarmModel, out: Path) -> list[Path]:
         env = model.env
         robots = {rid: (r.pos, r.z if r.is_quad else None) for rid, r in model.robots.items()
                   if r.pos is not None}
+        fovs = {rid: (model.fov_of(r), r.heading or 0.0) for rid, r in model.robots.items()
+                if r.is_quad}
         cells = model.cells()
         cost = list(model.cost)
-        half = model.cam_half_angle
     paths = []
     fig, ax = plt.subplots(figsize=(6, 6))
     if env is not None:
@@ -40,8 +41,8 @@ def save(model: SwarmModel, out: Path) -> list[Path]:
         ax.plot(*pos, "ko", ms=4)
         ax.annotate(str(rid), pos, textcoords="offset points", xytext=(3, 3), fontsize=7)
         if z is not None:
-            d = geometry.fov_disc(pos[0], pos[1], z, half)
-            fx, fy = d.exterior.xy
+            fov, psi = fovs[rid]
+            fx, fy = fov.polygon(pos[0], pos[1], z, psi).exterior.xy
             ax.plot(fx, fy, "c-", lw=0.8)
     ax.set_aspect("equal")
     ax.set_xlabel("x East (m)")

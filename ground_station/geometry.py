@@ -1,11 +1,13 @@
 """Geometry the console draws: Voronoi cells of the robots it knows (shapely),
-a quad-rotor's circular field of view, the estimated sensory function
+a quad-rotor's field of view (circular, thesis (6.2), or rectangular turned
+by the robot's yaw, (6.18)), the estimated sensory function
 phi_hat(q) = K(q)^T a_hat and the coverage cost H."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -84,6 +86,48 @@ def fov_radius(z: float, half_angle: float) -> float:
 
 def fov_disc(x: float, y: float, z: float, half_angle: float) -> Polygon:
     return Point(x, y).buffer(fov_radius(z, half_angle), quad_segs=32)
+
+
+@dataclass(frozen=True)
+class FieldOfView:
+    """A downward camera's field of view as its node reports it (CAM_FOV,
+    CAM_THETA1, CAM_THETA2): a circle of half-angle ``theta1`` (Sec. 6.3,
+    r = z tan theta1) or, with ``rect``, the rectangle |R(psi)(q - c)| <=
+    z [tan theta1, tan theta2] of (6.18), its first axis at the robot's yaw
+    psi counter-clockwise from East."""
+
+    rect: bool
+    theta1: float
+    theta2: float = 0.0
+
+    def half_sizes(self, z: float) -> tuple[float, float]:
+        """Half sizes on the ground at height z (a circle: its radius twice)."""
+        h1 = fov_radius(z, self.theta1)
+        return (h1, fov_radius(z, self.theta2)) if self.rect else (h1, h1)
+
+    def polygon(self, x: float, y: float, z: float, psi: float) -> Polygon:
+        """The field of view over the ground (a circle as a 128-gon)."""
+        if not self.rect:
+            return fov_disc(x, y, z, self.theta1)
+        h1, h2 = self.half_sizes(z)
+        c, s = math.cos(psi), math.sin(psi)
+        corners = ((h1, h2), (-h1, h2), (-h1, -h2), (h1, -h2))
+        return Polygon([(x + c * u - s * v, y + s * u + c * v) for u, v in corners])
+
+    def boundary_distance(self, q: FArray, x: float, y: float, z: float,
+                          psi: float) -> FArray:
+        """Distance of each point of q (n x 2) to the field of view's boundary
+        (the circle, or the rectangle's edges, inside and out)."""
+        dx, dy = q[:, 0] - x, q[:, 1] - y
+        if not self.rect:
+            return np.asarray(np.abs(np.hypot(dx, dy) - fov_radius(z, self.theta1)))
+        h1, h2 = self.half_sizes(z)
+        c, s = math.cos(psi), math.sin(psi)
+        au = np.abs(c * dx + s * dy) - h1  # camera frame (R(psi) of (6.17))
+        av = np.abs(-s * dx + c * dy) - h2
+        outside = np.hypot(np.maximum(au, 0.0), np.maximum(av, 0.0))
+        inside = -np.maximum(au, av)
+        return np.asarray(np.where((au > 0.0) | (av > 0.0), outside, inside))
 
 
 def basis(mu: FArray, sigma: FArray, q: FArray) -> FArray:

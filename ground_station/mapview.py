@@ -2,7 +2,8 @@
 (nearest robot per character cell: the same partition shapely computes)
 shaded by phi_hat of that robot's own a-hat (braille characters of 0..8
 dots, denser where phi_hat is higher), cell edges, quad-rotor fields of
-view, and one glyph per robot.  Few style changes per row, so a 64-robot
+view (a ring: a circle, or a rectangle turned by the robot's yaw), and one
+glyph per robot.  Few style changes per row, so a 64-robot
 map draws quickly."""
 
 from __future__ import annotations
@@ -48,7 +49,9 @@ class MapInput:
     quad_z: list[float | None]
     mu: FArray | None
     sigma: FArray | None
-    half_angle: float
+    half_angle: float  # a quad's circular field of view unless fov says otherwise
+    fov: list[geometry.FieldOfView | None] | None = None  # per robot, as its node reports
+    heading: list[float | None] | None = None  # yaw (rad), turns a rectangular field of view
 
 
 @dataclass
@@ -144,13 +147,15 @@ def render_rows(m: MapInput, width: int, height: int) -> tuple[Rows, Layout]:
     border[0, :] |= inside[0, :]
     border[-1, :] |= inside[-1, :]
     chars[border & inside] = BORDER
+    circle = geometry.FieldOfView(rect=False, theta1=m.half_angle)
     for k in range(len(m.ids)):
         z = m.quad_z[k]
         if z is None:
             continue
-        rad = geometry.fov_radius(z, m.half_angle)
-        dist = np.hypot(q[:, 0] - m.pos[k, 0], q[:, 1] - m.pos[k, 1]).reshape(lay.rows, lay.cols)
-        ring = np.abs(dist - rad) <= 0.5 * max(lay.dx, lay.dy)
+        fov = (m.fov[k] if m.fov is not None else None) or circle
+        psi = (m.heading[k] if m.heading is not None else None) or 0.0
+        dist = fov.boundary_distance(q, float(m.pos[k, 0]), float(m.pos[k, 1]), z, psi)
+        ring = dist.reshape(lay.rows, lay.cols) <= 0.5 * max(lay.dx, lay.dy)
         chars[ring] = FOV
         for rc in zip(*np.nonzero(ring), strict=True):
             styles[(int(rc[0]), int(rc[1]))] = FOV_STYLE

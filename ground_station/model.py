@@ -45,11 +45,15 @@ SB_ENV_N, SB_BAS_M = _SB.require("ENV_N", "BAS_M")
 SB_ENV_X, SB_ENV_Y = _SB.group("ENV_X{i}"), _SB.group("ENV_Y{i}")
 SB_BAS = {"X": _SB.group("BAS_X{i}"), "Y": _SB.group("BAS_Y{i}"), "S": _SB.group("BAS_S{i}")}
 QD_ENV_NP = _QD.name("ENV_NP")
+QD_CAM_FOV, QD_CAM_THETA1, QD_CAM_THETA2 = _QD.require("CAM_FOV", "CAM_THETA1", "CAM_THETA2")
+QD_FOV_RECT = 1  # CAM_FOV of a rectangle (enum cam_fov, covctl/camera.h)
 QD_ENV_NV, QD_ENV_X, QD_ENV_Y = _QD.group("ENV_NV{i}"), _QD.group("ENV_X{i}"), \
     _QD.group("ENV_Y{i}")
 #: PARAM_VALUE names whose change redraws the environment or the basis
 GEOMETRY_PARAMS = frozenset(n for spec in (_SB, _QD) for n in spec.names
                             if n.startswith(("ENV_", "BAS_")))
+#: PARAM_VALUE names whose change redraws a quad's field of view
+FOV_PARAMS = frozenset((QD_CAM_FOV, QD_CAM_THETA1, QD_CAM_THETA2))
 
 
 def _all_in(p: dict[str, float], n: int, *groups: params.ParamGroup) -> bool:
@@ -123,7 +127,8 @@ class SwarmModel:
         # HIL_A* echoes of a sensory change being staged are not the truth
         # until the harness accepts the change (COMMAND_ACK of MAV_CMD_USER_2)
         self.truth_staging = False
-        self.cam_half_angle = CAM_HALF_ANGLE_DEFAULT
+        # a quad's field of view until its node reports its own (CAM_FOV ...)
+        self.cam_fov = geometry.FieldOfView(rect=False, theta1=CAM_HALF_ANGLE_DEFAULT)
         self.clock = 0.0
         self.cost: deque[tuple[int, float]] = deque(maxlen=cost_history)
         self._cost_step = -1
@@ -169,8 +174,11 @@ class SwarmModel:
                 self.a_true = np.asarray(sens["a"], dtype=np.float64)
                 self.truth_source = f"{path}"
             cam = s.get("camera") or {}
-            if "theta" in cam:
-                self.cam_half_angle = float(cam["theta"])
+            if cam.get("fov") == "rect" and "theta1" in cam and "theta2" in cam:
+                self.cam_fov = geometry.FieldOfView(True, float(cam["theta1"]),
+                                                    float(cam["theta2"]))
+            elif "theta" in cam:
+                self.cam_fov = geometry.FieldOfView(False, float(cam["theta"]))
             self.version += 1
 
     def robot(self, rid: int) -> RobotState:
@@ -337,6 +345,18 @@ class SwarmModel:
         del self._chunks[key]
         return "".join(parts[k] for k in sorted(parts))
 
+    def fov_of(self, r: RobotState) -> geometry.FieldOfView:
+        """A quad-rotor's field of view: what its node reports by PARAM_VALUE
+        (CAM_FOV and its half-angles), else the run's or the default."""
+        p = r.params
+        if QD_CAM_FOV not in p or QD_CAM_THETA1 not in p:
+            return self.cam_fov
+        if int(p[QD_CAM_FOV]) == QD_FOV_RECT:
+            if QD_CAM_THETA2 not in p:
+                return self.cam_fov
+            return geometry.FieldOfView(True, p[QD_CAM_THETA1], p[QD_CAM_THETA2])
+        return geometry.FieldOfView(False, p[QD_CAM_THETA1])
+
     def mean_a_hat(self) -> FArray | None:
         vs = [r.a_hat for r in self.robots.values() if r.a_hat is not None]
         return np.mean(np.array(vs), axis=0) if vs else None
@@ -441,6 +461,8 @@ def _param_value(m: SwarmModel, r: RobotState, msg: Any, t: float) -> None:
     r.params[pid] = float(msg.param_value)
     if pid in GEOMETRY_PARAMS:
         m._env_from_params(r)
+    if pid in FOV_PARAMS:
+        m.geo_version += 1
     for fn in list(m.ack_listeners):
         fn(r.rid, msg)
 

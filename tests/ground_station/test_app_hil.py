@@ -16,8 +16,9 @@ import shutil
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -299,6 +300,16 @@ def test_console_short_live_session(tmp_path: Path) -> None:
     assert [r["alive"] for r in summary["robots"]].count(False) == 1
 
 
+def beside(proc: subprocess.Popen[str], drive: Callable[[], Coroutine[Any, Any, None]]) -> None:
+    """Runs the console session ``drive`` while the harness ``proc`` runs,
+    then stops the harness."""
+    try:
+        asyncio.run(drive())
+    finally:
+        proc.kill()
+        proc.communicate(timeout=30)
+
+
 def test_console_with_the_quad_hil(tmp_path: Path) -> None:
     """The quad-rotor HIL (hil/hil_quad.py, same bridge): three cameras with
     their fields of view on the map, a signed ARM_DISARM answered, a kill
@@ -343,11 +354,7 @@ def test_console_with_the_quad_hil(tmp_path: Path) -> None:
             seen["map"] = app.query_one("#map", RowsView).plain
             seen["table"] = app.query_one("#table", RowsView).plain
 
-    try:
-        asyncio.run(drive())
-    finally:
-        proc.kill()
-        proc.communicate(timeout=30)
+    beside(proc, drive)
     assert "disarm robot 2: COMMAND_ACK ACCEPTED" in seen["log"]
     log = seen["log"].splitlines()
     kills = [x for x in log if x.startswith("kill robot 3: COMMAND_ACK")]
@@ -359,3 +366,41 @@ def test_console_with_the_quad_hil(tmp_path: Path) -> None:
     assert all(g in seen["map"] for g in "123")
     rows = seen["table"].splitlines()
     assert len(rows) == 4 and all(", z " in r for r in rows[1:])
+
+
+def test_console_draws_the_quad_hils_rectangles(tmp_path: Path) -> None:
+    """quad3-rect in the quad-rotor HIL: the console learns each node's
+    rectangular field of view from its CAM_FOV / CAM_THETA1 / CAM_THETA2
+    and draws it on the map turned by the robot's yaw."""
+    conn, port = console_endpoint()
+    hil = [sys.executable, "-m", "hil.hil_quad", "--scenario", "quad3-rect", "--steps", "60",
+           "--out", str(tmp_path / "rect"), "--udp", f"127.0.0.1:{port}", "--no-progress"]
+    model = SwarmModel()
+    app = Console(model, Link(conn, model), ack_timeout_s=0.5, retries=1)
+    proc = subprocess.Popen(hil, cwd=REPO, env={**os.environ, "MAVLINK20": "1"},
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    seen: dict[str, Any] = {}
+
+    def drawn() -> bool:
+        robots = list(model.robots.values())
+        return len(robots) >= 3 and model.env is not None and all(
+            r.is_quad and r.z is not None and r.heading is not None
+            and model.fov_of(r).rect for r in robots)
+
+    async def drive() -> None:
+        async with app.run_test(size=(160, 48)) as pilot:
+            t0 = time.monotonic()
+            while not drawn():
+                assert time.monotonic() - t0 < 30.0, "3 quad-rotors with their rectangles"
+                await pilot.pause(0.05)
+            app.redraw(force=True)
+            await pilot.pause(0.1)
+            with model.lock:
+                seen["fov"] = [model.fov_of(r) for r in model.robots.values()]
+            seen["map"] = app.query_one("#map", RowsView).plain
+
+    beside(proc, drive)
+    for fov in seen["fov"]:
+        assert (fov.theta1, fov.theta2) == pytest.approx(
+            (np.radians(35.0), np.radians(27.7065)), rel=1e-5)
+    assert mapview.FOV in seen["map"] and all(g in seen["map"] for g in "123")
