@@ -1,6 +1,8 @@
 """The quad node's environment parameters and its landing, over a pty and a
 CAN socket in lockstep (the sanitizer build):
 
+* CAM_FOV / CAM_THETA1 / CAM_THETA2: the rectangle with yaw (Theorem 6.3)
+  matching the float reference, refusals with the value in force;
 * ENV_NP / ENV_NV<p> / ENV_X<k> / ENV_Y<k>: vertex edits are staged, the
   counts commit; the steps after a commit match the float reference on the
   new environment; a polygon that is not simple is refused with the value in
@@ -127,6 +129,45 @@ def test_environment_parameters_stage_commit_refuse_persist(tmp_path: Path) -> N
         assert [(p1[f"ENV_X{k}"], p1[f"ENV_Y{k}"]) for k in range(8)] == \
             [(fxq(x), fxq(y)) for x, y in u_shape]
         assert step_matches(node, 0, q10) > 0.999
+
+
+def test_field_of_view_parameters_rectangle_with_yaw_and_refusals() -> None:
+    """CAM_FOV / CAM_THETA1 / CAM_THETA2: the default is the 35 deg circle;
+    with CAM_FOV = 1 the steps are Theorem 6.3's (the reference's gradient
+    in x, y, z and psi, a yaw waypoint that turns); a shape out of range,
+    and a rectangle too wide for the core at z_max (80 deg: 2269 squares a
+    row, CAM_MAX_LINE_CELLS 1024), are refused with the value in force."""
+    import math
+
+    from hil.reference.camera_model import Camera, RectangularFov
+
+    yaw = 0.3
+    rect = Camera(a=1e-6, b=1e-2, w=1e-6, fov=RectangularFov(math.radians(35.0), 0.5))
+    p_rect = quantise_problem(Environment([list(map(list, QUAD3_POLYGON))]), rect,
+                              Importance(constant=1.0), Discretisation(), StepRule())
+    with QuadNode(insecure=True) as node:
+        node.wait_for("STATUSTEXT")
+        p0 = params(node)
+        assert (p0["CAM_FOV"], p0["CAM_THETA1"]) == (0.0, fxq(math.radians(35.0)))
+        assert step_matches(node, 0, problem(QUAD3_POLYGON)) > 0.999
+        assert set_param(node, "CAM_THETA2", 0.5)[0].param_value == fxq(0.5)
+        assert set_param(node, "CAM_FOV", 1)[0].param_value == 1.0
+        node.tick(990)
+        node.vicon(*START, yaw)
+        st = node.tick(1000).of("COVCTL_CAM_STEP")[0]
+        own = np.array(st.pose, dtype=np.float64) / FX_ONE
+        assert own[3] == pytest.approx(yaw, abs=1e-3)
+        g_ref = gradient(own, np.zeros((0, 4)), p_rect.env, p_rect.camera, p_rect.phi,
+                         p_rect.disc)
+        g = np.array(st.grad, dtype=np.float64) / Q32
+        assert float(g @ g_ref / (np.linalg.norm(g) * np.linalg.norm(g_ref))) > 0.999
+        assert abs(g_ref[3]) > 1e-3  # the yaw matters here
+        assert abs(st.waypoint[3] - st.pose[3]) / FX_ONE > 1e-3  # and the waypoint turns
+        echo, _ = set_param(node, "CAM_FOV", 2)
+        assert echo.param_value == 1.0
+        echo, t = set_param(node, "CAM_THETA2", 1.39626)  # in range: the core refuses it
+        assert echo.param_value == fxq(0.5)
+        assert any("param rejected" in m.text for m in t.of("STATUSTEXT"))
 
 
 # ---------------------------------------------------------------- landing
