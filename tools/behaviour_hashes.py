@@ -37,6 +37,7 @@ RUNS: tuple[tuple[str, str, int], ...] = (
     ("hil", "sim20-basic", 20),
     ("hil", "quad3-failures", 155),
     ("hil", "quad10-nonconvex", 8),
+    ("hil", "quad3-rect", 20),
     ("demo", "swarmbot-sim16", 20),
 )
 HASHED = ("mavlink.tlog", "can.asc", "timeseries.csv")
