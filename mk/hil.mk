@@ -37,7 +37,7 @@ HIL_NODES_cortex-m3 := $(BUILD)/node/cortex-m3/swarmbot.elf $(BUILD)/node/cortex
 .PHONY: hil
 
 # Algorithm 1 scenarios run the SwarmBot HIL (hil/hil_run.py); Algorithm 2
-# ones (algorithm = "camera": quad3-failures, quad10-nonconvex) the
+# ones (algorithm = "camera": quad3-failures, quad3-rect, quad10-nonconvex) the
 # quad-rotor HIL (hil/hil_quad.py: INJECT, no PACE).
 hil: $(STAMP_DEPS) $(STAMP_VENV) $(HIL_NODES_$(TARGET)) $(MAV_PY)
 	@test -n "$(filter $(TARGET),$(HIL_TARGETS))" || { echo "error: TARGET=$(TARGET): expected" \

@@ -81,7 +81,7 @@ $(BUILD)/fuzz/fuzz_quad: tests/node/fuzz_quad.c $(QUAD_CORE_SRC) $(QUAD_SRC) $(Q
 # The quad-rotor HIL run (hil/hil_quad.py): the scenario's quad swarm as node
 # processes in lockstep with the quad-rotor world, every COVCTL_CAM_STEP
 # shadow-checked; run directory runs/hil-QUAD_SCENARIO.
-#   make quad-hil [QUAD_SCENARIO=quad3-failures|quad10-nonconvex] [QUAD_STEPS=n] [QUAD_SEED=n]
+#   make quad-hil [QUAD_SCENARIO=quad3-failures|quad3-rect|quad10-nonconvex] [QUAD_STEPS=n] [QUAD_SEED=n]
 QUAD_SCENARIO ?= quad3-failures
 .PHONY: quad-hil
 quad-hil: $(STAMP_DEPS) $(STAMP_VENV) $(BUILD)/node/host/quad $(MAV_PY)
