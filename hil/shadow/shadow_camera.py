@@ -165,8 +165,9 @@ class CameraShadow:
         assert p is not None, "the shadow check needs the nodes' problem first"
         dim = p.state_dim
         own = np.array(pose[:dim])
-        others = np.array([[st.nb_x[k], st.nb_y[k], st.nb_z[k], st.nb_psi[k]][:dim]
-                           for k in range(n)], dtype=np.float64).reshape(-1, dim) / FX_ONE
+        cols = (st.nb_x, st.nb_y, st.nb_z, st.nb_psi) if dim == 4 else (st.nb_x, st.nb_y, st.nb_z)
+        others = np.array([[c[k] for c in cols] for k in range(n)],
+                          dtype=np.float64).reshape(-1, dim) / FX_ONE
         # as the core does (covctl/camera.h, "Heights"): a height outside
         # [z_min, z_max], own or a neighbour's (a quad on the ground after it
         # lost its Vicon pose), is used at the clamped height

@@ -1,12 +1,13 @@
 """The quad-rotor shadow check (hil/shadow/shadow_camera.py) on steps made
 from the float reference: a step recomputed from the inputs it reports
 passes; a step whose gradient or waypoint is off fails; a failed step
-(rc != 0) is counted apart, not compared."""
+(rc != 0) is counted apart, not compared; the same for a rectangle's step
+with yaw (Theorem 6.3)."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -16,9 +17,9 @@ from shapely.geometry import Point
 from hil.bindings.camera_core import CameraProblem, quantise_problem
 from hil.problem.qformat import FX_ONE
 from hil.reference.camera import Discretisation, StepRule, gradient
-from hil.reference.camera_model import Environment, Importance
+from hil.reference.camera_model import Camera, Environment, Importance, RectangularFov
 from hil.reference.camera_scenarios import QUAD3_POLYGON, thesis_camera
-from hil.shadow.shadow_camera import WAYPOINT_TOL_M, CameraShadow
+from hil.shadow.shadow_camera import WAYPOINT_TOL_M, WAYPOINT_YAW_TOL_RAD, CameraShadow
 from tests.support.quad3 import (
     SEED9_GAIN,
     SEED9_GRAD,
@@ -174,3 +175,56 @@ def test_seed9_knife_edge_excuses_only_that_point(problem: CameraProblem) -> Non
     for name, g in wrong.items():
         sh = _shadow(problem, _seed9_step([round(v * Q32) for v in g]))
         assert not sh.passed and sh.failures == 1 and sh.ambiguous == 0, name
+
+
+# ---------------------------------------------------------------- rectangle with yaw
+
+
+@dataclass
+class RectCamStep(CamStep):
+    """COVCTL_CAM_STEP with the neighbours' yaws (a rectangle's state)."""
+
+    nb_psi: list[int] = field(default_factory=list)
+
+
+NB_YAW = {1: -0.4, 3: 1.2}
+RECT_OWN = (*OWN[:3], 0.0)  # a yaw where dH/dpsi is 13 % of the gradient
+
+
+def rect_step(gain: float = 0.2) -> tuple[CameraProblem, RectCamStep]:
+    """A rectangle's step (Theorem 6.3) as a node that agrees with the
+    reference reports it: x, y, z, psi in and out, the yaw gradient too."""
+    cam = Camera(a=1e-6, b=1e-2, w=1e-6, fov=RectangularFov(math.radians(35.0), 0.48))
+    p = quantise_problem(Environment([list(map(list, QUAD3_POLYGON))]), cam,
+                         Importance(constant=1.0), Discretisation(), StepRule())
+    own_q = [_fx(v) for v in RECT_OWN]
+    nb_q = {k: [_fx(v) for v in (*xyz, NB_YAW[k])] for k, xyz in NBS.items()}
+    own = np.array(own_q, dtype=np.float64) / FX_ONE
+    others = np.array(list(nb_q.values()), dtype=np.float64) / FX_ONE
+    gain_q = _fx(gain)
+    g = gradient(own, others, p.env, p.camera, p.phi, p.disc)
+    wp = p.rule.step(own, g, gain=gain_q / FX_ONE)
+    return p, RectCamStep(
+        step=1, pose=own_q, waypoint=[_fx(v) for v in wp], grad=[round(v * Q32) for v in g],
+        n_nb=len(NBS), nb_id=list(NBS), nb_x=[v[0] for v in nb_q.values()],
+        nb_y=[v[1] for v in nb_q.values()], nb_z=[v[2] for v in nb_q.values()],
+        gain_used=gain_q, nb_psi=[v[3] for v in nb_q.values()])
+
+
+def test_rectangle_step_with_yaw_passes_and_a_wrong_yaw_fails() -> None:
+    p, st = rect_step()
+    assert abs(st.grad[3]) > 0.05 * Q32 and abs(st.waypoint[3] - st.pose[3]) > _fx(0.01)
+    sh = _shadow(p, st)
+    (d,) = sh.deviations
+    assert d.passed and d.cosine_deficit < 1e-9 and d.waypoint_yaw_rad < 1e-4
+    off = _fx(2 * WAYPOINT_YAW_TOL_RAD)
+    bad = _shadow(p, replace(st, waypoint=[*st.waypoint[:3], st.waypoint[3] + off]))
+    assert not bad.passed
+    assert bad.deviations[0].waypoint_yaw_rad == pytest.approx(2 * WAYPOINT_YAW_TOL_RAD,
+                                                              rel=0.05)
+    # a neighbour's yaw the node says it used, but not the one it stepped with
+    turned = _shadow(p, replace(st, nb_psi=[st.nb_psi[0] + _fx(0.5), st.nb_psi[1]]))
+    assert not turned.deviations[0].passed
+    # the yaw component of the gradient is compared too
+    g = list(st.grad)
+    assert not _shadow(p, replace(st, grad=[*g[:3], -g[3]])).deviations[0].passed
