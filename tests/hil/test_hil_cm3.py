@@ -309,15 +309,17 @@ def test_counter_reading_pieces() -> None:
     assert qemu_node.step_count((1_000, 7), (251_000, 17), 290.0) == 250_000 - 2_900
 
 
-def test_quad3_on_cortex_m3_as_on_the_host(tmp_path: Path) -> None:
-    """The quad-rotor node's image: quad3-failures with its two removals
-    brought forward (3 s stages), the same run as on the host."""
+@pytest.mark.parametrize("name", ["quad3-failures", "quad3-rect"])
+def test_quad3_on_cortex_m3_as_on_the_host(tmp_path: Path, name: str) -> None:
+    """The quad-rotor node's image: quad3-failures (and quad3-rect, the
+    rectangle with yaw) with its two removals brought forward (3 s stages),
+    the same run as on the host."""
     from hil.hil_quad import QUAD_BINARY, QuadHilRun
     from tests.hil.test_hil_quad import short_quad3
 
     assert make("quad-host", "quad-cm3").returncode == 0
     require_tool(qemu_node.QEMU)
-    sc = short_quad3(tmp_path, stage_s=3)
+    sc = short_quad3(tmp_path, stage_s=3, name=name)
     res = {t: QuadHilRun(sc, tmp_path / t, sc.seed, sc.steps, progress=False, udp=None,
                          binary=QUAD_BINARY if t == "host" else CM3_IMAGES["quad"],
                          target=t).run() for t in ("host", "cortex-m3")}
