@@ -62,6 +62,7 @@ from tests.firmware.build_helpers import (
 )
 from tests.support.quad3 import SEED9_GRAD, SEED9_NEIGHBOUR, SEED9_POSE, SEED9_SAMPLE
 from tests.support.reports import MaxRecorder
+from tests.support.tally import Tally
 
 REC = MaxRecorder("camera_equivalence")
 
@@ -70,6 +71,14 @@ MAGNITUDE_REL = 0.01
 WAYPOINT_M = 1e-3
 YAW_RAD = 1e-3  # the yaw part of the waypoint (the issue gives 1 mm for positions)
 CONFIGS_PER_CASE = 60
+# Robots fully compared (gradient and waypoint) per environment kind and field
+# of view, measured 192-211 of 195-215 (the rest: the field of view misses Q,
+# both gradients zero, up to 6.5 %; no ambiguous gain sign); the aligned-yaw
+# test 74 of 84 (12 % miss Q).  Minimums ~ 85 % of that.
+MIN_ROBOTS = 170
+MIN_ALIGNED = 65
+MAX_SKIPPED = 0.1
+MAX_SKIPPED_ALIGNED = 0.15
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -170,7 +179,9 @@ def _memory(rng: np.random.Generator, dim: int) -> ref.GainState | None:
 # ---------------------------------------------------------------- the check
 
 
-def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
+def _check_robot(case: Case, i: int, rng: np.random.Generator, tally: Tally) -> None:
+    """One robot's gradient and waypoint against the reference; counted in
+    ``tally`` as compared, or skipped with its reason."""
     p = case.problem
     own = case.states[i]
     others = np.delete(case.states, i, axis=0)
@@ -187,6 +198,7 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
     if n_ref < 1e-9:
         # the field of view misses Q (Proof 6.2): both zero
         assert n_c < 1e-6, f"{where}: reference gradient 0, firmware {out.grad}"
+        tally.skip("field of view misses Q")
         return
     cosine = float(g_ref @ out.grad) / (n_ref * n_c)
     rel = abs(n_c / n_ref - 1.0)
@@ -200,7 +212,8 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
     if start.last_grad is not None:
         c = float(g_ref @ start.last_grad) / (n_ref * float(np.linalg.norm(start.last_grad)))
         if abs(c) < 1e-6:
-            return  # the adaptation's sign decision is ambiguous: skip the waypoint
+            tally.skip("gain adaptation's sign ambiguous")  # gradient compared, not the waypoint
+            return
     new_mem = ref.adapt_gain(p.rule, start, g_ref)
     way = p.rule.step(own, g_ref, new_mem.gain)
     assert abs(out.gain_used - new_mem.gain) <= 2.0 / 65536, f"{where}: gain"
@@ -216,6 +229,7 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
     assert got.last_grad is not None
     assert np.allclose(got.last_grad, out.grad, atol=1e-9)
     assert abs(got.gain - new_mem.gain) <= 2.0 / 65536
+    tally.compare()
 
 
 @pytest.mark.parametrize("fov", ["circle", "rect"])
@@ -223,13 +237,15 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
 def test_step_matches_reference(kind: str, fov: str) -> None:
     base = {"convex": 1000, "nonconvex": 2000, "disconnected": 3000}[kind]
     base += 500 if fov == "rect" else 0
+    tally = Tally()
     for k in range(CONFIGS_PER_CASE):
         case = _case(base + k, kind, fov)
         rng = np.random.default_rng(case.seed + 7)
         n = case.states.shape[0]
         chosen = range(n) if n <= 4 else rng.choice(n, 4, replace=False)
         for i in chosen:
-            _check_robot(case, int(i), rng)
+            _check_robot(case, int(i), rng, tally)
+    tally.check(MIN_ROBOTS, MAX_SKIPPED)
 
 
 def test_thesis_scenarios_initial_step() -> None:
@@ -239,8 +255,10 @@ def test_thesis_scenarios_initial_step() -> None:
         states = quantise_state(sc.initial)
         rng = np.random.default_rng(5)
         case = Case(0, p, states)
+        tally = Tally()
         for i in range(states.shape[0]):
-            _check_robot(case, i, rng)
+            _check_robot(case, i, rng, tally)
+        assert tally.compared == states.shape[0], tally  # every robot, none skipped
 
 
 def test_neighbour_subset_gives_the_same_step() -> None:
@@ -478,13 +496,14 @@ def test_core_under_sanitizers() -> None:
     )
     code = (
         "from tests.firmware.test_camera_equivalence import fuzz_core, _check_robot, _case\n"
+        "from tests.support.tally import Tally\n"
         "import numpy as np\n"
         "print('checked', fuzz_core(300, 23))\n"
         "for s in range(6):\n"
         "    c = _case(9000 + s, ['convex', 'nonconvex', 'disconnected'][s % 3],\n"
         "              'rect' if s % 2 else 'circle')\n"
         "    for i in range(c.states.shape[0]):\n"
-        "        _check_robot(c, i, np.random.default_rng(s))\n"
+        "        _check_robot(c, i, np.random.default_rng(s), Tally())\n"
         "from tests.firmware.test_pid import test_output_limits_hold_for_any_input as pid\n"
         "pid()\n"
         "print('pid ok')\n"
@@ -499,6 +518,7 @@ def test_axis_aligned_yaws() -> None:
     """Rectangles at yaws 0, +-pi/2 and pi: edges parallel to Q's axis-aligned
     edges and to each other (cos or sin of the relative yaw exactly 0)."""
     yaws = [0.0, math.pi / 2, -math.pi / 2, math.pi]
+    tally = Tally()
     for seed in range(12):
         case = _case(7000 + seed, "nonconvex" if seed % 2 else "disconnected", "rect")
         rng = np.random.default_rng(seed)
@@ -506,7 +526,7 @@ def test_axis_aligned_yaws() -> None:
         states[:, 3] = quantise_state(rng.choice(yaws, states.shape[0]))
         aligned = Case(case.seed, case.problem, states)
         for i in range(states.shape[0]):
-            _check_robot(aligned, i, rng)
+            _check_robot(aligned, i, rng, tally)
     sc = quad10_nonconvex(noise=False)  # the U: all edges axis-aligned
     rect = ref.Camera(a=1e-6, b=1e-2, w=1e-6,
                       fov=ref.RectangularFov(math.radians(35), math.radians(25)))
@@ -514,7 +534,8 @@ def test_axis_aligned_yaws() -> None:
     states = quantise_state(np.hstack([sc.initial, np.zeros((10, 1))]))
     rng = np.random.default_rng(1)
     for i in range(10):
-        _check_robot(Case(1, p, states), i, rng)
+        _check_robot(Case(1, p, states), i, rng, tally)
+    tally.check(MIN_ALIGNED, MAX_SKIPPED_ALIGNED)
 
 
 def test_seed9_boundary_point_on_the_edge_of_q() -> None:

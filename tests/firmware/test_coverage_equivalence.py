@@ -25,6 +25,7 @@ from hil.problem.qformat import FX_ONE, quantise, to_fx
 from hil.reference import coverage as ref
 from tests.support.coverage_cases import Case, cases, cases_for_law
 from tests.support.reports import MaxRecorder
+from tests.support.tally import Tally
 
 REC = MaxRecorder("coverage_equivalence")
 
@@ -40,7 +41,8 @@ def _report() -> Iterator[None]:
     REC.write()
 
 
-def _check_robot(case: Case, i: int, rng: np.random.Generator, steps: int = 3) -> None:
+def _check_robot(case: Case, i: int, rng: np.random.Generator, tally: Tally,
+                 steps: int = 3) -> None:
     p = case.params
     pos = case.positions[i].copy()
     others = np.delete(case.positions, i, axis=0)
@@ -64,7 +66,10 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator, steps: int = 3) -
             f"seed {case.seed} robot {i}: Voronoi neighbours differ"
         )
         if np.any(ambiguous & (out.voronoi[:n] != res.cell.voronoi)):
-            return  # a 1 mm edge decided differently: the step legitimately differs
+            # a 1 mm edge decided differently: this step and the robot's later
+            # ones legitimately differ
+            tally.skip("ambiguous Voronoi edge")
+            return
         dc = float(np.hypot(*(out.waypoint - res.waypoint)))
         REC.record(tag + "centroid_m", dc)
         assert dc <= CENTROID_TOL_M, f"seed {case.seed} robot {i}: centroid off by {dc:.2e} m"
@@ -82,41 +87,67 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator, steps: int = 3) -
         if res.sums.mass > 0:
             REC.record(tag + "mass_rel", abs(out.mass - res.sums.mass) / res.sums.mass)
         assert out.sat_step == 0, f"seed {case.seed} robot {i}: saturated {out.flags}"
+        tally.compare()
         pos = quantise(out.waypoint)
 
 
-@settings(
-    max_examples=100,
+SETTINGS = settings(
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
     derandomize=True,
 )
-@given(case=cases)
-def test_step_matches_reference(case: Case | None) -> None:
-    if case is None:
-        return
-    rng = np.random.default_rng(case.seed)
-    robots = range(case.positions.shape[0])
-    # every robot for small swarms, a seeded sample of 6 for large ones
-    chosen = robots if len(robots) <= 6 else rng.choice(len(robots), 6, replace=False)
-    for i in chosen:
-        _check_robot(case, int(i), rng)
+# Measured on these examples: of the 100 default-law cases 95 built (5 had
+# robots that did not fit at 8 cm spacing), 1,113 robot steps compared, none
+# ambiguous; per law 59 of 60 built, 630 steps compared.  The minimums are
+# about 90 % (cases) and 65-90 % (steps) of that, so a generator or a check
+# that stops comparing fails.
+MIN_CASES, MIN_LAW_CASES = 90, 54
+MIN_STEPS, MIN_LAW_STEPS = 1000, 400
+MAX_UNBUILT = 0.1  # of the cases drawn
+MAX_AMBIGUOUS = 0.05  # of the robot steps
+
+
+def test_step_matches_reference() -> None:
+    compared, built = Tally(), Tally()
+
+    @settings(SETTINGS, max_examples=100)
+    @given(case=cases)
+    def check(case: Case | None) -> None:
+        if case is None:
+            built.skip("robots do not fit")
+            return
+        built.compare()
+        rng = np.random.default_rng(case.seed)
+        robots = range(case.positions.shape[0])
+        # every robot for small swarms, a seeded sample of 6 for large ones
+        chosen = robots if len(robots) <= 6 else rng.choice(len(robots), 6, replace=False)
+        for i in chosen:
+            _check_robot(case, int(i), rng, compared)
+
+    check()
+    built.check(MIN_CASES, MAX_UNBUILT)
+    compared.check(MIN_STEPS, MAX_AMBIGUOUS)
 
 
 @pytest.mark.parametrize("law", [Law.GRADIENT, Law.LEAST_SQUARES, Law.INSTANT])
-@settings(
-    max_examples=60,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
-    derandomize=True,
-)
-@given(data=st.data())
-def test_law_step_matches_reference(law: Law, data: st.DataObject) -> None:
-    case = data.draw(cases_for_law(law))
-    if case is None:
-        return
-    rng = np.random.default_rng(case.seed)
-    robots = range(case.positions.shape[0])
-    chosen = robots if len(robots) <= 3 else rng.choice(len(robots), 3, replace=False)
-    for i in chosen:
-        _check_robot(case, int(i), rng, steps=5)
+def test_law_step_matches_reference(law: Law) -> None:
+    compared, built = Tally(), Tally()
+
+    @settings(SETTINGS, max_examples=60)
+    @given(data=st.data())
+    def check(data: st.DataObject) -> None:
+        case = data.draw(cases_for_law(law))
+        if case is None:
+            built.skip("robots do not fit")
+            return
+        built.compare()
+        rng = np.random.default_rng(case.seed)
+        robots = range(case.positions.shape[0])
+        chosen = robots if len(robots) <= 3 else rng.choice(len(robots), 3, replace=False)
+        for i in chosen:
+            _check_robot(case, int(i), rng, compared, steps=5)
+
+    check()
+    built.check(MIN_LAW_CASES, MAX_UNBUILT)
+    compared.check(MIN_LAW_STEPS, MAX_AMBIGUOUS)
+

@@ -43,6 +43,7 @@ from hil.scenarios import scenario as scen
 from tests.firmware.build_helpers import REPO, describe, make, require_tool, run
 from tests.node import test_cm3_node as cm3_node_tests
 from tests.node.harness import build_node
+from tests.support.tally import check_shadow_counts
 
 STEPS = 6  # sim16 as it is (16 robots, seed 1), 3 s simulated
 
@@ -85,6 +86,7 @@ def test_host_and_cortex_m3_nodes_give_the_same_outputs(pair: dict[str, HilResul
     host, cm3 = pair["host"], pair["cortex-m3"]
     assert host.exit_code == 0 and cm3.exit_code == 0
     assert cm3.summary["reference_check"]["passed"]
+    check_shadow_counts(cm3.summary, 16 * STEPS)
     assert (host.summary["target"], cm3.summary["target"]) == ("host", "cortex-m3")
     a, b = tlog_messages(host.out / "mavlink.tlog"), tlog_messages(cm3.out / "mavlink.tlog")
     by_type = {k: sum(1 for x in a if x[2] == k) for k in ("COVCTL_STEP", "COVCTL_AHAT")}
@@ -182,6 +184,7 @@ def test_cortex_m3_from_the_command_line(tmp_path: Path,
     s = json.loads((out / "summary.json").read_text())
     assert s["target"] == "cortex-m3" and s["nodes"]["binary"] == str(CM3_IMAGES["swarmbot"])
     assert s["reference_check"]["passed"] and len(s["robots"]) == 4
+    check_shadow_counts(s, 4 * 2)
 
 
 def test_make_hil_passes_the_target() -> None:

@@ -34,6 +34,7 @@ from hil.sensors.sensor_vicon import NeighbourRelay, Vicon
 from hil.world.world_quad import HOVER, AttitudeCommand, G, QuadWorld, thrust_acceleration
 from tests.firmware.build_helpers import describe, make
 from tests.hil.test_hil_swarmbot import _UdpSink
+from tests.support.tally import check_shadow_counts
 
 REPO = Path(__file__).resolve().parents[2]
 STAGE_S = 40  # the short Sec. 6.4 run: three stages of 40 updates (the thesis's are longer)
@@ -139,6 +140,7 @@ def test_quad3_every_step_shadow_checked(quad3: HilResult) -> None:
     steps = {r["id"]: r["steps"] for r in s["robots"]}
     assert steps == {1: STAGE_S, 2: 2 * STAGE_S, 3: 3 * STAGE_S + 1}, steps
     assert rc["steps_compared"] == sum(steps.values())
+    check_shadow_counts(s, 6 * STAGE_S + 1)
     assert rc["max_cosine_deficit"]["value"] <= 1e-3
     assert rc["max_magnitude_rel"]["value"] <= 0.01
     assert rc["max_waypoint_dev_m"]["value"] <= 1e-3
@@ -205,7 +207,7 @@ def test_quad10_fields_of_view_spread_and_rise(quad10: tuple[HilResult, _UdpSink
     s = res.summary
     m = s["metrics"]
     assert res.exit_code == 0 and s["reference_check"]["passed"]
-    assert s["reference_check"]["steps_compared"] == 10 * (QUAD10_STEPS + 1)
+    check_shadow_counts(s, 10 * (QUAD10_STEPS + 1))
     assert m["covered_fraction_initial"] < 0.2 and m["covered_fraction_final"] > 0.8
     assert m["mean_z_initial_m"] < 0.5 and m["mean_z_final_m"] > 0.8
     assert m["spread_x_initial_m"] < 0.7 and m["spread_x_final_m"] > 1.5
@@ -232,6 +234,7 @@ def test_link_faults_counted_and_the_shadow_check_holds(tmp_path: Path) -> None:
     res = run(sc, tmp_path / "faults", 8)
     s = res.summary
     assert res.exit_code == 0 and s["reference_check"]["passed"]
+    check_shadow_counts(s, 3 * 7)
     radio, c = s["links"]["radio"], s["links"]["can"]
     assert radio["corrupted"] > 0 and radio["dropped"] > 0 and c["dropped"] > 0
     assert sum(radio["dropped_by_type"].values()) == radio["dropped"]
@@ -260,6 +263,7 @@ def test_kill_revive_and_crash_reported_and_the_rest_continue(tmp_path: Path) ->
     assert not r[2]["alive"] and r[2]["steps"] == 3  # 0, 1, 2
     assert r[3]["steps"] == 7
     assert s["reference_check"]["passed"]
+    check_shadow_counts(s, 5 + 3 + 7)
     assert s["nodes"]["params_set"] == 4 * 21  # the revived node configured again
 
 
@@ -520,6 +524,7 @@ def test_console_kill_and_revive_requests(tmp_path: Path) -> None:
     assert r[1]["starts"] == 2 and r[1]["alive"] and r[1]["steps"] == 2 + 3
     assert s["nodes"]["params_set"] == 4 * 21  # the revived node configured again
     assert s["reference_check"]["passed"]
+    check_shadow_counts(s, 5 + 2 * 7)
 
 
 def test_command_line_fault_injection(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -540,6 +545,7 @@ def test_command_line_fault_injection(tmp_path: Path, capsys: pytest.CaptureFixt
     assert rc["passed"] and rc["failures"] == 0 and rc["out_of_domain_steps"] == 0
     z = np.load(out / "timeseries.npz")
     assert rc["steps_compared"] == len(z["step_robot"]) > 3 * 4  # every step a node reported
+    check_shadow_counts(summary, 3 * 4)
     assert float(z["tick_poses"][:, :, 2].min()) < 0.3  # a quad went below z_min
     ln = summary["links"]
     inj = ln["injected"]

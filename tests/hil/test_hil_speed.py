@@ -21,6 +21,7 @@ from hil.links.link_can import AscLog, EmulatedCanBus, frame_bits, frame_bits_re
 from hil.scenarios import scenario as scen
 from hil.shadow.shadow import INLINE_ENV, Fields, ShadowCheck, ShadowError
 from tests.node.harness import build_node
+from tests.support.tally import check_shadow_counts
 
 
 def _bits_sequential(ident: int, data: bytes, extended: bool) -> int:
@@ -146,7 +147,7 @@ def test_shadow_worker_run_equals_in_process_run(tmp_path: Path,
     inline = _run(tmp_path / "inline", 4)
     monkeypatch.delenv(INLINE_ENV)
     worker = _run(tmp_path / "worker", 4)
-    assert inline.summary["reference_check"]["steps_compared"] >= 12
+    check_shadow_counts(inline.summary, 4 * 4)
     assert _stripped(inline.summary) == _stripped(worker.summary)
     for name in ("mavlink.tlog", "shadow.csv", "timeseries.csv"):
         assert (inline.out / name).read_bytes() == (worker.out / name).read_bytes(), name

@@ -30,6 +30,7 @@ from hil.scenarios import node_params
 from hil.scenarios import scenario as scen
 from tests.node.harness import build_node
 from tests.support.mavlogdump import check_installed, mavlogdump
+from tests.support.tally import check_shadow_counts
 
 REPO = Path(__file__).resolve().parents[2]
 STEPS = 24
@@ -102,7 +103,7 @@ def test_sim16_every_node_step_shadow_checked(sim16: tuple[HilResult, _UdpSink])
     assert rc["passed"] and rc["failures"] == 0 and rc["incomplete_telemetry_steps"] == 0
     assert s["node_params_match_scenario"] is True
     assert all(r["steps"] == STEPS and r["alive"] for r in s["robots"]), s["robots"]
-    assert rc["steps_compared"] + rc["ambiguous_voronoi_steps"] == 16 * STEPS
+    check_shadow_counts(s, 16 * STEPS)
     assert rc["nodes_compared"] == 16
     assert rc["max_centroid_dev_m"]["value"] < 1e-3
     assert rc["max_a_hat_rel"]["value"] < 1e-3
@@ -182,6 +183,7 @@ def test_kill_and_revive_reported_and_the_rest_continue(tmp_path: Path) -> None:
     assert all(r["steps"] == 12 for r in s["robots"] if r["id"] != 3)
     rc = s["reference_check"]
     assert rc["passed"] and rc["restarts_seen"] == 1
+    check_shadow_counts(s, 15 * 12 + 1)
 
 
 def test_crashed_nodes_reported_with_their_output(tmp_path: Path) -> None:
@@ -197,6 +199,7 @@ def test_crashed_nodes_reported_with_their_output(tmp_path: Path) -> None:
     alive = [r for r in s["robots"] if r["id"] not in (2, 4)]
     assert all(r["alive"] and r["steps"] == 6 for r in alive)
     assert s["reference_check"]["passed"]
+    check_shadow_counts(s, 4 * 6)
 
 
 def test_hung_node_killed_and_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -223,6 +226,7 @@ def test_link_faults_counted_and_the_shadow_check_holds(tmp_path: Path) -> None:
     rep = s["links"]["node_reported"]
     assert len(rep) == 5 and sum(r["radio_bad_crc"] for r in rep) > 0
     assert all(r["steps"] >= 5 for r in s["robots"])
+    check_shadow_counts(s, 5 * 5)
 
 
 def test_same_seed_same_run(tmp_path: Path) -> None:
@@ -262,7 +266,8 @@ def test_nodes_configured_from_the_scenario_before_the_first_step(tmp_path: Path
     res = _run(_sim20(3), tmp_path / "cfg", 6, udp=None)
     s = res.summary
     assert res.exit_code == 0 and s["node_params_match_scenario"] is True
-    assert s["reference_check"]["passed"] and s["reference_check"]["steps_compared"] >= 3 * 6
+    assert s["reference_check"]["passed"]
+    check_shadow_counts(s, 3 * 6)
     cf = s["configuration"]
     assert cf["resent"] == 0 and cf["rounds_max"] == 1 and cf["simulated_s"] == 0.0
     # one PARAM_SET per parameter and robot, plus the closing one
@@ -280,6 +285,7 @@ def test_lost_parameter_sets_are_sent_again(tmp_path: Path) -> None:
     assert cf["resent"] > 0 and cf["rounds_max"] > 1
     assert res.summary["links"]["radio"]["dropped_by_type"]["PARAM_SET"] == cf["resent"]
     assert res.summary["reference_check"]["passed"]
+    check_shadow_counts(res.summary, 3 * 3)
 
 
 def test_never_confirmed_parameter_stops_the_run(tmp_path: Path) -> None:
@@ -318,6 +324,7 @@ def test_revived_node_configured_again_before_it_rejoins(tmp_path: Path) -> None
     # the revived node's steps are checked against the sim20 parameters
     rc = s["reference_check"]
     assert rc["passed"] and rc["restarts_seen"] == 1
+    check_shadow_counts(s, 3 * 16 + 5)
     shadow = np.genfromtxt(res.out / "shadow.csv", delimiter=",", names=True)
     assert ((shadow["robot"] == 2) & (shadow["t_s"] > 1.0)).sum() >= 5
 
@@ -355,7 +362,7 @@ def test_sim20_every_step_shadow_checked(sim20_pair: dict[str, HilResult]) -> No
         assert res.exit_code == 0 and rc["passed"], (name, rc)
         assert s["node_params_match_scenario"] is True
         assert rc["nodes_compared"] == 20 and rc["incomplete_telemetry_steps"] == 0
-        assert rc["steps_compared"] + rc["ambiguous_voronoi_steps"] >= 20 * SIM20_STEPS
+        check_shadow_counts(s, 20 * SIM20_STEPS)
         assert rc["max_centroid_dev_m"]["value"] < 1e-3
 
 
@@ -417,6 +424,7 @@ def test_light16_record_has_no_parameter_error(light16: HilResult) -> None:
         {"x": 0.6, "y": 0.3, "height": 0.25, "intensity": 12.0}]
     assert "a" not in data["sensory"] and data["sensory"]["noise"] == 1.0
     assert data["reference_check"]["passed"] and data["node_params_match_scenario"] is True
+    check_shadow_counts(data, 16 * LIGHT_STEPS)
     assert data["links"]["light"]["readings"] > 16 * LIGHT_STEPS
 
 
@@ -467,6 +475,7 @@ def test_kill_raises_the_cost_and_the_rest_bring_it_down(tmp_path: Path) -> None
     res = _hooked(_scenario(), tmp_path / "cost", 30, {kill_ms: kill}, metric_stride=1)
     s = res.summary
     assert res.exit_code == 0 and s["reference_check"]["passed"]
+    check_shadow_counts(s, 13 * 30)
     assert [(e["robot"], e["event"]) for e in s["nodes"]["events"]] == [
         (1, "request_kill"), (6, "request_kill"), (11, "request_kill")]
     assert [r["request"] for r in s["reconfigurations"]] == ["kill"] * 3
@@ -527,6 +536,7 @@ def test_console_requests_applied_at_the_next_tick(tmp_path: Path) -> None:
     # the shadow check ran the new environment after t = 2 s and still passed
     rc = s["reference_check"]
     assert rc["passed"] and rc["restarts_seen"] == 1
+    check_shadow_counts(s, 5 * 12)
     # every robot stayed inside the new environment
     z = np.load(res.out / "timeseries.npz")
     after = z["tick_poses"][z["tick_t_s"] >= 2.0]
@@ -608,6 +618,7 @@ def test_fault_injection_pace_and_udp_from_the_command_line(
     # (a flipped length byte can make the parser reject the next frame too)
     assert 0.5 * r["corrupted"] <= tot["radio_bad_crc"] <= 2 * r["corrupted"]
     assert s["reference_check"]["passed"] and s["node_params_match_scenario"] is True
+    check_shadow_counts(s, 15 * 8)
     # paced at 2 x real time: 4 s simulated take at least 2 s
     assert s["metrics"]["wall_time_s"] >= s["sim_time_s"] / 2.0 - 0.05
     assert s["metrics"]["real_time_factor"] <= 2.05
@@ -834,6 +845,7 @@ def test_a_gain_changed_mid_run_is_shadow_checked_with_the_new_gain(
     assert res.exit_code == 0 and rc["passed"], json.dumps(rc, indent=1)
     assert rc["node_param_changes"] == 1
     assert rc["steps_compared"] == 6 * 12 and rc["failures"] == 0
+    check_shadow_counts(res.summary, 6 * 12)
 
     monkeypatch.setattr(ShadowCheck, "node_params", lambda self, robot, p: None)
     res = _hooked(_scenario(6), tmp_path / "gain-ignored", 12, {2000: _gain_change})
