@@ -8,9 +8,10 @@ implementations get identical inputs (hil.bindings.camera_core.quantise_problem:
 reference runs on the values the firmware's Q16.16 configuration holds).
 For each robot the reference's gradient (hil.reference.camera.gradient) and
 update (adapt_gain + StepRule.step, what reference.update does) are
-compared with cam_step's.  Tolerances are the issue's: gradient direction
-cosine >= 0.999, magnitude within 1 %, waypoint within 1 mm.  Measured
-maxima go to build/reports/camera_equivalence.json.
+compared with cam_step's, within about 10x the worst deviation these cases
+show (cosine deficit 4e-12, magnitude 7e-6, waypoint 0.2 mm, yaw 8e-5 rad;
+each shown to catch an error of its size).  Measured maxima go to
+build/reports/camera_equivalence.json.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import math
 import os
 import sys
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -30,6 +31,7 @@ from hil.bindings.camera_core import (
     MAX_NEIGHBOURS,
     CameraProblem,
     CameraRobot,
+    CameraStep,
     Config,
     Output,
     Pose,
@@ -51,7 +53,7 @@ from hil.reference.camera_scenarios import (
     quad10_nonconvex,
     thesis_camera,
 )
-from hil.shadow.shadow_camera import decision_eps
+from hil.shadow.shadow_camera import COSINE_DEFICIT_TOL, decision_eps
 from tests.firmware.build_helpers import (
     compile_program,
     describe,
@@ -66,10 +68,14 @@ from tests.support.tally import Tally
 
 REC = MaxRecorder("camera_equivalence")
 
-COSINE_MIN = 0.999
-MAGNITUDE_REL = 0.01
-WAYPOINT_M = 1e-3
-YAW_RAD = 1e-3  # the yaw part of the waypoint (the issue gives 1 mm for positions)
+# Tolerances, each about 10x the worst deviation measured over this module's
+# cases (build/reports/camera_equivalence.json: 1,291 robots, 676 with yaw),
+# so that an error of the tolerance's size fails (test_each_tolerance_...):
+COSINE_MIN = 1.0 - 4e-12  # deficit: 11x the worst 3.6e-13 (was 1e-3: 2.8e9x)
+MAGNITUDE_REL = 7e-6  # 11x the worst 6.5e-7 (was 1 %: 15,000x)
+WAYPOINT_M = 2e-4  # 11x the worst 1.83e-5 m (was 1 mm: 55x)
+YAW_RAD = 8e-5  # the waypoint's yaw: 10x the worst 7.8e-6 rad (was 1e-3: 128x)
+GAIN_ABS = 2.0 / 65536  # 4x the worst 7.6e-6 (half an LSB of the Q16.16 gain; kept)
 CONFIGS_PER_CASE = 60
 # Robots fully compared (gradient and waypoint) per environment kind and field
 # of view, measured 192-211 of 195-215 (the rest: the field of view misses Q,
@@ -179,9 +185,18 @@ def _memory(rng: np.random.Generator, dim: int) -> ref.GainState | None:
 # ---------------------------------------------------------------- the check
 
 
-def _check_robot(case: Case, i: int, rng: np.random.Generator, tally: Tally) -> None:
+Inject = Callable[[CameraStep], CameraStep]
+
+
+def _ignore(key: str, value: float) -> None:
+    del key, value
+
+
+def _check_robot(case: Case, i: int, rng: np.random.Generator, tally: Tally,
+                 inject: Inject | None = None) -> None:
     """One robot's gradient and waypoint against the reference; counted in
-    ``tally`` as compared, or skipped with its reason."""
+    ``tally`` as compared, or skipped with its reason.  ``inject`` changes
+    what the core returned before the comparison (the injected-error tests)."""
     p = case.problem
     own = case.states[i]
     others = np.delete(case.states, i, axis=0)
@@ -190,11 +205,14 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator, tally: Tally) -> 
     if mem is not None:
         robot.memory = mem
     out = robot.step(own, others)
+    if inject is not None:
+        out = inject(out)
     assert out.sat_step == 0, f"seed {case.seed} robot {i}: saturated"
     g_ref = ref.gradient(own, others, p.env, p.camera, p.phi, p.disc)
     n_ref = float(np.linalg.norm(g_ref))
     n_c = float(np.linalg.norm(out.grad))
     where = f"seed {case.seed} robot {i}"
+    record = REC.record if inject is None else _ignore  # injected errors are not measured
     if n_ref < 1e-9:
         # the field of view misses Q (Proof 6.2): both zero
         assert n_c < 1e-6, f"{where}: reference gradient 0, firmware {out.grad}"
@@ -202,9 +220,9 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator, tally: Tally) -> 
         return
     cosine = float(g_ref @ out.grad) / (n_ref * n_c)
     rel = abs(n_c / n_ref - 1.0)
-    REC.record("cosine_deficit", 1.0 - cosine)
-    REC.record("magnitude_rel", rel)
-    REC.record("component_abs", float(np.max(np.abs(out.grad - g_ref))))
+    record("cosine_deficit", 1.0 - cosine)
+    record("magnitude_rel", rel)
+    record("component_abs", float(np.max(np.abs(out.grad - g_ref))))
     assert cosine >= COSINE_MIN, f"{where}: cosine {cosine} ({out.grad} vs {g_ref})"
     assert rel <= MAGNITUDE_REL, f"{where}: |grad| {n_c} vs {n_ref}"
 
@@ -216,19 +234,23 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator, tally: Tally) -> 
             return
     new_mem = ref.adapt_gain(p.rule, start, g_ref)
     way = p.rule.step(own, g_ref, new_mem.gain)
-    assert abs(out.gain_used - new_mem.gain) <= 2.0 / 65536, f"{where}: gain"
+    record("gain_abs", abs(out.gain_used - new_mem.gain))
+    assert abs(out.gain_used - new_mem.gain) <= GAIN_ABS, f"{where}: gain"
     d = float(np.linalg.norm(out.waypoint[:3] - way[:3]))
-    REC.record("waypoint_m", d)
+    record("waypoint_m", d)
     assert d <= WAYPOINT_M, f"{where}: waypoint {out.waypoint} vs {way}"
     if p.state_dim == 4:
         dy = abs(math.remainder(float(out.waypoint[3] - way[3]), 2.0 * math.pi))
-        REC.record("waypoint_yaw_rad", dy)
+        record("waypoint_yaw_rad", dy)
         assert dy <= YAW_RAD, f"{where}: yaw {out.waypoint[3]} vs {way[3]}"
     # the robot's memory is the reference's new GainState
     got = robot.memory
-    assert got.last_grad is not None
-    assert np.allclose(got.last_grad, out.grad, atol=1e-9)
-    assert abs(got.gain - new_mem.gain) <= 2.0 / 65536
+    assert got.last_grad is not None and new_mem.last_grad is not None
+    n_mem = float(np.linalg.norm(got.last_grad))
+    cos_mem = float(new_mem.last_grad @ got.last_grad) / (n_ref * n_mem)
+    assert cos_mem >= COSINE_MIN, f"{where}: memory"
+    assert abs(n_mem / n_ref - 1.0) <= MAGNITUDE_REL, f"{where}: memory"
+    assert abs(got.gain - new_mem.gain) <= GAIN_ABS, f"{where}: memory gain"
     tally.compare()
 
 
@@ -573,4 +595,61 @@ def test_seed9_boundary_point_on_the_edge_of_q() -> None:
     assert np.allclose(alt.gradients[1] - g_ref, jump, rtol=1e-12, atol=1e-15)
     assert np.max(np.abs(out.grad - alt.gradients[1])) < 1e-8
     cos_ref = float(out.grad @ g_ref) / (np.linalg.norm(out.grad) * np.linalg.norm(g_ref))
-    assert 1.0 - cos_ref > 1.0 - COSINE_MIN  # what failed the campaign's shadow check
+    assert 1.0 - cos_ref > COSINE_DEFICIT_TOL  # what failed the campaign's shadow check
+
+
+# ---------------------------------------------------------------- injected errors
+# Each tolerance catches an error of its own size in what the core returned:
+# 1.5x the tolerance fails every case, 0.5x passes (so it is that tolerance,
+# not another check, that decides).
+
+
+def _turned(k: float) -> Inject:
+    """The gradient turned (its length kept to 1 + O(angle^2)) so that its
+    cosine with the original falls by k (1 - COSINE_MIN)."""
+    def inject(o: CameraStep) -> CameraStep:
+        g = o.grad
+        unit = g / np.linalg.norm(g)
+        e = np.zeros_like(g)
+        e[int(np.argmin(np.abs(unit)))] = 1.0
+        u = e - (e @ unit) * unit
+        u /= np.linalg.norm(u)
+        angle = math.acos(1.0 - k * (1.0 - COSINE_MIN))
+        return replace(o, grad=g + math.tan(angle) * float(np.linalg.norm(g)) * u)
+
+    return inject
+
+
+def _moved(index: int, size: float) -> Inject:
+    def inject(o: CameraStep) -> CameraStep:
+        w = o.waypoint.copy()
+        w[index] += size
+        return replace(o, waypoint=w)
+
+    return inject
+
+
+INJECTED: dict[str, tuple[Callable[[float], Inject], str]] = {
+    "cosine": (_turned, "cosine"),
+    "magnitude": (lambda k: lambda o: replace(o, grad=o.grad * (1.0 + k * MAGNITUDE_REL)),
+                  r"\|grad\|"),
+    "waypoint": (lambda k: _moved(0, k * WAYPOINT_M), "waypoint"),
+    "yaw": (lambda k: _moved(3, k * YAW_RAD), "yaw"),
+    "gain": (lambda k: lambda o: replace(o, gain_used=o.gain_used + k * GAIN_ABS), "gain"),
+}
+
+
+@pytest.mark.parametrize("name", list(INJECTED))
+def test_each_tolerance_catches_an_error_of_its_size(name: str) -> None:
+    make, message = INJECTED[name]
+    tried = 0
+    for seed in range(1500, 1520):  # rectangular fields of view: a yaw to move
+        case = _case(seed, "convex", "rect")
+        half = Tally()
+        _check_robot(case, 0, np.random.default_rng(seed), half, make(0.5))
+        if half.compared == 0:
+            continue  # the field of view misses Q: nothing to perturb
+        tried += 1
+        with pytest.raises(AssertionError, match=message):
+            _check_robot(case, 0, np.random.default_rng(seed), Tally(), make(1.5))
+    assert tried >= 15, tried

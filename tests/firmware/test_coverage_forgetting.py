@@ -12,14 +12,11 @@ from hil.bindings.coverage_core import CoverageRobot
 from hil.problem.coverage_params import CoverageParams, DataWeight, Law, grid_basis, square
 from hil.problem.qformat import FX_ONE, quantise, to_fx
 from hil.reference import coverage as ref
+from tests.support.coverage_tolerances import AHAT_ABS, AHAT_REL, CENTROID_TOL_M
 
 SIDE = 2.44
 FORGET_SHIFT = 3  # N_w = 8 steps
 STEPS = 5 << FORGET_SHIFT
-# the equivalence suite's tolerances (tests/firmware/test_coverage_equivalence.py)
-AHAT_REL = 1e-3
-AHAT_ABS = 1e-3
-CENTROID_TOL_M = 1e-3
 
 
 @pytest.mark.parametrize("law", [Law.LMS, Law.GRADIENT])

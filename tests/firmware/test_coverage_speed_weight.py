@@ -24,14 +24,11 @@ from hil.problem.coverage_params import CoverageParams, DataWeight, Law, grid_ba
 from hil.problem.qformat import FX_ONE, quantise, to_fx
 from hil.reference import coverage as ref
 from hil.reference.coverage_exact import thesis_4_8
+from tests.support.coverage_tolerances import AHAT_ABS, AHAT_REL, CENTROID_TOL_M
 
 SIDE = 2.44
 PITCH = 0.05
 FORGET_SHIFT = 5  # N_w = 32 steps
-# the equivalence suite's tolerances (tests/firmware/test_coverage_equivalence.py)
-AHAT_REL = 1e-3
-AHAT_ABS = 1e-3
-CENTROID_TOL_M = 1e-3
 
 
 def _params(law: Law = Law.LMS, forget_shift: int = FORGET_SHIFT) -> CoverageParams:
