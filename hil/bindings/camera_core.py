@@ -351,7 +351,12 @@ def make_config(problem: CameraProblem, lib: C.CDLL | None = None) -> Config:
         "gain_max",
     ):
         setattr(cfg, name, to_fx(getattr(r, name)))
-    rc = lib.cam_config_init(C.byref(cfg))
+    return init_config(cfg, lib)
+
+
+def init_config(cfg: Config, lib: C.CDLL | None = None) -> Config:
+    """``cfg`` validated by cam_config_init; raises CoreError naming the problem."""
+    rc = (lib or load_library()).cam_config_init(C.byref(cfg))
     if rc != 0:
         raise CoreError(f"cam_config_init: {ERROR_NAMES.get(rc, f'error {rc}')}")
     return cfg
@@ -397,11 +402,17 @@ def _pose(state: npt.ArrayLike) -> Pose:
 class CameraRobot:
     """One robot's Algorithm 2 state in the firmware core."""
 
-    def __init__(self, problem: CameraProblem, lib: C.CDLL | None = None) -> None:
+    def __init__(self, problem: CameraProblem, lib: C.CDLL | None = None,
+                 config: Config | None = None) -> None:
+        """``config``: the firmware configuration to run, if not the one
+        :func:`make_config` builds from ``problem`` (validated either way)."""
         self.lib = lib or load_library()
         self.problem = problem
         self.dim = problem.state_dim
-        self.cfg = make_config(problem, self.lib)
+        if config is None:
+            self.cfg = make_config(problem, self.lib)
+        else:
+            self.cfg = init_config(config, self.lib)
         self.state = State()
         self.work = Work()
         self.out = Output()

@@ -39,6 +39,7 @@ from hil.bindings.camera_core import (
     Vec,
     Work,
     flag_names,
+    init_config,
     load_library,
     make_config,
     quantise_problem,
@@ -53,6 +54,8 @@ from hil.reference.camera_scenarios import (
     quad10_nonconvex,
     thesis_camera,
 )
+from hil.scenarios import quad_params
+from hil.scenarios import scenario_camera as scam
 from hil.shadow.shadow_camera import COSINE_DEFICIT_TOL, decision_eps
 from tests.firmware.build_helpers import (
     compile_program,
@@ -154,8 +157,9 @@ def _camera(rng: np.random.Generator, fov: str) -> ref.Camera:
 @dataclass
 class Case:
     seed: int
-    problem: CameraProblem
+    problem: CameraProblem  # the reference's set-up (and the firmware's, without config)
     states: FloatArray
+    config: Config | None = None  # the firmware's configuration, built apart
 
 
 def _case(seed: int, kind: str, fov: str) -> Case:
@@ -201,7 +205,7 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator, tally: Tally,
     own = case.states[i]
     others = np.delete(case.states, i, axis=0)
     mem = _memory(rng, p.state_dim)
-    robot = CameraRobot(p)
+    robot = CameraRobot(p, config=case.config)
     if mem is not None:
         robot.memory = mem
     out = robot.step(own, others)
@@ -270,17 +274,70 @@ def test_step_matches_reference(kind: str, fov: str) -> None:
     tally.check(MIN_ROBOTS, MAX_SKIPPED)
 
 
-def test_thesis_scenarios_initial_step() -> None:
-    """The §6.4 and §6.5 start configurations, every robot."""
-    for sc in (quad3_failures(), quad10_nonconvex(noise=False)):
-        p = quantise_problem(sc.env, sc.camera, sc.phi, ref.Discretisation(), ref.StepRule())
-        states = quantise_state(sc.initial)
-        rng = np.random.default_rng(5)
-        case = Case(0, p, states)
-        tally = Tally()
-        for i in range(states.shape[0]):
-            _check_robot(case, i, rng, tally)
-        assert tally.compared == states.shape[0], tally  # every robot, none skipped
+def config_from_scenario(sc: scam.CameraScenario) -> Config:
+    """The firmware configuration of a scenario file as a node holds it: the
+    step rule and the environment from the PARAM_SETs the HIL sends it
+    (hil.scenarios.quad_params), the camera, importance and discretisation
+    the node compiles in, from the file's tables; no reference object in
+    between (so a scenario that says something else than the reference's
+    set-up shows)."""
+    node = dict(quad_params.wanted(sc, sc.period_ms))
+    cfg = Config()
+    polys = quad_params.polygons(node)
+    cfg.n_polys = len(polys)
+    for p, verts in enumerate(polys):
+        cfg.n_verts[p] = len(verts)
+        for k, (x, y) in enumerate(verts):
+            cfg.verts[p][k] = Vec(_fx(x), _fx(y))
+    fov = sc.camera.fov
+    assert isinstance(fov, ref.CircularFov)  # the thesis scenarios
+    cfg.fov = 0
+    cfg.theta[0] = _fx(fov.theta)
+    cfg.a_w, cfg.b = _fx(sc.camera.a / sc.camera.w), _fx(sc.camera.b)
+    cfg.phi_c0 = _fx(sc.phi.constant)
+    cfg.n_basis = len(sc.phi.centers)
+    for j, ((mx, my), sig, w) in enumerate(zip(sc.phi.centers, sc.phi.sigma, sc.phi.weights,
+                                               strict=True)):
+        cfg.mu[j], cfg.sigma[j], cfg.weight[j] = Vec(_fx(mx), _fx(my)), _fx(sig), _fx(w)
+    cfg.dq, cfg.pitch = _fx(sc.disc.dq), _fx(sc.disc.pitch)
+    for key, value in quad_params.rule_values(node).items():
+        setattr(cfg, key, _fx(value))
+    return init_config(cfg)
+
+
+@pytest.mark.parametrize("name", ["quad3-failures", "quad10-nonconvex"])
+def test_thesis_scenarios_initial_step(name: str) -> None:
+    """The §6.4 and §6.5 start configurations, every robot: the firmware
+    configured from the scenario file, the reference from its own set-up
+    (hil.reference.camera_scenarios with the default discretisation and step
+    rule).  Both describe the same problem: the two configurations are equal
+    bit for bit."""
+    sc = {"quad3-failures": quad3_failures, "quad10-nonconvex": lambda: quad10_nonconvex(
+        noise=False)}[name]()
+    p = quantise_problem(sc.env, sc.camera, sc.phi, ref.Discretisation(), ref.StepRule())
+    file = scam.load(name)
+    cfg = config_from_scenario(file)
+    assert bytes(cfg) == bytes(make_config(p))
+    states = quantise_state(file.start[:, :3])
+    assert np.allclose(states, sc.initial, atol=1e-4)  # the same start, to Q16.16
+    case = Case(0, p, states, cfg)
+    rng = np.random.default_rng(5)
+    tally = Tally()
+    for i in range(states.shape[0]):
+        _check_robot(case, i, rng, tally)
+    assert tally.compared == states.shape[0], tally  # every robot, none skipped
+
+
+def test_scenario_configuration_differs_when_the_file_does() -> None:
+    """The check above can fail: a scenario file with another field of view
+    or step gain gives another configuration."""
+    base = scam.load("quad3-failures")
+    p = quantise_problem(ref.Environment([list(map(list, QUAD3_POLYGON))]), thesis_camera(),
+                         ref.Importance(constant=1.0), ref.Discretisation(), ref.StepRule())
+    for change in ({"camera": ref.Camera(a=1e-6, b=1e-2, w=1e-6,
+                                         fov=ref.CircularFov(math.radians(36.0)))},
+                   {"rule": replace(base.rule, gain=0.25)}):
+        assert bytes(config_from_scenario(replace(base, **change))) != bytes(make_config(p))
 
 
 def test_neighbour_subset_gives_the_same_step() -> None:
