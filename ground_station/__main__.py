@@ -54,10 +54,18 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MAVLINK20", "1")
     args = build_parser().parse_args(argv)
     try:
-        if args.speed < 0:
+        if not args.speed >= 0:  # NaN too
             raise connection.ConnectionStringError(f"--speed {args.speed}: expected >= 0")
-        if args.redraw_hz <= 0:
+        if not args.redraw_hz > 0:
             raise connection.ConnectionStringError("--redraw-hz: expected > 0")
+        if not args.ack_timeout > 0:
+            raise connection.ConnectionStringError(f"--ack-timeout {args.ack_timeout}: "
+                                                   "expected > 0 s")
+        if args.retries < 0:
+            raise connection.ConnectionStringError(f"--retries {args.retries}: expected >= 0")
+        if not args.screenshot_after >= 0:
+            raise connection.ConnectionStringError(f"--screenshot-after {args.screenshot_after}"
+                                                   ": expected >= 0 s")
         key = read_key(args.key) if args.key is not None else None
         if args.replay is not None:
             ep = connection.check_tlog(args.replay)

@@ -29,7 +29,10 @@ def _origin(s: str) -> tuple[float, float]:
 
 
 def _positive(s: str) -> float:
-    v = float(s)
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {s!r}") from None
     if not v > 0:
         raise argparse.ArgumentTypeError(f"{s}: must be > 0")
     return v

@@ -219,6 +219,9 @@ def main(argv: list[str] | None = None) -> int:
     if steps < 1:
         print("error: --steps must be >= 1", file=sys.stderr)
         return 2
+    if args.metric_stride < 1:
+        print(f"error: --metric-stride: expected >= 1, got {args.metric_stride}", file=sys.stderr)
+        return 2
     out = args.out or Path("runs") / sc.name
     out.mkdir(parents=True, exist_ok=True)
     setup = _setup(sc, seed, steps)
@@ -230,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     if rf is not None and max_deviation(fw, rf) > TRAJECTORY_TOL_M:
         rw = run_reference(setup, Progress(f"reference, restarted every {RESYNC_STEPS} steps",
                                            steps), restart=fw)
-    stride = max(1, args.metric_stride)
+    stride = args.metric_stride
     m_fw = compute(setup, fw, stride)
     m_rf = compute(setup, rf, stride) if rf is not None else None
     wall = time.monotonic() - t0

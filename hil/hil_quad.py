@@ -120,9 +120,9 @@ class QuadHilRun(Lockstep[QuadRobot]):
         self.faults = sorted([*sc.hil.faults, *faults], key=lambda f: (f.at_s, f.robot))
         self.progress_on = progress
         self.injected = list(injected)  # the command line's --inject items, for the record
-        out.mkdir(parents=True, exist_ok=True)
         self._check_node_problem()
         n = sc.n_robots
+        # the links check the node program first: no run directory for a missing one
         self._init_links(out, seed, n, binary, extra_args, udp, target)
         start = sc.start_positions(seed)
         self.world = QuadWorld(pos=start[:, :3].copy(), yaw=start[:, 3].copy(),

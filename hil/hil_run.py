@@ -155,8 +155,8 @@ class HilRun(Lockstep[Robot]):
         self.injected = list(injected)
         self.faults = sorted([*sc.hil.faults, *faults], key=lambda f: (f.at_s, f.robot))
         self.progress_on = progress
-        out.mkdir(parents=True, exist_ok=True)
         n = sc.n_robots
+        # the links check the node program first: no run directory for a missing one
         self._init_links(out, seed, n, binary, extra_args, udp, target)
         self.want = node_params.wanted(sc.params.quantised(), self.cfg)
         start = sc.start_positions(seed)
@@ -882,6 +882,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.pace is not None and not (math.isfinite(args.pace) and args.pace > 0):
         print(f"error: --pace: expected a number > 0, got {args.pace}", file=sys.stderr)
+        return 2
+    if args.metric_stride < 1:
+        print(f"error: --metric-stride: expected >= 1, got {args.metric_stride}", file=sys.stderr)
         return 2
     try:
         o = run_options(args, sc.name, sc.n_robots, sc.seed, sc.steps)

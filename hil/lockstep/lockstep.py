@@ -165,7 +165,7 @@ class Lockstep(Generic[R]):
         self.gcs_cmd = mavlink_dialect.mavlink(255, 190)
         signing.enable(self.gcs_cmd, self.key, timestamp=SIGNING_TIMESTAMP0)
         self.sup = Supervisor(out, binary=binary, extra_args=dict(extra_args or {}),
-                              target=target)
+                              target=target)  # checks the binary, then makes out/nodes
         self.target = target
         # per robot: instructions of each control step's tick (targets that count)
         self.step_instructions: dict[int, list[int]] = {}

@@ -174,15 +174,19 @@ def _polygons(r: _Reader, sec: dict[str, Any]) -> Environment:
 def parse(path: Path, data: dict[str, Any]) -> CameraScenario:
     """Validate parsed TOML ``data`` read from ``path``."""
     r = _Reader(path, data)
+    # the algorithm first: an Algorithm 1 file's own tables are not unknown keys
+    if data.get("algorithm") == "coverage":
+        raise r.err("algorithm", "'camera' (an Algorithm 2 scenario), got 'coverage' (an "
+                    "Algorithm 1 scenario: run it with python -m hil.hil_run or make demo)")
+    if data.get("algorithm") != "camera":
+        raise r.err("algorithm", f"'camera' (this loader reads Algorithm 2 scenarios), "
+                    f"got {data.get('algorithm')!r}")
     unknown = set(data) - _TOP
     if unknown:
         raise r.err(sorted(unknown)[0], f"one of {sorted(_TOP)} (unknown key)")
     name = data.get("name")
     if not isinstance(name, str) or not name:
         raise r.err("name", "a non-empty string")
-    if data.get("algorithm") != "camera":
-        raise r.err("algorithm", f"'camera' (this loader reads Algorithm 2 scenarios), "
-                    f"got {data.get('algorithm')!r}")
     for key in ("description", "thesis_section"):
         if key in data and not isinstance(data[key], str):
             raise r.err(key, f"a string, got {data[key]!r}")
