@@ -21,7 +21,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 from hil.bindings.coverage_core import CoreStep, CoverageRobot
 from hil.problem.coverage_params import Integration, Law, Weighting
@@ -112,15 +111,30 @@ SETTINGS = settings(
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
     derandomize=True,
 )
-# Measured on these examples: of the 100 default-law cases 95 built (5 had
-# robots that did not fit at 8 cm spacing), 1,113 robot steps compared, none
-# ambiguous; per law 59 of 60 built, 630 steps compared.  The minimums are
-# about 90 % (cases) and 65-90 % (steps) of that, so a generator or a check
+# Measured on these examples: of the 100 default-law cases 98 built (2 had
+# robots that did not fit at 8 cm spacing), 1,206 robot steps compared, none
+# ambiguous; per law 60 of 60 built, 645 steps compared.  The minimums are
+# about 90 % (cases) and 62-83 % (steps) of that, so a generator or a check
 # that stops comparing fails.
 MIN_CASES, MIN_LAW_CASES = 90, 54
 MIN_STEPS, MIN_LAW_STEPS = 1000, 400
 MAX_UNBUILT = 0.1  # of the cases drawn
 MAX_AMBIGUOUS = 0.05  # of the robot steps
+
+
+def _check_case(case: Case | None, built: Tally, compared: Tally, sample: int,
+                steps: int) -> None:
+    """Every robot of a small swarm, a seeded sample of ``sample`` of a large
+    one, ``steps`` steps each; an unbuildable case is counted in ``built``."""
+    if case is None:
+        built.skip("robots do not fit")
+        return
+    built.compare()
+    rng = np.random.default_rng(case.seed)
+    n = case.positions.shape[0]
+    chosen = range(n) if n <= sample else rng.choice(n, sample, replace=False)
+    for i in chosen:
+        _check_robot(case, int(i), rng, compared, steps=steps)
 
 
 def test_step_matches_reference() -> None:
@@ -129,16 +143,7 @@ def test_step_matches_reference() -> None:
     @settings(SETTINGS, max_examples=100)
     @given(case=cases)
     def check(case: Case | None) -> None:
-        if case is None:
-            built.skip("robots do not fit")
-            return
-        built.compare()
-        rng = np.random.default_rng(case.seed)
-        robots = range(case.positions.shape[0])
-        # every robot for small swarms, a seeded sample of 6 for large ones
-        chosen = robots if len(robots) <= 6 else rng.choice(len(robots), 6, replace=False)
-        for i in chosen:
-            _check_robot(case, int(i), rng, compared)
+        _check_case(case, built, compared, sample=6, steps=3)
 
     check()
     built.check(MIN_CASES, MAX_UNBUILT)
@@ -150,18 +155,9 @@ def test_law_step_matches_reference(law: Law) -> None:
     compared, built = Tally(), Tally()
 
     @settings(SETTINGS, max_examples=60)
-    @given(data=st.data())
-    def check(data: st.DataObject) -> None:
-        case = data.draw(cases_for_law(law))
-        if case is None:
-            built.skip("robots do not fit")
-            return
-        built.compare()
-        rng = np.random.default_rng(case.seed)
-        robots = range(case.positions.shape[0])
-        chosen = robots if len(robots) <= 3 else rng.choice(len(robots), 3, replace=False)
-        for i in chosen:
-            _check_robot(case, int(i), rng, compared, steps=5)
+    @given(case=cases_for_law(law))
+    def check(case: Case | None) -> None:
+        _check_case(case, built, compared, sample=3, steps=5)
 
     check()
     built.check(MIN_LAW_CASES, MAX_UNBUILT)
