@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 KEY = "ab" * 32
+Case = tuple[list[str], str]  # the bad arguments, what the message says
 
 
 def _key(tmp: Path, name: str, mode: int, text: str = KEY) -> str:
@@ -77,7 +78,7 @@ def _check(module: str, argv: list[str], expected: str, tmp_path: Path,
     assert not (tmp_path / "out").exists(), "a run directory was made"
 
 
-HIL_COMMON: list[tuple[list[str], str]] = [
+HIL_COMMON: list[Case] = [
     (["--scenario", "no-such-scenario"], "no-such-scenario.toml: field '(file)': expected an "
      "existing scenario file; known: ["),
     (["--scenario", "{tmp}/missing.toml"], "missing.toml: field '(file)': expected an existing "
@@ -111,36 +112,23 @@ HIL_COMMON: list[tuple[list[str], str]] = [
 ]
 
 
-def _cases(cases: list[tuple[list[str], str]]) -> Any:
-    return pytest.mark.parametrize(("args", "expected"), cases,
-                                   ids=[" ".join(a) for a, _ in cases])
-
-
-@_cases([*HIL_COMMON,
+HIL_RUN: list[Case] = [
+    *HIL_COMMON,
     (["--scenario", "quad3-failures"], "field 'algorithm': expected 'coverage'"),
     (["--pace", "0"], "--pace: expected a number > 0, got 0.0"),
     (["--pace", "nan"], "--pace: expected a number > 0, got nan"),
     (["--metric-stride", "0"], "--metric-stride: expected >= 1, got 0"),
-])
-def test_hil_run(args: list[str], expected: str, tmp_path: Path,
-                 monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    _check("hil.hil_run", ["--scenario", "swarmbot-sim16", "--steps", "1", "--out",
-                           "{tmp}/out", "--udp", "", "--no-progress", *args],
-           expected.replace("{tmp}", str(tmp_path)), tmp_path, monkeypatch, capsys)
+]
 
 
-@_cases([*HIL_COMMON,
+HIL_QUAD: list[Case] = [
+    *HIL_COMMON,
     (["--scenario", "swarmbot-sim16"], "field 'algorithm': expected 'camera' (an Algorithm 2 "
      "scenario), got 'coverage' (an Algorithm 1 scenario: run it with python -m hil.hil_run"),
-])
-def test_hil_quad(args: list[str], expected: str, tmp_path: Path,
-                  monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    _check("hil.hil_quad", ["--scenario", "quad3-failures", "--steps", "1", "--out",
-                            "{tmp}/out", "--udp", "", "--no-progress", *args],
-           expected.replace("{tmp}", str(tmp_path)), tmp_path, monkeypatch, capsys)
+]
 
 
-@_cases([
+DEMO: list[Case] = [
     (["--scenario", "no-such-scenario"], "no-such-scenario.toml: field '(file)': expected an "
      "existing scenario file"),
     (["--scenario", "{tmp}/missing.toml"], "missing.toml: field '(file)'"),
@@ -150,28 +138,20 @@ def test_hil_quad(args: list[str], expected: str, tmp_path: Path,
     (["--seed", "x"], "argument --seed: invalid int value: 'x'"),
     (["--metric-stride", "0"], "--metric-stride: expected >= 1, got 0"),
     (["--metric-stride", "x"], "argument --metric-stride: invalid int value: 'x'"),
-])
-def test_demo(args: list[str], expected: str, tmp_path: Path,
-              monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    _check("hil.demo", ["--scenario", "swarmbot-sim16", "--steps", "1", "--out", "{tmp}/out",
-                        *args], expected, tmp_path, monkeypatch, capsys)
+]
 
 
-@_cases([
+CAMPAIGN: list[Case] = [
     (["--campaign", "no-such-campaign"], "no-such-campaign.toml: field '(file)': expected an "
      "existing campaign file; known: ["),
     (["--campaign", "{tmp}/missing.toml"], "missing.toml: field '(file)'"),
     (["--campaign", "faults", "--workers", "0"], "--workers must be >= 1"),
     (["--campaign", "faults", "--workers", "x"], "argument --workers: invalid int value: 'x'"),
     ([], "the following arguments are required: --campaign"),
-])
-def test_campaign(args: list[str], expected: str, tmp_path: Path,
-                  monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    _check("hil.campaign", ["--out", "{tmp}/out", *args], expected, tmp_path, monkeypatch,
-           capsys)
+]
 
 
-@_cases([
+HERD: list[Case] = [
     (["id", "--data", "{tmp}/none.csv"], "herd id: error: {tmp}/none.csv: no such file or "
      "folder"),
     (["id", "--data", "{tmp}", "--spacing", "-1"], "argument --spacing: -1: must be > 0"),
@@ -186,14 +166,10 @@ def test_campaign(args: list[str], expected: str, tmp_path: Path,
     (["sim", "--samples", "x"], "argument --samples: invalid int value: 'x'"),
     (["sim", "--preset", "nope"], "argument --preset: invalid choice: 'nope'"),
     (["bogus"], "argument cmd: invalid choice: 'bogus'"),
-])
-def test_herd(args: list[str], expected: str, tmp_path: Path,
-              monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    _check("herd.cli", [*args, "--out", "{tmp}/out"], expected.replace("{tmp}", str(tmp_path)),
-           tmp_path, monkeypatch, capsys)
+]
 
 
-@_cases([
+GROUND_STATION: list[Case] = [
     (["--key", "{tmp}/absent"], "--key {tmp}/absent: no such file"),
     (["--key", "{key0640}"], "key0640: mode 0640 lets others read it"),
     (["--key", "{key0604}"], "key0604: mode 0604 lets others read it"),
@@ -212,9 +188,29 @@ def test_herd(args: list[str], expected: str, tmp_path: Path,
     (["--screenshot-after", "-1"], "--screenshot-after -1.0: expected >= 0 s"),
     (["--run-dir", "{tmp}/no-run"], "no-run: no such file (expected a run directory"),
     (["--baud", "x"], "argument --baud: invalid int value: 'x'"),
-])
-def test_ground_station(args: list[str], expected: str, tmp_path: Path,
-                        monkeypatch: pytest.MonkeyPatch,
-                        capsys: pytest.CaptureFixture[str]) -> None:
-    _check("ground_station.__main__", args, expected.replace("{tmp}", str(tmp_path)), tmp_path,
-           monkeypatch, capsys)
+]
+
+# program: (module, arguments before the case's, after, the cases)
+PROGRAMS: dict[str, tuple[str, list[str], list[str], list[Case]]] = {
+    "hil_run": ("hil.hil_run", ["--scenario", "swarmbot-sim16", "--steps", "1", "--out",
+                                "{tmp}/out", "--udp", "", "--no-progress"], [], HIL_RUN),
+    "hil_quad": ("hil.hil_quad", ["--scenario", "quad3-failures", "--steps", "1", "--out",
+                                  "{tmp}/out", "--udp", "", "--no-progress"], [], HIL_QUAD),
+    "demo": ("hil.demo", ["--scenario", "swarmbot-sim16", "--steps", "1", "--out",
+                          "{tmp}/out"], [], DEMO),
+    "campaign": ("hil.campaign", ["--out", "{tmp}/out"], [], CAMPAIGN),
+    "herd": ("herd.cli", [], ["--out", "{tmp}/out"], HERD),
+    "ground_station": ("ground_station.__main__", [], [], GROUND_STATION),
+}
+
+
+@pytest.mark.parametrize(("program", "args", "expected"), [
+    (name, args, expected) for name, (*_, cases) in PROGRAMS.items() for args, expected in cases
+], ids=[f"{name}: {' '.join(args)}" for name, (*_, cases) in PROGRAMS.items()
+        for args, _ in cases])
+def test_bad_argument_exits_2_naming_it(program: str, args: list[str], expected: str,
+                                        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    module, before, after, _ = PROGRAMS[program]
+    _check(module, [*before, *args, *after], expected.replace("{tmp}", str(tmp_path)),
+           tmp_path, monkeypatch, capsys)
