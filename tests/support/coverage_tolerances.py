@@ -9,9 +9,12 @@ Worst measured (build/reports/coverage_equivalence.json: 1,206 default-law
 steps and 645 of each other law; the forgetting test's 8 runs of 40 steps;
 the speed weighting's runs; the coarsening test's 14 steps):
   centroid    1.08e-5 m (0.7 LSB of Q16.16 position)
-  a-hat       5.0e-4 relative: one instant-law step (seed 84722, robot 11,
-              5 cm pitch, centres rule) whose cell mass is 4.0e-4 off; else
-              <= 2.5e-4 (speed weighting), laws <= 1.8e-4, forgetting 2.9e-5.
+  a-hat       5.0e-4 relative: the 5th instant-law step of a cell of 6 grid
+              squares (seed 84722, robot 11, 5 cm pitch, centres rule), where
+              each implementation continues from its own a-hat and the
+              difference grows 1.8e-5 -> 5.0e-4 over the steps (the cell mass,
+              which follows a-hat, 4.0e-4 off; the cell itself within 2e-8);
+              else <= 2.5e-4 (speed weighting), forgetting 2.9e-5.
               Absolute 4.2e-3, but only on components above 60, where it is
               1e-4 relative; on components below AHAT_ABS / AHAT_REL (0.4)
               4.4e-5 (speed weighting; 3 LSB of Q16.16)
