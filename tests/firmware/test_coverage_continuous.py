@@ -34,6 +34,7 @@ from hil.reference import coverage as ref
 from hil.reference.coverage_exact import thesis_4_8
 from tests.support.coverage_cases import Case, cases, make_case
 from tests.support.reports import MaxRecorder
+from tests.support.tally import Tally
 
 REC = MaxRecorder("coverage_continuous")
 
@@ -121,9 +122,10 @@ def test_closed_loop_matches_reference(controller: str) -> None:
 
 # ------------------------------------------------------------ random configurations
 
-# Measured over the 60 examples (540 steps): a-hat 1.76 LSB of Q16.16
-# (2.7e-5), centroid 1.06e-5 m, waypoint 1.23e-5 m (the Q16.16 rounding of
-# the outputs).  Bounds: 10x.
+# Measured over the 60 examples (58 built, 548 steps): a-hat 6.8 LSB of
+# Q16.16 (1.0e-4; an earlier draw of examples: 1.76 LSB), centroid 1.06e-5 m,
+# waypoint 1.23e-5 m (the Q16.16 rounding of the outputs).  Bounds: 10x the
+# first draw's; the a-hat bound is 2.6x this draw's worst.
 RANDOM_A_LSB = 17.6
 RANDOM_CENTROID_M = 1.1e-4
 RANDOM_WAYPOINT_M = 1.3e-4
@@ -144,11 +146,12 @@ def continuous_case(case: Case | None, rng: np.random.Generator) -> Case | None:
 
 
 def step_robot(case: Case, i: int, rng: np.random.Generator, steps: int, ref_step: RefStep,
-               rec: MaxRecorder | None, tag: str = "random") -> float:
+               rec: MaxRecorder | None, tag: str = "random", tally: Tally | None = None) -> float:
     """Steps robot i ``steps`` times in both implementations from the same state
     (the firmware's, mirrored) and returns the largest a-hat deviation in LSB
     of Q16.16 (up to the step where a ~1 mm edge legitimately decided
-    differently, if one did)."""
+    differently, if one did); each step counted in ``tally``."""
+    tally = Tally() if tally is None else tally
     p = case.params
     pos = case.positions[i].copy()
     others = np.delete(case.positions, i, axis=0)
@@ -165,8 +168,10 @@ def step_robot(case: Case, i: int, rng: np.random.Generator, steps: int, ref_ste
         n = others.shape[0]
         ambiguous = np.abs(res.cell.edge_len - 66 / FX_ONE) < 1e-4
         if np.any(ambiguous & (out.voronoi[:n] != res.cell.voronoi)):
+            tally.skip("ambiguous Voronoi edge")
             return worst
         assert np.array_equal(out.voronoi[:n], res.cell.voronoi)
+        tally.compare()
         worst = max(worst, float(np.abs(out.a_hat - res.a_hat).max()) * FX_ONE)
         dc = float(np.hypot(*(out.centroid - res.sums.centroid)))
         dw = float(np.hypot(*(out.waypoint - res.waypoint)))
@@ -182,36 +187,64 @@ def step_robot(case: Case, i: int, rng: np.random.Generator, steps: int, ref_ste
     return worst
 
 
-@settings(max_examples=60, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(case=cases, data=st.data())
-def test_random_steps_match_reference(case: Case | None, data: st.DataObject) -> None:
-    rng = np.random.default_rng(0 if case is None else case.seed)
-    c = continuous_case(case, rng)
-    if c is None:
-        return
-    robots = range(c.positions.shape[0])
-    chosen = robots if len(robots) <= 3 else rng.choice(len(robots), 3, replace=False)
-    for i in chosen:
-        worst = step_robot(c, int(i), rng, 4, ref.step, REC)
-        assert worst <= RANDOM_A_LSB, f"seed {c.seed} robot {i}: a-hat off by {worst:.3g} LSB"
+SETTINGS = settings(deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+# Counted: cases built of those drawn and robot steps compared, measured
+# 58 of 60 and 548 (continuous), 30 of 30 and 216 (cell grid), none
+# ambiguous.  Minimums about 90 % of that, at most 10 % unbuilt and 5 %
+# ambiguous, so that a check that stops comparing fails.
+MAX_UNBUILT, MAX_AMBIGUOUS = 0.1, 0.05
+RANDOM_MIN_CASES, RANDOM_MIN_STEPS = 52, 490
+GRID_MIN_CASES, GRID_MIN_STEPS = 27, 195
 
 
-@settings(max_examples=30, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(case=cases, n=st.sampled_from([2, 3, 7, CELL_GRID_MAX]))
-def test_discrete_mode_with_a_cell_grid_matches_reference(case: Case | None, n: int) -> None:
+def _chosen(c: Case, rng: np.random.Generator) -> list[int]:
+    n = c.positions.shape[0]
+    return list(range(n)) if n <= 3 else [int(i) for i in rng.choice(n, 3, replace=False)]
+
+
+def test_random_steps_match_reference() -> None:
+    built, compared = Tally(), Tally()
+
+    @settings(SETTINGS, max_examples=60)
+    @given(case=cases)
+    def check(case: Case | None) -> None:
+        rng = np.random.default_rng(0 if case is None else case.seed)
+        c = continuous_case(case, rng)
+        if c is None:
+            built.skip("robots do not fit")
+            return
+        built.compare()
+        for i in _chosen(c, rng):
+            worst = step_robot(c, i, rng, 4, ref.step, REC, tally=compared)
+            assert worst <= RANDOM_A_LSB, f"seed {c.seed} robot {i}: a-hat off by {worst:.3g} LSB"
+
+    check()
+    built.check(RANDOM_MIN_CASES, MAX_UNBUILT)
+    compared.check(RANDOM_MIN_STEPS, MAX_AMBIGUOUS)
+
+
+def test_discrete_mode_with_a_cell_grid_matches_reference() -> None:
     """The cell grid is a rule of the cell sums, so the discrete step takes it
     too: centroid and waypoint within the bounds above (the discrete learning
     step does not use the sums; its a-hat is test_coverage_equivalence's)."""
-    if case is None:
-        return
-    rng = np.random.default_rng(case.seed)
-    c = replace(case, params=replace(case.params, cell_grid=n))
-    robots = range(c.positions.shape[0])
-    chosen = robots if len(robots) <= 3 else rng.choice(len(robots), 3, replace=False)
-    for i in chosen:
-        step_robot(c, int(i), rng, 3, ref.step, REC, tag="discrete")
+    built, compared = Tally(), Tally()
+
+    @settings(SETTINGS, max_examples=30)
+    @given(case=cases, n=st.sampled_from([2, 3, 7, CELL_GRID_MAX]))
+    def check(case: Case | None, n: int) -> None:
+        if case is None:
+            built.skip("robots do not fit")
+            return
+        built.compare()
+        rng = np.random.default_rng(case.seed)
+        c = replace(case, params=replace(case.params, cell_grid=n))
+        for i in _chosen(c, rng):
+            step_robot(c, i, rng, 3, ref.step, REC, tag="discrete", tally=compared)
+
+    check()
+    built.check(GRID_MIN_CASES, MAX_UNBUILT)
+    compared.check(GRID_MIN_STEPS, MAX_AMBIGUOUS)
 
 
 # ------------------------------------------------------------ injected errors
