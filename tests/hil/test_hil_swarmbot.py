@@ -29,6 +29,7 @@ from hil.problem.coverage_params import DataWeight, Law
 from hil.scenarios import node_params
 from hil.scenarios import scenario as scen
 from tests.node.harness import build_node
+from tests.support.coverage_tolerances import AHAT_REL, AREA_REL, CENTROID_TOL_M
 from tests.support.mavlogdump import check_installed, mavlogdump
 from tests.support.tally import check_shadow_counts
 
@@ -105,9 +106,11 @@ def test_sim16_every_node_step_shadow_checked(sim16: tuple[HilResult, _UdpSink])
     assert all(r["steps"] == STEPS and r["alive"] for r in s["robots"]), s["robots"]
     check_shadow_counts(s, 16 * STEPS)
     assert rc["nodes_compared"] == 16
-    assert rc["max_centroid_dev_m"]["value"] < 1e-3
-    assert rc["max_a_hat_rel"]["value"] < 1e-3
-    assert rc["max_area_rel"]["value"] < 1e-3
+    # the equivalence tests' tolerances (~10x the worst measured), tighter than
+    # the run's own pass/fail (hil/shadow/shadow.py: 1 mm, 0.1 %, 0.1 %)
+    assert rc["max_centroid_dev_m"]["value"] <= CENTROID_TOL_M
+    assert rc["max_a_hat_rel"]["value"] <= AHAT_REL
+    assert rc["max_area_rel"]["value"] <= AREA_REL
     assert not s["nodes"]["crashes"]
     cf = s["configuration"]
     assert cf["rounds_max"] == 1 and cf["resent"] == 0 and cf["ticks"] == 0
@@ -363,7 +366,7 @@ def test_sim20_every_step_shadow_checked(sim20_pair: dict[str, HilResult]) -> No
         assert s["node_params_match_scenario"] is True
         assert rc["nodes_compared"] == 20 and rc["incomplete_telemetry_steps"] == 0
         check_shadow_counts(s, 20 * SIM20_STEPS)
-        assert rc["max_centroid_dev_m"]["value"] < 1e-3
+        assert rc["max_centroid_dev_m"]["value"] <= CENTROID_TOL_M
 
 
 def test_sim20_same_seed_same_run(tmp_path: Path) -> None:
