@@ -8,9 +8,10 @@ implementations get identical inputs (hil.bindings.camera_core.quantise_problem:
 reference runs on the values the firmware's Q16.16 configuration holds).
 For each robot the reference's gradient (hil.reference.camera.gradient) and
 update (adapt_gain + StepRule.step, what reference.update does) are
-compared with cam_step's.  Tolerances are the issue's: gradient direction
-cosine >= 0.999, magnitude within 1 %, waypoint within 1 mm.  Measured
-maxima go to build/reports/camera_equivalence.json.
+compared with cam_step's, within about 10x the worst deviation these cases
+show (cosine deficit 4e-12, magnitude 7e-6, waypoint 0.2 mm, yaw 8e-5 rad;
+each shown to catch an error of its size).  Measured maxima go to
+build/reports/camera_equivalence.json.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import math
 import os
 import sys
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -30,6 +31,7 @@ from hil.bindings.camera_core import (
     MAX_NEIGHBOURS,
     CameraProblem,
     CameraRobot,
+    CameraStep,
     Config,
     Output,
     Pose,
@@ -37,6 +39,7 @@ from hil.bindings.camera_core import (
     Vec,
     Work,
     flag_names,
+    init_config,
     load_library,
     make_config,
     quantise_problem,
@@ -51,7 +54,9 @@ from hil.reference.camera_scenarios import (
     quad10_nonconvex,
     thesis_camera,
 )
-from hil.shadow.shadow_camera import decision_eps
+from hil.scenarios import quad_params
+from hil.scenarios import scenario_camera as scam
+from hil.shadow.shadow_camera import COSINE_DEFICIT_TOL, decision_eps
 from tests.firmware.build_helpers import (
     compile_program,
     describe,
@@ -62,14 +67,27 @@ from tests.firmware.build_helpers import (
 )
 from tests.support.quad3 import SEED9_GRAD, SEED9_NEIGHBOUR, SEED9_POSE, SEED9_SAMPLE
 from tests.support.reports import MaxRecorder
+from tests.support.tally import Tally
 
 REC = MaxRecorder("camera_equivalence")
 
-COSINE_MIN = 0.999
-MAGNITUDE_REL = 0.01
-WAYPOINT_M = 1e-3
-YAW_RAD = 1e-3  # the yaw part of the waypoint (the issue gives 1 mm for positions)
+# Tolerances, each about 10x the worst deviation measured over this module's
+# cases (build/reports/camera_equivalence.json: 1,291 robots, 676 with yaw),
+# so that an error of the tolerance's size fails (test_each_tolerance_...):
+COSINE_MIN = 1.0 - 4e-12  # deficit: 11x the worst 3.6e-13 (was 1e-3: 2.8e9x)
+MAGNITUDE_REL = 7e-6  # 11x the worst 6.5e-7 (was 1 %: 15,000x)
+WAYPOINT_M = 2e-4  # 11x the worst 1.83e-5 m (was 1 mm: 55x)
+YAW_RAD = 8e-5  # the waypoint's yaw: 10x the worst 7.8e-6 rad (was 1e-3: 128x)
+GAIN_ABS = 2.0 / 65536  # 4x the worst 7.6e-6 (half an LSB of the Q16.16 gain; kept)
 CONFIGS_PER_CASE = 60
+# Robots fully compared (gradient and waypoint) per environment kind and field
+# of view, measured 192-211 of 195-215 (the rest: the field of view misses Q,
+# both gradients zero, up to 6.5 %; no ambiguous gain sign); the aligned-yaw
+# test 74 of 84 (12 % miss Q).  Minimums ~ 85 % of that.
+MIN_ROBOTS = 170
+MIN_ALIGNED = 65
+MAX_SKIPPED = 0.1
+MAX_SKIPPED_ALIGNED = 0.15
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -139,8 +157,9 @@ def _camera(rng: np.random.Generator, fov: str) -> ref.Camera:
 @dataclass
 class Case:
     seed: int
-    problem: CameraProblem
+    problem: CameraProblem  # the reference's set-up (and the firmware's, without config)
     states: FloatArray
+    config: Config | None = None  # the firmware's configuration, built apart
 
 
 def _case(seed: int, kind: str, fov: str) -> Case:
@@ -170,29 +189,44 @@ def _memory(rng: np.random.Generator, dim: int) -> ref.GainState | None:
 # ---------------------------------------------------------------- the check
 
 
-def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
+Inject = Callable[[CameraStep], CameraStep]
+
+
+def _ignore(key: str, value: float) -> None:
+    del key, value
+
+
+def _check_robot(case: Case, i: int, rng: np.random.Generator, tally: Tally,
+                 inject: Inject | None = None) -> None:
+    """One robot's gradient and waypoint against the reference; counted in
+    ``tally`` as compared, or skipped with its reason.  ``inject`` changes
+    what the core returned before the comparison (the injected-error tests)."""
     p = case.problem
     own = case.states[i]
     others = np.delete(case.states, i, axis=0)
     mem = _memory(rng, p.state_dim)
-    robot = CameraRobot(p)
+    robot = CameraRobot(p, config=case.config)
     if mem is not None:
         robot.memory = mem
     out = robot.step(own, others)
+    if inject is not None:
+        out = inject(out)
     assert out.sat_step == 0, f"seed {case.seed} robot {i}: saturated"
     g_ref = ref.gradient(own, others, p.env, p.camera, p.phi, p.disc)
     n_ref = float(np.linalg.norm(g_ref))
     n_c = float(np.linalg.norm(out.grad))
     where = f"seed {case.seed} robot {i}"
+    record = REC.record if inject is None else _ignore  # injected errors are not measured
     if n_ref < 1e-9:
         # the field of view misses Q (Proof 6.2): both zero
         assert n_c < 1e-6, f"{where}: reference gradient 0, firmware {out.grad}"
+        tally.skip("field of view misses Q")
         return
     cosine = float(g_ref @ out.grad) / (n_ref * n_c)
     rel = abs(n_c / n_ref - 1.0)
-    REC.record("cosine_deficit", 1.0 - cosine)
-    REC.record("magnitude_rel", rel)
-    REC.record("component_abs", float(np.max(np.abs(out.grad - g_ref))))
+    record("cosine_deficit", 1.0 - cosine)
+    record("magnitude_rel", rel)
+    record("component_abs", float(np.max(np.abs(out.grad - g_ref))))
     assert cosine >= COSINE_MIN, f"{where}: cosine {cosine} ({out.grad} vs {g_ref})"
     assert rel <= MAGNITUDE_REL, f"{where}: |grad| {n_c} vs {n_ref}"
 
@@ -200,22 +234,28 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
     if start.last_grad is not None:
         c = float(g_ref @ start.last_grad) / (n_ref * float(np.linalg.norm(start.last_grad)))
         if abs(c) < 1e-6:
-            return  # the adaptation's sign decision is ambiguous: skip the waypoint
+            tally.skip("gain adaptation's sign ambiguous")  # gradient compared, not the waypoint
+            return
     new_mem = ref.adapt_gain(p.rule, start, g_ref)
     way = p.rule.step(own, g_ref, new_mem.gain)
-    assert abs(out.gain_used - new_mem.gain) <= 2.0 / 65536, f"{where}: gain"
+    record("gain_abs", abs(out.gain_used - new_mem.gain))
+    assert abs(out.gain_used - new_mem.gain) <= GAIN_ABS, f"{where}: gain"
     d = float(np.linalg.norm(out.waypoint[:3] - way[:3]))
-    REC.record("waypoint_m", d)
+    record("waypoint_m", d)
     assert d <= WAYPOINT_M, f"{where}: waypoint {out.waypoint} vs {way}"
     if p.state_dim == 4:
         dy = abs(math.remainder(float(out.waypoint[3] - way[3]), 2.0 * math.pi))
-        REC.record("waypoint_yaw_rad", dy)
+        record("waypoint_yaw_rad", dy)
         assert dy <= YAW_RAD, f"{where}: yaw {out.waypoint[3]} vs {way[3]}"
     # the robot's memory is the reference's new GainState
     got = robot.memory
-    assert got.last_grad is not None
-    assert np.allclose(got.last_grad, out.grad, atol=1e-9)
-    assert abs(got.gain - new_mem.gain) <= 2.0 / 65536
+    assert got.last_grad is not None and new_mem.last_grad is not None
+    n_mem = float(np.linalg.norm(got.last_grad))
+    cos_mem = float(new_mem.last_grad @ got.last_grad) / (n_ref * n_mem)
+    assert cos_mem >= COSINE_MIN, f"{where}: memory"
+    assert abs(n_mem / n_ref - 1.0) <= MAGNITUDE_REL, f"{where}: memory"
+    assert abs(got.gain - new_mem.gain) <= GAIN_ABS, f"{where}: memory gain"
+    tally.compare()
 
 
 @pytest.mark.parametrize("fov", ["circle", "rect"])
@@ -223,24 +263,81 @@ def _check_robot(case: Case, i: int, rng: np.random.Generator) -> None:
 def test_step_matches_reference(kind: str, fov: str) -> None:
     base = {"convex": 1000, "nonconvex": 2000, "disconnected": 3000}[kind]
     base += 500 if fov == "rect" else 0
+    tally = Tally()
     for k in range(CONFIGS_PER_CASE):
         case = _case(base + k, kind, fov)
         rng = np.random.default_rng(case.seed + 7)
         n = case.states.shape[0]
         chosen = range(n) if n <= 4 else rng.choice(n, 4, replace=False)
         for i in chosen:
-            _check_robot(case, int(i), rng)
+            _check_robot(case, int(i), rng, tally)
+    tally.check(MIN_ROBOTS, MAX_SKIPPED)
 
 
-def test_thesis_scenarios_initial_step() -> None:
-    """The §6.4 and §6.5 start configurations, every robot."""
-    for sc in (quad3_failures(), quad10_nonconvex(noise=False)):
-        p = quantise_problem(sc.env, sc.camera, sc.phi, ref.Discretisation(), ref.StepRule())
-        states = quantise_state(sc.initial)
-        rng = np.random.default_rng(5)
-        case = Case(0, p, states)
-        for i in range(states.shape[0]):
-            _check_robot(case, i, rng)
+def config_from_scenario(sc: scam.CameraScenario) -> Config:
+    """The firmware configuration of a scenario file as a node holds it: the
+    step rule and the environment from the PARAM_SETs the HIL sends it
+    (hil.scenarios.quad_params), the camera, importance and discretisation
+    the node compiles in, from the file's tables; no reference object in
+    between (so a scenario that says something else than the reference's
+    set-up shows)."""
+    node = dict(quad_params.wanted(sc, sc.period_ms))
+    cfg = Config()
+    polys = quad_params.polygons(node)
+    cfg.n_polys = len(polys)
+    for p, verts in enumerate(polys):
+        cfg.n_verts[p] = len(verts)
+        for k, (x, y) in enumerate(verts):
+            cfg.verts[p][k] = Vec(_fx(x), _fx(y))
+    fov = sc.camera.fov
+    assert isinstance(fov, ref.CircularFov)  # the thesis scenarios
+    cfg.fov = 0
+    cfg.theta[0] = _fx(fov.theta)
+    cfg.a_w, cfg.b = _fx(sc.camera.a / sc.camera.w), _fx(sc.camera.b)
+    cfg.phi_c0 = _fx(sc.phi.constant)
+    cfg.n_basis = len(sc.phi.centers)
+    for j, ((mx, my), sig, w) in enumerate(zip(sc.phi.centers, sc.phi.sigma, sc.phi.weights,
+                                               strict=True)):
+        cfg.mu[j], cfg.sigma[j], cfg.weight[j] = Vec(_fx(mx), _fx(my)), _fx(sig), _fx(w)
+    cfg.dq, cfg.pitch = _fx(sc.disc.dq), _fx(sc.disc.pitch)
+    for key, value in quad_params.rule_values(node).items():
+        setattr(cfg, key, _fx(value))
+    return init_config(cfg)
+
+
+@pytest.mark.parametrize("name", ["quad3-failures", "quad10-nonconvex"])
+def test_thesis_scenarios_initial_step(name: str) -> None:
+    """The §6.4 and §6.5 start configurations, every robot: the firmware
+    configured from the scenario file, the reference from its own set-up
+    (hil.reference.camera_scenarios with the default discretisation and step
+    rule).  Both describe the same problem: the two configurations are equal
+    bit for bit."""
+    sc = {"quad3-failures": quad3_failures, "quad10-nonconvex": lambda: quad10_nonconvex(
+        noise=False)}[name]()
+    p = quantise_problem(sc.env, sc.camera, sc.phi, ref.Discretisation(), ref.StepRule())
+    file = scam.load(name)
+    cfg = config_from_scenario(file)
+    assert bytes(cfg) == bytes(make_config(p))
+    states = quantise_state(file.start[:, :3])
+    assert np.allclose(states, sc.initial, atol=1e-4)  # the same start, to Q16.16
+    case = Case(0, p, states, cfg)
+    rng = np.random.default_rng(5)
+    tally = Tally()
+    for i in range(states.shape[0]):
+        _check_robot(case, i, rng, tally)
+    assert tally.compared == states.shape[0], tally  # every robot, none skipped
+
+
+def test_scenario_configuration_differs_when_the_file_does() -> None:
+    """The check above can fail: a scenario file with another field of view
+    or step gain gives another configuration."""
+    base = scam.load("quad3-failures")
+    p = quantise_problem(ref.Environment([list(map(list, QUAD3_POLYGON))]), thesis_camera(),
+                         ref.Importance(constant=1.0), ref.Discretisation(), ref.StepRule())
+    for change in ({"camera": ref.Camera(a=1e-6, b=1e-2, w=1e-6,
+                                         fov=ref.CircularFov(math.radians(36.0)))},
+                   {"rule": replace(base.rule, gain=0.25)}):
+        assert bytes(config_from_scenario(replace(base, **change))) != bytes(make_config(p))
 
 
 def test_neighbour_subset_gives_the_same_step() -> None:
@@ -478,13 +575,14 @@ def test_core_under_sanitizers() -> None:
     )
     code = (
         "from tests.firmware.test_camera_equivalence import fuzz_core, _check_robot, _case\n"
+        "from tests.support.tally import Tally\n"
         "import numpy as np\n"
         "print('checked', fuzz_core(300, 23))\n"
         "for s in range(6):\n"
         "    c = _case(9000 + s, ['convex', 'nonconvex', 'disconnected'][s % 3],\n"
         "              'rect' if s % 2 else 'circle')\n"
         "    for i in range(c.states.shape[0]):\n"
-        "        _check_robot(c, i, np.random.default_rng(s))\n"
+        "        _check_robot(c, i, np.random.default_rng(s), Tally())\n"
         "from tests.firmware.test_pid import test_output_limits_hold_for_any_input as pid\n"
         "pid()\n"
         "print('pid ok')\n"
@@ -499,6 +597,7 @@ def test_axis_aligned_yaws() -> None:
     """Rectangles at yaws 0, +-pi/2 and pi: edges parallel to Q's axis-aligned
     edges and to each other (cos or sin of the relative yaw exactly 0)."""
     yaws = [0.0, math.pi / 2, -math.pi / 2, math.pi]
+    tally = Tally()
     for seed in range(12):
         case = _case(7000 + seed, "nonconvex" if seed % 2 else "disconnected", "rect")
         rng = np.random.default_rng(seed)
@@ -506,7 +605,7 @@ def test_axis_aligned_yaws() -> None:
         states[:, 3] = quantise_state(rng.choice(yaws, states.shape[0]))
         aligned = Case(case.seed, case.problem, states)
         for i in range(states.shape[0]):
-            _check_robot(aligned, i, rng)
+            _check_robot(aligned, i, rng, tally)
     sc = quad10_nonconvex(noise=False)  # the U: all edges axis-aligned
     rect = ref.Camera(a=1e-6, b=1e-2, w=1e-6,
                       fov=ref.RectangularFov(math.radians(35), math.radians(25)))
@@ -514,7 +613,8 @@ def test_axis_aligned_yaws() -> None:
     states = quantise_state(np.hstack([sc.initial, np.zeros((10, 1))]))
     rng = np.random.default_rng(1)
     for i in range(10):
-        _check_robot(Case(1, p, states), i, rng)
+        _check_robot(Case(1, p, states), i, rng, tally)
+    tally.check(MIN_ALIGNED, MAX_SKIPPED_ALIGNED)
 
 
 def test_seed9_boundary_point_on_the_edge_of_q() -> None:
@@ -552,4 +652,61 @@ def test_seed9_boundary_point_on_the_edge_of_q() -> None:
     assert np.allclose(alt.gradients[1] - g_ref, jump, rtol=1e-12, atol=1e-15)
     assert np.max(np.abs(out.grad - alt.gradients[1])) < 1e-8
     cos_ref = float(out.grad @ g_ref) / (np.linalg.norm(out.grad) * np.linalg.norm(g_ref))
-    assert 1.0 - cos_ref > 1.0 - COSINE_MIN  # what failed the campaign's shadow check
+    assert 1.0 - cos_ref > COSINE_DEFICIT_TOL  # what failed the campaign's shadow check
+
+
+# ---------------------------------------------------------------- injected errors
+# Each tolerance catches an error of its own size in what the core returned:
+# 1.5x the tolerance fails every case, 0.5x passes (so it is that tolerance,
+# not another check, that decides).
+
+
+def _turned(k: float) -> Inject:
+    """The gradient turned (its length kept to 1 + O(angle^2)) so that its
+    cosine with the original falls by k (1 - COSINE_MIN)."""
+    def inject(o: CameraStep) -> CameraStep:
+        g = o.grad
+        unit = g / np.linalg.norm(g)
+        e = np.zeros_like(g)
+        e[int(np.argmin(np.abs(unit)))] = 1.0
+        u = e - (e @ unit) * unit
+        u /= np.linalg.norm(u)
+        angle = math.acos(1.0 - k * (1.0 - COSINE_MIN))
+        return replace(o, grad=g + math.tan(angle) * float(np.linalg.norm(g)) * u)
+
+    return inject
+
+
+def _moved(index: int, size: float) -> Inject:
+    def inject(o: CameraStep) -> CameraStep:
+        w = o.waypoint.copy()
+        w[index] += size
+        return replace(o, waypoint=w)
+
+    return inject
+
+
+INJECTED: dict[str, tuple[Callable[[float], Inject], str]] = {
+    "cosine": (_turned, "cosine"),
+    "magnitude": (lambda k: lambda o: replace(o, grad=o.grad * (1.0 + k * MAGNITUDE_REL)),
+                  r"\|grad\|"),
+    "waypoint": (lambda k: _moved(0, k * WAYPOINT_M), "waypoint"),
+    "yaw": (lambda k: _moved(3, k * YAW_RAD), "yaw"),
+    "gain": (lambda k: lambda o: replace(o, gain_used=o.gain_used + k * GAIN_ABS), "gain"),
+}
+
+
+@pytest.mark.parametrize("name", list(INJECTED))
+def test_each_tolerance_catches_an_error_of_its_size(name: str) -> None:
+    make, message = INJECTED[name]
+    tried = 0
+    for seed in range(1500, 1520):  # rectangular fields of view: a yaw to move
+        case = _case(seed, "convex", "rect")
+        half = Tally()
+        _check_robot(case, 0, np.random.default_rng(seed), half, make(0.5))
+        if half.compared == 0:
+            continue  # the field of view misses Q: nothing to perturb
+        tried += 1
+        with pytest.raises(AssertionError, match=message):
+            _check_robot(case, 0, np.random.default_rng(seed), Tally(), make(1.5))
+    assert tried >= 15, tried
