@@ -151,7 +151,7 @@ def every_step_checked(res: HilResult, stage_s: int) -> dict[str, Any]:
     steps = {r["id"]: r["steps"] for r in s["robots"]}
     assert steps == {1: stage_s, 2: 2 * stage_s, 3: 3 * stage_s + 1}, steps
     assert rc["steps_compared"] == sum(steps.values())
-    check_shadow_counts(s, 6 * STAGE_S + 1)
+    check_shadow_counts(s, 6 * stage_s + 1)
     assert rc["max_cosine_deficit"]["value"] <= 1e-3
     assert rc["max_magnitude_rel"]["value"] <= 0.01
     assert rc["max_waypoint_dev_m"]["value"] <= 1e-3
