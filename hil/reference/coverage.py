@@ -1,11 +1,16 @@
 """Float64 reference of Algorithm 1 (thesis Sec. 5.2), written from the thesis.
 
 It implements the same discrete algorithm and options as the firmware
-(covctl/coverage.h) but independently: the Voronoi cell is the environment
-intersected with bisector half-planes by shapely, grid squares are selected by
-shapely's point-in-polygon test over the whole lattice, the basis is evaluated
-in its thesis form K_j(q) = exp(-|q - mu_j|^2 / (2 sigma_j^2)) / (2 pi sigma_j^2)
-with numpy, and Lambda, lambda are kept in thesis units.
+(covctl/coverage.h) but independently, in float64 with numpy: the Voronoi
+cell is the environment clipped by the bisector half-planes
+(coverage_cell.py), each rule's grid points and weights follow from the
+chords the grid's rows cut from the convex cell, and the sums over all of
+them of K(q), K(q) q and K(q) (q - p) are array products with the basis in its
+thesis form K_j(q) = exp(-|q - mu_j|^2 / (2 sigma_j^2)) / (2 pi sigma_j^2)
+factored by rows and columns (coverage_sums.py); Lambda, lambda are kept in
+thesis units.  The first version, with shapely clipping the cell and testing
+every point (hil/reference/coverage_slow.py), gives the same results to
+rounding (tests/hil/reference/test_coverage_fast.py).
 
 The step for robot i (identical maths to the firmware):
 
@@ -57,7 +62,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 import shapely
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import Point, Polygon
 from shapely.ops import nearest_points
 
 from hil.problem.coverage_params import (
@@ -72,8 +77,27 @@ from hil.problem.coverage_params import (
     Mode,
     Weighting,
 )
+from hil.reference.coverage_cell import (
+    Ring,
+    area_centroid,
+    ccw,
+    clip_cell,
+    edge_lengths,
+    signed_area,
+    vertices,
+)
+from hil.reference.coverage_sums import (
+    CELL_GRID_EDGE_TOL_M,
+    TensorGrid,
+    basis_sums,
+    cell_grid,
+    lattice_grid,
+    lattice_range,
+    square,
+)
 
 FArray = npt.NDArray[np.float64]
+__all__ = ["CELL_GRID_EDGE_TOL_M"]
 
 
 def basis(params: CoverageParams, q: npt.ArrayLike) -> FArray:
@@ -92,61 +116,89 @@ def phi_hat(params: CoverageParams, a_hat: FArray, q: npt.ArrayLike) -> FArray:
     return basis(params, q) @ a_hat
 
 
-def _halfplane(p: FArray, other: FArray, reach: float) -> Polygon:
-    """The half-plane of points at least as close to p as to other, as a large
-    quadrilateral (reach is larger than any distance in the problem)."""
-    mid = 0.5 * (p + other)
-    d = other - p
-    n = d / np.hypot(d[0], d[1])
-    t = np.array([-n[1], n[0]])
-    return Polygon(
-        [mid + reach * t, mid - reach * t, mid - reach * t - reach * n, mid + reach * t - reach * n]
-    )
-
-
-@dataclass
 class Cell:
-    """A Voronoi cell and what the step derives from it."""
+    """A Voronoi cell and what the step derives from it: its vertices (k x 2,
+    k = 0 for the empty cell) and the same as a shapely polygon (either one
+    may be given; the other is made when first asked for), the Voronoi
+    neighbours, the boundary length shared with each neighbour, and whether a
+    neighbour stood at the robot's own position."""
 
+    def __init__(self, polygon: Polygon | None = None, voronoi: npt.NDArray[np.bool_] | None = None,
+                 edge_len: FArray | None = None, coincident: bool = False,
+                 vertices: FArray | None = None, area: float | None = None) -> None:
+        self._polygon = polygon
+        self._vertices = vertices
+        self._area = area
+        self.edge_len = np.zeros(0) if edge_len is None else edge_len
+        self.voronoi = self.edge_len > EDGE_EPS_M if voronoi is None else voronoi
+        self.coincident = coincident
+
+    @property
+    def polygon(self) -> Polygon:
+        if self._polygon is None:
+            v = self.vertices
+            self._polygon = shapely.polygons(v) if v.shape[0] else Polygon()
+        return self._polygon
+
+    @property
+    def vertices(self) -> FArray:
+        if self._vertices is None:
+            self._vertices = ring_of(self.polygon)
+        return self._vertices
+
+    @property
+    def area(self) -> float:
+        if self._area is None:
+            self._area = float(self.polygon.area)
+        return self._area
+
+
+def ring_of(cell: Polygon | FArray) -> FArray:
+    """A cell's vertices (k x 2, no repeated closing vertex) from a polygon or
+    a vertex array."""
+    if not isinstance(cell, Polygon):
+        return np.asarray(cell, dtype=np.float64).reshape(-1, 2)
+    if cell.is_empty:
+        return np.zeros((0, 2))
+    return np.asarray(shapely.get_coordinates(cell.exterior))[:-1]
+
+
+@dataclass(frozen=True)
+class _Env:
+    ring: Ring
     polygon: Polygon
-    voronoi: npt.NDArray[np.bool_]
-    edge_len: FArray
-    coincident: bool = False
+
+
+_ENVS: dict[bytes, _Env] = {}
+_ENV_CACHE_MAX = 64
+
+
+def _env(params: CoverageParams) -> _Env:
+    """The environment as the clipper's counter-clockwise ring and as a
+    prepared polygon (for the point tests), kept per distinct environment."""
+    e = np.ascontiguousarray(params.env, dtype=np.float64)
+    key = e.tobytes() + bytes(str(e.shape), "ascii")
+    got = _ENVS.get(key)
+    if got is None:
+        if len(_ENVS) >= _ENV_CACHE_MAX:
+            _ENVS.clear()
+        poly = Polygon(e)
+        shapely.prepare(poly)
+        got = _ENVS[key] = _Env(ccw(e), poly)
+    return got
 
 
 def voronoi_cell(params: CoverageParams, pos: FArray, nb_pos: FArray) -> Cell:
     """V_i: the environment clipped by the bisector half-plane of every neighbour;
-    a neighbour at the robot's own position is ignored."""
-    env = Polygon(params.env)
+    a neighbour at the robot's own position is ignored (coverage_cell)."""
+    p = np.asarray(pos, dtype=np.float64)
     nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
-    span = float(np.ptp(params.env, axis=0).max())
-    far = float(np.abs(np.vstack([params.env, nb, pos[None, :]])).max())
-    reach = 10.0 * (span + far + 1.0)
-    cell = env
-    coincident = False
-    for j in range(nb.shape[0]):
-        if np.array_equal(nb[j], pos):
-            coincident = True
-            continue
-        cell = cell.intersection(_halfplane(pos, nb[j], reach))
-    if not isinstance(cell, Polygon):
-        cell = Polygon()
-    edge = np.zeros(nb.shape[0])
-    if not cell.is_empty:
-        ring = np.asarray(cell.exterior.coords)
-        a, b = ring[:-1], ring[1:]
-        mids = 0.5 * (a + b)
-        lens = np.hypot(*(b - a).T)
-        for j in range(nb.shape[0]):
-            if np.array_equal(nb[j], pos):
-                continue
-            d = nb[j] - pos
-            dist = np.hypot(d[0], d[1])
-            # distance of each edge midpoint from the bisector of p and nb[j]
-            off = np.abs((mids - 0.5 * (pos + nb[j])) @ (d / dist))
-            on = off < 1e-7 * max(1.0, dist)
-            edge[j] = lens[on].sum()
-    return Cell(polygon=cell, voronoi=edge > EDGE_EPS_M, edge_len=edge, coincident=coincident)
+    ring, coincident = clip_cell(_env(params).ring, p, nb)
+    area = abs(signed_area(ring)) if ring else 0.0
+    if area <= 0.0:
+        ring, area = [], 0.0
+    v = vertices(ring)
+    return Cell(edge_len=edge_lengths(v, p, nb), coincident=coincident, vertices=v, area=area)
 
 
 @dataclass
@@ -177,126 +229,43 @@ class CellSums:
     moments: CellMoments | None = None
 
 
-def _lattice_range(corner: float, h: float, lo: float, hi: float) -> tuple[int, int]:
-    """Indices k with corner + (k + 1/2) h in [lo, hi]."""
-    return int(np.ceil((lo - corner) / h - 0.5)), int(np.floor((hi - corner) / h - 0.5))
-
-
-def _square(corner: float, h: float, x: float) -> int:
-    """Index of the lattice square [corner + k h, corner + (k + 1) h) holding x."""
-    return int(np.floor((x - corner) / h))
-
-
-def _weighted_squares(
-    params: CoverageParams, cell: Polygon, h: float, rlo: int, rhi: int
-) -> tuple[FArray, FArray]:
-    """Centres q (n x 2) of the lattice squares counted in the cell, and their
-    weights (1 for whole squares, the covered fraction for strip ends)."""
-    x0, y0 = params.env.min(axis=0)
-    xmin, ymin, xmax, ymax = cell.bounds
-    ys = y0 + (np.arange(rlo, rhi + 1) + 0.5) * h
-    if params.integration == Integration.CENTRES:
-        klo, khi = _lattice_range(x0, h, xmin, xmax)
-        xs = x0 + (np.arange(klo, khi + 1) + 0.5) * h
-        gx, gy = np.meshgrid(xs, ys)
-        inside = shapely.intersects_xy(cell, gx.ravel(), gy.ravel())
-        q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
-        return q, np.ones(q.shape[0])
-    # Strips: the cell's extent along each strip's centre line (clamped into
-    # the cell's y-extent), weighted by the fraction of the strip's height
-    # inside that extent.
-    fy = np.clip(np.minimum(ys + 0.5 * h, ymax) - np.maximum(ys - 0.5 * h, ymin), 0.0, h) / h
-    yline = np.clip(ys, ymin, ymax)
-    lines = [LineString([(xmin - 1.0, y), (xmax + 1.0, y)]) for y in yline]
-    spans = shapely.intersection(cell, lines)
-    qs: list[FArray] = []
-    ws: list[FArray] = []
-    for y, frac_y, seg in zip(ys, fy, spans, strict=True):
-        if frac_y <= 0.0 or seg.is_empty or seg.length <= 0.0:
-            continue
-        sx = np.asarray(seg.bounds)[[0, 2]]
-        xl, xr = float(sx[0]), float(sx[1])
-        ks = np.arange(_square(x0, h, xl), _square(x0, h, xr) + 1)
-        left = x0 + ks * h
-        f = np.clip(np.minimum(xr, left + h) - np.maximum(xl, left), 0.0, h) / h
-        keep = f > 0.0
-        qs.append(np.column_stack([left[keep] + 0.5 * h, np.full(int(keep.sum()), y)]))
-        ws.append(f[keep] * frac_y)
-    if not qs:
-        return np.zeros((0, 2)), np.zeros(0)
-    return np.vstack(qs), np.concatenate(ws)
-
-
-#: Midpoints this close to the cell count as on its boundary (so in it): an
-#: edge through two corners of the box (a triangle's diagonal edge) passes
-#: exactly through n of them, which float rounding would scatter to either
-#: side (the firmware decides them exactly).
-CELL_GRID_EDGE_TOL_M = 1e-9
-
-
-def cell_grid_points(params: CoverageParams, cell: Polygon) -> tuple[FArray, FArray, float]:
+def cell_grid_points(
+    params: CoverageParams, cell: Polygon | FArray
+) -> tuple[FArray, FArray, float]:
     """The cell grid rule (``params.cell_grid = n``) on the n x n grid of the
     cell's bounding box, midpoints ``min + (k + 1/2) (max - min) / n``: the
     midpoints that count, their weights and the area element ``bbox area /
     n^2``.  By ``params.integration``: the centres rule takes the midpoints
     that lie in the cell (boundary included) with weight 1; the strips rule
     every rectangle that the row's centre line meets inside the cell, with
-    the fraction of its width covered (shapely's intersection of the line
-    with the cell)."""
-    n = params.cell_grid
-    xmin, ymin, xmax, ymax = cell.bounds
-    w = (xmax - xmin) / n
-    xs = xmin + (np.arange(n) + 0.5) * w
-    ys = ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n
-    dq = (xmax - xmin) * (ymax - ymin) / (n * n)
-    if params.integration == Integration.CENTRES:
-        gx, gy = np.meshgrid(xs, ys)
-        inside = shapely.dwithin(cell, shapely.points(gx.ravel(), gy.ravel()),
-                                 CELL_GRID_EDGE_TOL_M)
-        q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
-        return q, np.ones(q.shape[0]), dq
-    qs: list[tuple[float, float]] = []
-    fs: list[float] = []
-    if w <= 0.0:
-        return np.zeros((0, 2)), np.zeros(0), dq
-    for y in ys:
-        seg = cell.intersection(LineString([(xmin - 1.0, y), (xmax + 1.0, y)]))
-        if seg.is_empty:
-            continue
-        xl, _, xr, _ = seg.bounds
-        f = (np.clip(xr, xs - w / 2, xs + w / 2) - np.clip(xl, xs - w / 2, xs + w / 2)) / w
-        for k in np.flatnonzero(f > 0.0):
-            qs.append((float(xs[k]), float(y)))
-            fs.append(float(f[k]))
-    return np.array(qs, dtype=np.float64).reshape(-1, 2), np.array(fs, dtype=np.float64), dq
+    the fraction of its width covered (coverage_sums.cell_grid)."""
+    g = cell_grid(params, ring_of(cell))
+    q, f = g.points()
+    return q, f, g.dq
 
 
-def _moments(params: CoverageParams, q: FArray, f: FArray, dq: float, pos: FArray) -> CellMoments:
-    k = basis(params, q) * f[:, None]
-    return CellMoments(k.sum(axis=0) * dq, (k[:, :, None] * (q - pos)[:, None, :]).sum(axis=0) * dq)
-
-
-def _grid_cell_sums(
-    params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray, with_moments: bool
-) -> CellSums:
-    """cell_sums by the cell grid rule (the cell not empty)."""
-    q, f, dq = cell_grid_points(params, cell)
-    n = int(q.shape[0])
-    w = phi_hat(params, a_hat, q) * f if n else np.zeros(0)
-    total = float(w.sum())
-    zero = CellMoments.zeros(params.m) if with_moments else None
-    if n == 0 or total <= 0.0 or dq <= 0.0:
-        c = np.asarray(cell.centroid.coords[0])
-        return CellSums(0.0, c, c, n, 0.0, {"zero_mass"}, zero)
-    c = (q * w[:, None]).sum(axis=0) / total
-    mom = _moments(params, q, f, dq, pos) if with_moments else None
-    return CellSums(total * dq, c, c, n, 0.0, set(), mom)
+def _grid_sums(params: CoverageParams, g: TensorGrid, v: FArray, pos: FArray, a_hat: FArray,
+               with_moments: bool, pitch_used: float, flags: set[str]) -> CellSums:
+    """Mass, centroid (and moments) of the cell v from its grid g."""
+    n = g.count
+    b = basis_sums(params, g, pos) if n else None
+    total = float(a_hat @ b.k) if b is not None else 0.0
+    if b is None or total <= 0.0 or g.dq <= 0.0:
+        c = area_centroid(v)[1]
+        flags.add("zero_mass")
+        return CellSums(0.0, c, c, n, pitch_used, flags,
+                        CellMoments.zeros(params.m) if with_moments else None)
+    c = (a_hat @ b.kq) / total
+    mom = CellMoments(b.k * g.dq, b.kqp * g.dq) if with_moments else None
+    return CellSums(total * g.dq, c, c, n, pitch_used, flags, mom)
 
 
 def cell_sums(
-    params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray, with_moments: bool = False
+    params: CoverageParams, cell: Polygon | FArray, pos: FArray, a_hat: FArray,
+    with_moments: bool = False,
 ) -> CellSums:
-    """Mass and centroid of the cell summed over lattice squares.
+    """Mass and centroid of the cell (a polygon or its vertices) summed over
+    lattice squares.
 
     The lattice is anchored at the environment's lower-left bounding corner
     with pitch h; which squares count, and with what weight, is
@@ -304,39 +273,31 @@ def cell_sums(
     is summed at 2h, 4h, ... (as the firmware does).  With
     ``params.cell_grid > 0`` the cell grid rule instead (``cell_grid_points``).
     ``with_moments`` adds the basis moments (``CellMoments``)."""
-    env = Polygon(params.env)
-    flags: set[str] = set()
+    v = ring_of(cell)
+    p = np.asarray(pos, dtype=np.float64)
     h = params.pitch
-    if cell.is_empty:
-        wp = np.asarray(nearest_points(env, Point(pos))[0].coords[0])
+    if v.shape[0] == 0:
+        wp = np.asarray(nearest_points(_env(params).polygon, Point(p))[0].coords[0])
         return CellSums(0.0, wp, wp, 0, 0.0 if params.cell_grid else h, {"empty_cell"},
                         CellMoments.zeros(params.m) if with_moments else None)
     if params.cell_grid:
-        return _grid_cell_sums(params, cell, pos, a_hat, with_moments)
+        return _grid_sums(params, cell_grid(params, v), v, p, a_hat, with_moments, 0.0, set())
+    flags: set[str] = set()
     x0, y0 = params.env.min(axis=0)
-    xmin, ymin, xmax, ymax = cell.bounds
+    xmin, ymin = v.min(axis=0)
+    xmax, ymax = v.max(axis=0)
     while True:
-        ncols = _square(x0, h, xmax) - _square(x0, h, xmin) + 1
+        ncols = square(x0, h, xmax) - square(x0, h, xmin) + 1
         if params.integration == Integration.STRIPS:
-            rlo, rhi = _square(y0, h, ymin), _square(y0, h, ymax)
+            rlo, rhi = square(y0, h, ymin), square(y0, h, ymax)
         else:
-            rlo, rhi = _lattice_range(y0, h, ymin, ymax)
+            rlo, rhi = lattice_range(y0, h, ymin, ymax)
         if ncols <= GRID_MAX and rhi - rlo + 1 <= GRID_MAX:
             break
         h *= 2.0
         flags.add("grid_coarsened")
-    q, f = _weighted_squares(params, cell, h, rlo, rhi)
-    n = int(q.shape[0])
-    w = phi_hat(params, a_hat, q) * f if n else np.zeros(0)
-    total = float(w.sum())
-    if n == 0 or total <= 0.0:
-        c = np.asarray(cell.centroid.coords[0])
-        flags.add("zero_mass")
-        return CellSums(0.0, c, c, n, h, flags,
-                        CellMoments.zeros(params.m) if with_moments else None)
-    c = (q * w[:, None]).sum(axis=0) / total
-    return CellSums(total * h * h, c, c, n, h, flags,
-                    _moments(params, q, f, h * h, pos) if with_moments else None)
+    return _grid_sums(params, lattice_grid(params, v, h, rlo, rhi), v, p, a_hat, with_moments,
+                      h, flags)
 
 
 @dataclass
@@ -465,14 +426,15 @@ def _step_flags(
     params: CoverageParams, sums: CellSums, cell: Cell, p: FArray, nb: FArray
 ) -> set[str]:
     flags = set(sums.flags)
-    env = Polygon(params.env)
     if nb.shape[0] == 0:
         flags.add("no_neighbours")
     if cell.coincident:
         flags.add("neighbour_coincident")
-    if not env.covers(Point(p)):
+    pts = np.vstack([p[None, :], nb])
+    covered = shapely.intersects_xy(_env(params).polygon, pts[:, 0], pts[:, 1])
+    if not covered[0]:
         flags.add("outside_env")
-    if any(not env.covers(Point(q)) for q in nb):
+    if not covered[1:].all():
         flags.add("neighbour_outside")
     return flags
 
@@ -510,6 +472,15 @@ def implicit_system(
     return A, b
 
 
+def _inputs(
+    pos: npt.ArrayLike, nb_pos: npt.ArrayLike, nb_ahat: list[FArray | None] | None
+) -> tuple[FArray, FArray, list[FArray | None]]:
+    """A step's position, neighbour positions (n x 2) and neighbour a-hats."""
+    p = np.asarray(pos, dtype=np.float64)
+    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
+    return p, nb, [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
+
+
 def step_continuous(
     params: CoverageParams,
     st: RobotState,
@@ -521,27 +492,17 @@ def step_continuous(
     """One step of the continuous mode (module docstring) for one robot
     (updates ``st`` in place).  ``StepResult.sums.centroid`` is C, the
     waypoint p+."""
-    p = np.asarray(pos, dtype=np.float64)
-    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
-    ahs: list[FArray | None] = [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
+    p, nb, ahs = _inputs(pos, nb_pos, nb_ahat)
     cell = voronoi_cell(params, p, nb)
     weight = consensus_weights(params, cell)
-    sums = cell_sums(params, cell.polygon, p, st.a_hat, with_moments=True)
-    F = f_term(params, sums)
+    sums = cell_sums(params, cell.vertices, p, st.a_hat, with_moments=True)
     learn_data(params, st, basis(params, p)[0], phi, p)
-    A, b = implicit_system(params, st, F, weight, ahs)
+    A, b = implicit_system(params, st, f_term(params, sums), weight, ahs)
     st.a_hat = np.maximum(np.linalg.solve(A, b), params.a_min)
     st.steps += 1
     sums.waypoint = sums.centroid + (p - sums.centroid) * np.exp(-params.k_gain * params.dt)
-    return StepResult(
-        cell=cell,
-        sums=sums,
-        area=float(cell.polygon.area),
-        nu=0.0,
-        weight=weight,
-        a_hat=st.a_hat.copy(),
-        flags=_step_flags(params, sums, cell, p, nb),
-    )
+    return StepResult(cell, sums, cell.area, 0.0, weight, st.a_hat.copy(),
+                      _step_flags(params, sums, cell, p, nb))
 
 
 def step(
@@ -556,22 +517,10 @@ def step(
     continuous mode's step (``step_continuous``) when ``params.mode`` says so."""
     if params.mode == Mode.CONTINUOUS:
         return step_continuous(params, st, pos, phi, nb_pos, nb_ahat)
-    p = np.asarray(pos, dtype=np.float64)
-    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
-    ahs: list[FArray | None] = [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
+    p, nb, ahs = _inputs(pos, nb_pos, nb_ahat)
     cell = voronoi_cell(params, p, nb)
     weight = consensus_weights(params, cell)
     nu, capped = learn(params, st, p, phi, weight, ahs)
-    sums = cell_sums(params, cell.polygon, p, st.a_hat)
-    flags = _step_flags(params, sums, cell, p, nb)
-    if capped:
-        flags.add("normalised")
-    return StepResult(
-        cell=cell,
-        sums=sums,
-        area=float(cell.polygon.area),
-        nu=nu,
-        weight=weight,
-        a_hat=st.a_hat.copy(),
-        flags=flags,
-    )
+    sums = cell_sums(params, cell.vertices, p, st.a_hat)
+    flags = _step_flags(params, sums, cell, p, nb) | ({"normalised"} if capped else set())
+    return StepResult(cell, sums, cell.area, nu, weight, st.a_hat.copy(), flags)

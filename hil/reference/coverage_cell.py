@@ -1,0 +1,206 @@
+"""The convex geometry of the float64 reference: a robot's Voronoi cell as the
+environment clipped by its bisector half-planes, the cell's edges shared with
+each neighbour, its area and centroid, and the chord each horizontal line cuts
+from it.
+
+Plain float64 arithmetic, no fixed point and nothing of the firmware's: the
+cell is clipped in Python floats (Sutherland-Hodgman, a handful of vertices),
+the rest is numpy over the vertices.  Where the result is an exact number
+(an intersection on an axis-parallel edge, a chord at the cell's top or
+bottom) it is computed exactly, so that the rows the integration rules
+select are the ones an exact clipper (shapely, hil/reference/coverage_slow.py)
+selects.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+FArray = npt.NDArray[np.float64]
+Ring = list[tuple[float, float]]
+
+#: An edge midpoint this near a bisector (times max(1, distance)) lies on it.
+ON_BISECTOR = 1e-7
+#: Neighbours farther than twice the cell's radius (by this factor) cannot cut it.
+PRUNE_MARGIN = 1.0 - 1e-9
+
+
+def signed_area(ring: Ring) -> float:
+    """Shoelace area (counter-clockwise positive), from the first vertex so
+    the products stay at the ring's own scale."""
+    ox, oy = ring[0]
+    a2 = 0.0
+    for (x0, y0), (x1, y1) in zip(ring, ring[1:] + ring[:1], strict=True):
+        a2 += (x0 - ox) * (y1 - oy) - (x1 - ox) * (y0 - oy)
+    return 0.5 * a2
+
+
+def ccw(env: FArray) -> Ring:
+    """The environment's vertices as a counter-clockwise ring (no repeat)."""
+    pts = [(float(x), float(y)) for x, y in np.asarray(env, dtype=np.float64)]
+    return pts if signed_area(pts) >= 0.0 else pts[::-1]
+
+
+def _clip(ring: Ring, mx: float, my: float, nx: float, ny: float, s: list[float]) -> Ring:
+    """The part of ring with (q - m) . n <= 0 (s holds that for each vertex).
+    A crossing point on an axis-parallel edge is solved from the line's
+    equation (exact where the line is, e.g. a diagonal bisector through a
+    lattice of points), kept inside its edge's bounding box, and exactly on
+    the line when the line is axis-parallel."""
+    out: Ring = []
+    k = len(ring)
+    for i in range(k):
+        ax, ay = ring[i]
+        sa = s[i]
+        if sa <= 0.0:
+            out.append((ax, ay))
+        j = i + 1 if i + 1 < k else 0
+        sb = s[j]
+        if (sa < 0.0 < sb) or (sb < 0.0 < sa):
+            bx, by = ring[j]
+            if ax == bx and ny != 0.0:  # on a vertical edge: solve the line for y
+                x, y = ax, my - (ax - mx) * (nx / ny)
+            elif ay == by and nx != 0.0:  # on a horizontal edge: for x
+                x, y = mx - (ay - my) * (ny / nx), ay
+            else:
+                t = sa / (sa - sb)
+                x, y = ax + t * (bx - ax), ay + t * (by - ay)
+            x = min(max(x, min(ax, bx)), max(ax, bx))
+            y = min(max(y, min(ay, by)), max(ay, by))
+            if nx == 0.0:
+                y = my
+            if ny == 0.0:
+                x = mx
+            out.append((x, y))
+    return out
+
+
+def clip_cell(env: Ring, pos: FArray, nb: FArray) -> tuple[Ring, bool]:
+    """V_i: env (counter-clockwise) clipped by the half-plane of points no
+    farther from pos than from each neighbour (nearest first; a neighbour
+    farther than twice the cell's radius cannot cut it and is passed over).
+    A neighbour at pos itself is ignored; the second value says whether there
+    was one.  An empty cell is an empty ring."""
+    px, py = float(pos[0]), float(pos[1])
+    d = nb - pos
+    dist2 = (d * d).sum(axis=1)
+    coincident = bool(np.any(dist2 == 0.0))
+    ring = env
+    r2 = max((x - px) ** 2 + (y - py) ** 2 for x, y in ring)
+    for j in np.argsort(dist2, kind="stable").tolist():
+        if dist2[j] == 0.0:
+            continue
+        if 0.25 * float(dist2[j]) * PRUNE_MARGIN > r2:
+            break
+        qx, qy = float(nb[j, 0]), float(nb[j, 1])
+        dx, dy = qx - px, qy - py
+        dist = math.hypot(dx, dy)
+        nx, ny = dx / dist, dy / dist
+        mx, my = 0.5 * (px + qx), 0.5 * (py + qy)
+        s = [(x - mx) * nx + (y - my) * ny for x, y in ring]
+        if max(s) <= 0.0:
+            continue
+        ring = _clip(ring, mx, my, nx, ny, s)
+        if len(ring) < 3:
+            return [], coincident
+        r2 = max((x - px) ** 2 + (y - py) ** 2 for x, y in ring)
+    return ring, coincident
+
+
+def vertices(ring: Ring) -> FArray:
+    """A ring as a k x 2 array (k = 0 for the empty cell)."""
+    return np.array(ring, dtype=np.float64).reshape(-1, 2)
+
+
+def area_centroid(v: FArray) -> tuple[float, FArray]:
+    """Area and centroid of a simple polygon (either orientation), from its
+    first vertex so the products stay at the cell's own scale."""
+    o = v[0]
+    x, y = (v - o).T
+    x1, y1 = np.roll(x, -1), np.roll(y, -1)
+    cross = x * y1 - x1 * y
+    a2 = float(cross.sum())
+    if a2 == 0.0:
+        return 0.0, v.mean(axis=0)
+    c = np.array([((x + x1) * cross).sum(), ((y + y1) * cross).sum()]) / (3.0 * a2)
+    return abs(0.5 * a2), o + c
+
+
+def edge_lengths(v: FArray, pos: FArray, nb: FArray) -> FArray:
+    """For each neighbour, the length of the cell's boundary on its bisector
+    (edges whose midpoint is within ON_BISECTOR of it); 0 for a neighbour at
+    pos or for the empty cell."""
+    out = np.zeros(nb.shape[0])
+    if v.shape[0] == 0 or nb.shape[0] == 0:
+        return out
+    b = np.roll(v, -1, axis=0)
+    mids = 0.5 * (v + b)
+    lens = np.hypot(*(b - v).T)
+    d = nb - pos
+    dist = np.hypot(d[:, 0], d[:, 1])
+    live = dist > 0.0
+    n = d[live] / dist[live, None]
+    mid = 0.5 * (pos + nb[live])
+    off = np.abs(((mids[None, :, :] - mid[:, None, :]) * n[:, None, :]).sum(axis=2))
+    on = off < ON_BISECTOR * np.maximum(1.0, dist[live])[:, None]
+    out[live] = (on * lens[None, :]).sum(axis=1)
+    return out
+
+
+def chords(v: FArray, ys: FArray) -> tuple[FArray, FArray]:
+    """The x-extent [xl, xr] of the cell along each horizontal line y in ys
+    (xl = +inf, xr = -inf where the line misses it).  Along the cell's lowest
+    and highest y the extent is that of the vertices there (one vertex: a
+    point), as an exact clipper finds it."""
+    x, y = v[:, 0], v[:, 1]
+    x1, y1 = np.roll(x, -1), np.roll(y, -1)
+    up = y <= y1
+    xlo, ylo = np.where(up, x, x1), np.where(up, y, y1)
+    xhi, yhi = np.where(up, x1, x), np.where(up, y1, y)
+    Y = ys[None, :]
+    span = yhi - ylo
+    cross = (ylo[:, None] <= Y) & (yhi[:, None] >= Y) & (span > 0.0)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (Y - ylo[:, None]) / span[:, None]
+    X = xlo[:, None] + t * (xhi - xlo)[:, None]
+    X = np.clip(X, np.minimum(xlo, xhi)[:, None], np.maximum(xlo, xhi)[:, None])
+    xl = np.where(cross, X, np.inf).min(axis=0)
+    xr = np.where(cross, X, -np.inf).max(axis=0)
+    for yext in (float(y.min()), float(y.max())):
+        at = ys == yext
+        if at.any():
+            on = x[y == yext]
+            xl[at], xr[at] = on.min(), on.max()
+    return xl, xr
+
+
+def covers(v: FArray, qx: FArray, qy: FArray) -> npt.NDArray[np.bool_]:
+    """Whether each point lies in the convex cell, boundary included: on the
+    inner side of (or on) every edge's line, by the edge's orientation
+    determinant (exactly 0 for a point on an edge whenever the products are
+    exact, as for lattice points on a diagonal bisector)."""
+    b = np.roll(v, -1, axis=0)
+    e = b - v
+    det = (e[None, :, 0] * (qy[:, None] - v[None, :, 1])
+           - e[None, :, 1] * (qx[:, None] - v[None, :, 0]))
+    orient = signed_area([(float(x), float(y)) for x, y in v])
+    return np.all(det >= 0.0, axis=1) if orient >= 0.0 else np.all(det <= 0.0, axis=1)
+
+
+def segment_distance(v: FArray, qx: FArray, qy: FArray) -> FArray:
+    """Distance of each point (qx, qy) from the cell's boundary."""
+    a = v
+    b = np.roll(v, -1, axis=0)
+    e = b - a
+    ee = (e * e).sum(axis=1)
+    px = qx[:, None] - a[None, :, 0]
+    py = qy[:, None] - a[None, :, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip((px * e[None, :, 0] + py * e[None, :, 1]) / ee[None, :], 0.0, 1.0)
+    t = np.where(ee[None, :] > 0.0, t, 0.0)
+    dx = px - t * e[None, :, 0]
+    dy = py - t * e[None, :, 1]
+    return np.sqrt((dx * dx + dy * dy).min(axis=1))

@@ -1,0 +1,155 @@
+"""The integration rules of the float64 reference as numpy array sums.
+
+Every rule counts points on a tensor grid (column centres x_c, row centres
+y_r) with weights f_rc: the pitch lattice by strips or centres, or the cell
+grid of Sec. 4.8 (coverage.py's docstrings say which points and weights).
+The weights come from each row's chord of the convex cell
+(coverage_cell.chords), the basis factors by rows and columns,
+
+    K_j(x_c, y_r) = exp(-(x_c - mu_jx)^2 / 2 s_j^2) exp(-(y_r - mu_jy)^2 / 2 s_j^2) / (2 pi s_j^2),
+
+so the sums over all points of f K_j, f K_j q and f K_j (q - p) are one
+matrix product over the columns and a dot product over the rows; the
+support cut (K_j = 0 where |q - mu_j|^2 / 2 s_j^2 >= 22) is applied point by
+point, for the basis functions whose cut reaches into the grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from hil.problem.coverage_params import SUPPORT_U, CoverageParams, Integration
+from hil.reference.coverage_cell import chords, covers, segment_distance
+
+FArray = npt.NDArray[np.float64]
+
+#: Midpoints this close to the cell count as on its boundary (so in it): an
+#: edge through two corners of the box (a triangle's diagonal edge) passes
+#: exactly through n of them, which float rounding would scatter to either
+#: side (the firmware decides them exactly).
+CELL_GRID_EDGE_TOL_M = 1e-9
+#: Bound on a chord end's rounding (an interpolation inside an edge of a
+#: cell a few metres wide): lattice centres this near one are tested exactly.
+CHORD_ROUNDING_M = 1e-12
+
+
+@dataclass
+class TensorGrid:
+    """Points (xs[c], ys[r]) with weights w[r, c] (0: not counted) and the
+    area element dq."""
+
+    xs: FArray
+    ys: FArray
+    w: FArray
+    dq: float
+
+    @property
+    def count(self) -> int:
+        return int(np.count_nonzero(self.w))
+
+    def points(self) -> tuple[FArray, FArray]:
+        """The counted points (n x 2, row by row) and their weights."""
+        r, c = np.nonzero(self.w)
+        return np.column_stack([self.xs[c], self.ys[r]]), self.w[r, c]
+
+
+@dataclass
+class BasisSums:
+    """Sums over a grid's points of f K_j (m), f K_j q and f K_j (q - p) (m x 2),
+    without the area element."""
+
+    k: FArray
+    kq: FArray
+    kqp: FArray
+
+
+def lattice_range(corner: float, h: float, lo: float, hi: float) -> tuple[int, int]:
+    """Indices k with corner + (k + 1/2) h in [lo, hi]."""
+    return int(np.ceil((lo - corner) / h - 0.5)), int(np.floor((hi - corner) / h - 0.5))
+
+
+def square(corner: float, h: float, x: float) -> int:
+    """Index of the lattice square [corner + k h, corner + (k + 1) h) holding x."""
+    return int(np.floor((x - corner) / h))
+
+
+def lattice_grid(params: CoverageParams, v: FArray, h: float, rlo: int, rhi: int) -> TensorGrid:
+    """The pitch-h lattice squares of rows rlo..rhi counted in the cell v by
+    params.integration: centres, the squares whose centre is in the cell
+    (boundary included), weight 1; strips, each square along the row's chord
+    (the chord of the row's centre line, clamped into the cell's y-extent)
+    weighted by the fraction of its width the chord covers times the fraction
+    of the row's height inside the cell's y-extent."""
+    x0, y0 = params.env.min(axis=0)
+    xmin, ymin = v.min(axis=0)
+    xmax, ymax = v.max(axis=0)
+    ys = y0 + (np.arange(rlo, rhi + 1) + 0.5) * h
+    if params.integration == Integration.CENTRES:
+        klo, khi = lattice_range(x0, h, xmin, xmax)
+        xs = x0 + (np.arange(klo, khi + 1) + 0.5) * h
+        xl, xr = chords(v, ys)
+        w = ((xl[:, None] <= xs) & (xs <= xr[:, None])).astype(np.float64)
+        # a centre within rounding of a chord's end is decided on the edges
+        edge = np.nonzero((np.abs(xs - xl[:, None]) <= CHORD_ROUNDING_M)
+                          | (np.abs(xs - xr[:, None]) <= CHORD_ROUNDING_M))
+        if edge[0].size:
+            w[edge] = covers(v, xs[edge[1]], ys[edge[0]])
+        return TensorGrid(xs, ys, w, h * h)
+    fy = np.clip(np.minimum(ys + 0.5 * h, ymax) - np.maximum(ys - 0.5 * h, ymin), 0.0, h) / h
+    xl, xr = chords(v, np.clip(ys, ymin, ymax))
+    left = x0 + np.arange(square(x0, h, xmin), square(x0, h, xmax) + 1) * h
+    f = np.clip(np.minimum(xr[:, None], left + h) - np.maximum(xl[:, None], left), 0.0, h) / h
+    return TensorGrid(left + 0.5 * h, ys, f * fy[:, None], h * h)
+
+
+def cell_grid(params: CoverageParams, v: FArray) -> TensorGrid:
+    """The n x n midpoints of the cell's bounding box (n = params.cell_grid),
+    area element bbox area / n^2: by centres, those in the cell or within
+    CELL_GRID_EDGE_TOL_M of it, weight 1; by strips, each rectangle the row's
+    centre line meets inside the cell, with the fraction of its width
+    covered."""
+    n = params.cell_grid
+    xmin, ymin = v.min(axis=0)
+    xmax, ymax = v.max(axis=0)
+    w = (xmax - xmin) / n
+    xs = xmin + (np.arange(n) + 0.5) * w
+    ys = ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n
+    dq = float((xmax - xmin) * (ymax - ymin) / (n * n))
+    xl, xr = chords(v, ys)
+    if params.integration == Integration.CENTRES:
+        inside = (xl[:, None] <= xs) & (xs <= xr[:, None])
+        gx, gy = np.meshgrid(xs, ys)
+        near = segment_distance(v, gx.ravel(), gy.ravel()).reshape(n, n) <= CELL_GRID_EDGE_TOL_M
+        return TensorGrid(xs, ys, (inside | near).astype(np.float64), dq)
+    if w <= 0.0:
+        return TensorGrid(xs, ys, np.zeros((n, n)), dq)
+    lo, hi = xs - w / 2, xs + w / 2
+    f = (np.clip(xr[:, None], lo, hi) - np.clip(xl[:, None], lo, hi)) / w
+    return TensorGrid(xs, ys, np.where(f > 0.0, f, 0.0), dq)
+
+
+def basis_sums(params: CoverageParams, g: TensorGrid, pos: FArray) -> BasisSums:
+    """The grid's basis sums (BasisSums) about pos."""
+    m = params.m
+    s2 = 2.0 * params.sigma**2
+    den = 2.0 * np.pi * params.sigma**2
+    dx2 = (g.xs[None, :] - params.mu[:, 0:1]) ** 2
+    dy2 = (g.ys[None, :] - params.mu[:, 1:2]) ** 2
+    ex = np.exp(-dx2 / s2[:, None])
+    ey = np.exp(-dy2 / s2[:, None])
+    cols = np.concatenate([ex, ex * g.xs, ex * (g.xs - pos[0])])
+    a = g.w @ cols.T  # rows x 3m: sum over the row of f K's x-factor (, x, x - px)
+    if g.xs.size and g.ys.size:
+        for j in np.flatnonzero((dx2.max(axis=1) + dy2.max(axis=1)) / s2 >= SUPPORT_U):
+            keep = (dx2[j][None, :] + dy2[j][:, None]) / s2[j] < SUPPORT_U
+            sel = [j, m + j, 2 * m + j]
+            a[:, sel] = (g.w * keep) @ cols[sel].T
+    k = np.einsum("jr,rj->j", ey, a[:, :m]) / den
+    kx = np.einsum("jr,rj->j", ey, a[:, m:2 * m]) / den
+    ky = np.einsum("jr,rj->j", ey * g.ys, a[:, :m]) / den
+    kpx = np.einsum("jr,rj->j", ey, a[:, 2 * m:]) / den
+    kpy = np.einsum("jr,rj->j", ey * (g.ys - pos[1]), a[:, :m]) / den
+    return BasisSums(k, np.column_stack([kx, ky]), np.column_stack([kpx, kpy]))
