@@ -6,7 +6,7 @@
 #   make ch4       Sec. 4.8 (continuous time): ch4-consensus and ch4-basic, Figs. 4-5..4-7
 #   make test      everything CI runs (firmware build, analysis, pytest)
 #   make firmware  host libraries + Cortex-M3 and ARM7TDMI cross builds
-#   make bench     instruction counts, code/RAM sizes, stack depth, HIL, console and campaign speed
+#   make bench     instruction counts, code/RAM sizes, stack depth, reference, HIL, console and campaign speed
 #   make test-slow the long runs behind the `slow` marker
 #   make herd-sim  Ch. 7 synthetic herd: OUT=dir [AGENTS=3] [SAMPLES=4000] [SEED=n]
 #                  -> tracks.csv (t,id,lat,lon), truth.json
@@ -165,6 +165,7 @@ BENCH_HIL_ROBOTS ?= 16 32 64 128
 
 bench: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m tools.bench
+	$(PY) -m tools.bench_reference
 	$(PY) -m tools.bench_hil --robots $(BENCH_HIL_ROBOTS)
 	$(PY) -m tools.bench_console
 	$(PY) -m tools.bench_campaign

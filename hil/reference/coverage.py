@@ -78,13 +78,12 @@ from hil.problem.coverage_params import (
     Weighting,
 )
 from hil.reference.coverage_cell import (
+    ConvexCell,
     Ring,
     area_centroid,
     ccw,
     clip_cell,
     edge_lengths,
-    signed_area,
-    vertices,
 )
 from hil.reference.coverage_sums import (
     CELL_GRID_EDGE_TOL_M,
@@ -117,18 +116,16 @@ def phi_hat(params: CoverageParams, a_hat: FArray, q: npt.ArrayLike) -> FArray:
 
 
 class Cell:
-    """A Voronoi cell and what the step derives from it: its vertices (k x 2,
-    k = 0 for the empty cell) and the same as a shapely polygon (either one
-    may be given; the other is made when first asked for), the Voronoi
-    neighbours, the boundary length shared with each neighbour, and whether a
-    neighbour stood at the robot's own position."""
+    """A Voronoi cell and what the step derives from it: the cell (a
+    ``ConvexCell``, or a shapely polygon; the other is made when first asked
+    for), the Voronoi neighbours, the boundary length shared with each
+    neighbour, and whether a neighbour stood at the robot's own position."""
 
     def __init__(self, polygon: Polygon | None = None, voronoi: npt.NDArray[np.bool_] | None = None,
                  edge_len: FArray | None = None, coincident: bool = False,
-                 vertices: FArray | None = None, area: float | None = None) -> None:
+                 shape: ConvexCell | None = None) -> None:
         self._polygon = polygon
-        self._vertices = vertices
-        self._area = area
+        self._shape = shape
         self.edge_len = np.zeros(0) if edge_len is None else edge_len
         self.voronoi = self.edge_len > EDGE_EPS_M if voronoi is None else voronoi
         self.coincident = coincident
@@ -136,31 +133,36 @@ class Cell:
     @property
     def polygon(self) -> Polygon:
         if self._polygon is None:
-            v = self.vertices
+            v = self.shape.v
             self._polygon = shapely.polygons(v) if v.shape[0] else Polygon()
         return self._polygon
 
     @property
+    def shape(self) -> ConvexCell:
+        if self._shape is None:
+            self._shape = convex(self.polygon)
+        return self._shape
+
+    @property
     def vertices(self) -> FArray:
-        if self._vertices is None:
-            self._vertices = ring_of(self.polygon)
-        return self._vertices
+        return self.shape.v
 
     @property
     def area(self) -> float:
-        if self._area is None:
-            self._area = float(self.polygon.area)
-        return self._area
+        return self.shape.area
 
 
-def ring_of(cell: Polygon | FArray) -> FArray:
-    """A cell's vertices (k x 2, no repeated closing vertex) from a polygon or
-    a vertex array."""
-    if not isinstance(cell, Polygon):
-        return np.asarray(cell, dtype=np.float64).reshape(-1, 2)
-    if cell.is_empty:
-        return np.zeros((0, 2))
-    return np.asarray(shapely.get_coordinates(cell.exterior))[:-1]
+def convex(cell: Polygon | FArray | ConvexCell) -> ConvexCell:
+    """A cell given as a polygon, a vertex array (k x 2, either orientation,
+    no repeated closing vertex) or a ``ConvexCell``, as a ``ConvexCell``."""
+    if isinstance(cell, ConvexCell):
+        return cell
+    if isinstance(cell, Polygon):
+        v = np.asarray(shapely.get_coordinates(cell.exterior))[:-1] if not cell.is_empty \
+            else np.zeros((0, 2))
+    else:
+        v = np.asarray(cell, dtype=np.float64).reshape(-1, 2)
+    return ConvexCell.of([(float(x), float(y)) for x, y in v])
 
 
 @dataclass(frozen=True)
@@ -194,11 +196,8 @@ def voronoi_cell(params: CoverageParams, pos: FArray, nb_pos: FArray) -> Cell:
     p = np.asarray(pos, dtype=np.float64)
     nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
     ring, coincident = clip_cell(_env(params).ring, p, nb)
-    area = abs(signed_area(ring)) if ring else 0.0
-    if area <= 0.0:
-        ring, area = [], 0.0
-    v = vertices(ring)
-    return Cell(edge_len=edge_lengths(v, p, nb), coincident=coincident, vertices=v, area=area)
+    shape = ConvexCell.of(ring)
+    return Cell(edge_len=edge_lengths(shape.v, p, nb), coincident=coincident, shape=shape)
 
 
 @dataclass
@@ -230,7 +229,7 @@ class CellSums:
 
 
 def cell_grid_points(
-    params: CoverageParams, cell: Polygon | FArray
+    params: CoverageParams, cell: Polygon | FArray | ConvexCell
 ) -> tuple[FArray, FArray, float]:
     """The cell grid rule (``params.cell_grid = n``) on the n x n grid of the
     cell's bounding box, midpoints ``min + (k + 1/2) (max - min) / n``: the
@@ -239,19 +238,19 @@ def cell_grid_points(
     that lie in the cell (boundary included) with weight 1; the strips rule
     every rectangle that the row's centre line meets inside the cell, with
     the fraction of its width covered (coverage_sums.cell_grid)."""
-    g = cell_grid(params, ring_of(cell))
+    g = cell_grid(params, convex(cell))
     q, f = g.points()
     return q, f, g.dq
 
 
-def _grid_sums(params: CoverageParams, g: TensorGrid, v: FArray, pos: FArray, a_hat: FArray,
-               with_moments: bool, pitch_used: float, flags: set[str]) -> CellSums:
-    """Mass, centroid (and moments) of the cell v from its grid g."""
+def _grid_sums(params: CoverageParams, g: TensorGrid, cell: ConvexCell, pos: FArray,
+               a_hat: FArray, with_moments: bool, pitch_used: float, flags: set[str]) -> CellSums:
+    """Mass, centroid (and moments) of the cell from its grid g."""
     n = g.count
     b = basis_sums(params, g, pos) if n else None
     total = float(a_hat @ b.k) if b is not None else 0.0
     if b is None or total <= 0.0 or g.dq <= 0.0:
-        c = area_centroid(v)[1]
+        c = area_centroid(cell.v)[1]
         flags.add("zero_mass")
         return CellSums(0.0, c, c, n, pitch_used, flags,
                         CellMoments.zeros(params.m) if with_moments else None)
@@ -261,10 +260,10 @@ def _grid_sums(params: CoverageParams, g: TensorGrid, v: FArray, pos: FArray, a_
 
 
 def cell_sums(
-    params: CoverageParams, cell: Polygon | FArray, pos: FArray, a_hat: FArray,
+    params: CoverageParams, cell: Polygon | FArray | ConvexCell, pos: FArray, a_hat: FArray,
     with_moments: bool = False,
 ) -> CellSums:
-    """Mass and centroid of the cell (a polygon or its vertices) summed over
+    """Mass and centroid of the cell (as ``convex`` takes it) summed over
     lattice squares.
 
     The lattice is anchored at the environment's lower-left bounding corner
@@ -273,19 +272,19 @@ def cell_sums(
     is summed at 2h, 4h, ... (as the firmware does).  With
     ``params.cell_grid > 0`` the cell grid rule instead (``cell_grid_points``).
     ``with_moments`` adds the basis moments (``CellMoments``)."""
-    v = ring_of(cell)
+    shape = convex(cell)
     p = np.asarray(pos, dtype=np.float64)
     h = params.pitch
-    if v.shape[0] == 0:
+    if shape.empty:
         wp = np.asarray(nearest_points(_env(params).polygon, Point(p))[0].coords[0])
         return CellSums(0.0, wp, wp, 0, 0.0 if params.cell_grid else h, {"empty_cell"},
                         CellMoments.zeros(params.m) if with_moments else None)
     if params.cell_grid:
-        return _grid_sums(params, cell_grid(params, v), v, p, a_hat, with_moments, 0.0, set())
+        return _grid_sums(params, cell_grid(params, shape), shape, p, a_hat, with_moments, 0.0,
+                          set())
     flags: set[str] = set()
     x0, y0 = params.env.min(axis=0)
-    xmin, ymin = v.min(axis=0)
-    xmax, ymax = v.max(axis=0)
+    xmin, ymin, xmax, ymax = shape.bounds
     while True:
         ncols = square(x0, h, xmax) - square(x0, h, xmin) + 1
         if params.integration == Integration.STRIPS:
@@ -296,8 +295,8 @@ def cell_sums(
             break
         h *= 2.0
         flags.add("grid_coarsened")
-    return _grid_sums(params, lattice_grid(params, v, h, rlo, rhi), v, p, a_hat, with_moments,
-                      h, flags)
+    return _grid_sums(params, lattice_grid(params, shape, h, rlo, rhi), shape, p, a_hat,
+                      with_moments, h, flags)
 
 
 @dataclass
@@ -495,13 +494,13 @@ def step_continuous(
     p, nb, ahs = _inputs(pos, nb_pos, nb_ahat)
     cell = voronoi_cell(params, p, nb)
     weight = consensus_weights(params, cell)
-    sums = cell_sums(params, cell.vertices, p, st.a_hat, with_moments=True)
+    sums = cell_sums(params, cell.shape, p, st.a_hat, with_moments=True)
     learn_data(params, st, basis(params, p)[0], phi, p)
     A, b = implicit_system(params, st, f_term(params, sums), weight, ahs)
     st.a_hat = np.maximum(np.linalg.solve(A, b), params.a_min)
     st.steps += 1
     sums.waypoint = sums.centroid + (p - sums.centroid) * np.exp(-params.k_gain * params.dt)
-    return StepResult(cell, sums, cell.area, 0.0, weight, st.a_hat.copy(),
+    return StepResult(cell, sums, cell.shape.area, 0.0, weight, st.a_hat.copy(),
                       _step_flags(params, sums, cell, p, nb))
 
 
@@ -521,6 +520,6 @@ def step(
     cell = voronoi_cell(params, p, nb)
     weight = consensus_weights(params, cell)
     nu, capped = learn(params, st, p, phi, weight, ahs)
-    sums = cell_sums(params, cell.vertices, p, st.a_hat)
+    sums = cell_sums(params, cell.shape, p, st.a_hat)
     flags = _step_flags(params, sums, cell, p, nb) | ({"normalised"} if capped else set())
-    return StepResult(cell, sums, cell.area, nu, weight, st.a_hat.copy(), flags)
+    return StepResult(cell, sums, cell.shape.area, nu, weight, st.a_hat.copy(), flags)

@@ -15,6 +15,7 @@ selects.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -110,9 +111,48 @@ def clip_cell(env: Ring, pos: FArray, nb: FArray) -> tuple[Ring, bool]:
     return ring, coincident
 
 
-def vertices(ring: Ring) -> FArray:
-    """A ring as a k x 2 array (k = 0 for the empty cell)."""
-    return np.array(ring, dtype=np.float64).reshape(-1, 2)
+@dataclass
+class ConvexCell:
+    """A convex cell: its vertices counter-clockwise (k x 2; k = 0 for the
+    empty cell), its area, bounds (xmin, ymin, xmax, ymax), and its right
+    and left chains, each from the
+    cell's lowest y to its highest (y non-decreasing): the right one from the
+    rightmost lowest vertex to the rightmost highest, the left one from the
+    leftmost lowest to the leftmost highest."""
+
+    v: FArray
+    area: float
+    bounds: tuple[float, float, float, float]
+    right: FArray
+    left: FArray
+
+    @classmethod
+    def of(cls, ring: Ring) -> ConvexCell:
+        """From a ring of either orientation (no repeated closing vertex);
+        fewer than three vertices or no area: the empty cell."""
+        area = signed_area(ring) if len(ring) >= 3 else 0.0
+        if area == 0.0:
+            e = np.zeros((0, 2))
+            return cls(e, 0.0, (np.nan,) * 4, e, e)
+        if area < 0.0:
+            ring = ring[::-1]
+        k = len(ring)
+        ys = [y for _, y in ring]
+        lo, hi = min(ys), max(ys)
+        # counter-clockwise, the bottom runs left to right and the top right to left
+        b_last = next(i for i in range(k) if ys[i] == lo and ys[(i + 1) % k] > lo)
+        b_first = next(i for i in range(k) if ys[i] == lo and ys[i - 1] > lo)
+        t_first = next(i for i in range(k) if ys[i] == hi and ys[i - 1] < hi)
+        t_last = next(i for i in range(k) if ys[i] == hi and ys[(i + 1) % k] < hi)
+        right = [ring[i % k] for i in range(b_last, b_last + (t_first - b_last) % k + 1)]
+        left = [ring[i % k] for i in range(t_last, t_last + (b_first - t_last) % k + 1)]
+        xs = [x for x, _ in ring]
+        return cls(np.array(ring), abs(area), (min(xs), lo, max(xs), hi), np.array(right),
+                   np.array(left[::-1]))
+
+    @property
+    def empty(self) -> bool:
+        return self.v.shape[0] == 0
 
 
 def area_centroid(v: FArray) -> tuple[float, FArray]:
@@ -131,54 +171,40 @@ def area_centroid(v: FArray) -> tuple[float, FArray]:
 
 def edge_lengths(v: FArray, pos: FArray, nb: FArray) -> FArray:
     """For each neighbour, the length of the cell's boundary on its bisector
-    (edges whose midpoint is within ON_BISECTOR of it); 0 for a neighbour at
-    pos or for the empty cell."""
+    (edges whose midpoint is within ON_BISECTOR of it, times max(1,
+    distance)); 0 for a neighbour at pos or for the empty cell."""
     out = np.zeros(nb.shape[0])
     if v.shape[0] == 0 or nb.shape[0] == 0:
         return out
-    b = np.roll(v, -1, axis=0)
-    mids = 0.5 * (v + b)
-    lens = np.hypot(*(b - v).T)
+    e = np.roll(v, -1, axis=0) - v
+    mids = v + 0.5 * e
+    lens = np.hypot(e[:, 0], e[:, 1])
     d = nb - pos
     dist = np.hypot(d[:, 0], d[:, 1])
     live = dist > 0.0
     n = d[live] / dist[live, None]
-    mid = 0.5 * (pos + nb[live])
-    off = np.abs(((mids[None, :, :] - mid[:, None, :]) * n[:, None, :]).sum(axis=2))
-    on = off < ON_BISECTOR * np.maximum(1.0, dist[live])[:, None]
-    out[live] = (on * lens[None, :]).sum(axis=1)
+    off = np.abs(mids @ n.T - ((pos + 0.5 * d[live]) * n).sum(axis=1))
+    out[live] = lens @ (off < ON_BISECTOR * np.maximum(1.0, dist[live]))
     return out
 
 
-def chords(v: FArray, ys: FArray) -> tuple[FArray, FArray]:
+def chords(cell: ConvexCell, ys: FArray) -> tuple[FArray, FArray]:
     """The x-extent [xl, xr] of the cell along each horizontal line y in ys
-    (xl = +inf, xr = -inf where the line misses it).  Along the cell's lowest
-    and highest y the extent is that of the vertices there (one vertex: a
-    point), as an exact clipper finds it."""
-    x, y = v[:, 0], v[:, 1]
-    x1, y1 = np.roll(x, -1), np.roll(y, -1)
-    up = y <= y1
-    xlo, ylo = np.where(up, x, x1), np.where(up, y, y1)
-    xhi, yhi = np.where(up, x1, x), np.where(up, y1, y)
-    Y = ys[None, :]
-    span = yhi - ylo
-    cross = (ylo[:, None] <= Y) & (yhi[:, None] >= Y) & (span > 0.0)[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (Y - ylo[:, None]) / span[:, None]
-    X = xlo[:, None] + t * (xhi - xlo)[:, None]
-    X = np.clip(X, np.minimum(xlo, xhi)[:, None], np.maximum(xlo, xhi)[:, None])
-    xl = np.where(cross, X, np.inf).min(axis=0)
-    xr = np.where(cross, X, -np.inf).max(axis=0)
-    for yext in (float(y.min()), float(y.max())):
-        at = ys == yext
-        if at.any():
-            on = x[y == yext]
-            xl[at], xr[at] = on.min(), on.max()
+    (xl = +inf, xr = -inf where the line misses it), interpolated along its
+    left and right chains: along the cell's lowest and highest y, the extent
+    of the vertices there (one vertex: a point), as an exact clipper finds
+    it."""
+    r, lft = cell.right, cell.left
+    xr = np.interp(ys, r[:, 1], r[:, 0])
+    xl = np.interp(ys, lft[:, 1], lft[:, 0])
+    out = (ys < r[0, 1]) | (ys > r[-1, 1])
+    xl[out], xr[out] = np.inf, -np.inf
     return xl, xr
 
 
 def covers(v: FArray, qx: FArray, qy: FArray) -> npt.NDArray[np.bool_]:
-    """Whether each point lies in the convex cell, boundary included: on the
+    """Whether each point lies in the convex cell v (counter-clockwise),
+    boundary included: on the
     inner side of (or on) every edge's line, by the edge's orientation
     determinant (exactly 0 for a point on an edge whenever the products are
     exact, as for lattice points on a diagonal bisector)."""
@@ -186,8 +212,7 @@ def covers(v: FArray, qx: FArray, qy: FArray) -> npt.NDArray[np.bool_]:
     e = b - v
     det = (e[None, :, 0] * (qy[:, None] - v[None, :, 1])
            - e[None, :, 1] * (qx[:, None] - v[None, :, 0]))
-    orient = signed_area([(float(x), float(y)) for x, y in v])
-    return np.all(det >= 0.0, axis=1) if orient >= 0.0 else np.all(det <= 0.0, axis=1)
+    return np.all(det >= 0.0, axis=1)
 
 
 def segment_distance(v: FArray, qx: FArray, qy: FArray) -> FArray:

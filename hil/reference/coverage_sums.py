@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hil.problem.coverage_params import SUPPORT_U, CoverageParams, Integration
-from hil.reference.coverage_cell import chords, covers, segment_distance
+from hil.reference.coverage_cell import ConvexCell, chords, covers, segment_distance
 
 FArray = npt.NDArray[np.float64]
 
@@ -76,53 +76,53 @@ def square(corner: float, h: float, x: float) -> int:
     return int(np.floor((x - corner) / h))
 
 
-def lattice_grid(params: CoverageParams, v: FArray, h: float, rlo: int, rhi: int) -> TensorGrid:
-    """The pitch-h lattice squares of rows rlo..rhi counted in the cell v by
+def lattice_grid(params: CoverageParams, cell: ConvexCell, h: float, rlo: int,
+                 rhi: int) -> TensorGrid:
+    """The pitch-h lattice squares of rows rlo..rhi counted in the cell by
     params.integration: centres, the squares whose centre is in the cell
     (boundary included), weight 1; strips, each square along the row's chord
     (the chord of the row's centre line, clamped into the cell's y-extent)
     weighted by the fraction of its width the chord covers times the fraction
     of the row's height inside the cell's y-extent."""
     x0, y0 = params.env.min(axis=0)
-    xmin, ymin = v.min(axis=0)
-    xmax, ymax = v.max(axis=0)
+    xmin, ymin, xmax, ymax = cell.bounds
     ys = y0 + (np.arange(rlo, rhi + 1) + 0.5) * h
     if params.integration == Integration.CENTRES:
         klo, khi = lattice_range(x0, h, xmin, xmax)
         xs = x0 + (np.arange(klo, khi + 1) + 0.5) * h
-        xl, xr = chords(v, ys)
+        xl, xr = chords(cell, ys)
         w = ((xl[:, None] <= xs) & (xs <= xr[:, None])).astype(np.float64)
         # a centre within rounding of a chord's end is decided on the edges
         edge = np.nonzero((np.abs(xs - xl[:, None]) <= CHORD_ROUNDING_M)
                           | (np.abs(xs - xr[:, None]) <= CHORD_ROUNDING_M))
         if edge[0].size:
-            w[edge] = covers(v, xs[edge[1]], ys[edge[0]])
+            w[edge] = covers(cell.v, xs[edge[1]], ys[edge[0]])
         return TensorGrid(xs, ys, w, h * h)
     fy = np.clip(np.minimum(ys + 0.5 * h, ymax) - np.maximum(ys - 0.5 * h, ymin), 0.0, h) / h
-    xl, xr = chords(v, np.clip(ys, ymin, ymax))
+    xl, xr = chords(cell, np.clip(ys, ymin, ymax))
     left = x0 + np.arange(square(x0, h, xmin), square(x0, h, xmax) + 1) * h
     f = np.clip(np.minimum(xr[:, None], left + h) - np.maximum(xl[:, None], left), 0.0, h) / h
     return TensorGrid(left + 0.5 * h, ys, f * fy[:, None], h * h)
 
 
-def cell_grid(params: CoverageParams, v: FArray) -> TensorGrid:
+def cell_grid(params: CoverageParams, cell: ConvexCell) -> TensorGrid:
     """The n x n midpoints of the cell's bounding box (n = params.cell_grid),
     area element bbox area / n^2: by centres, those in the cell or within
     CELL_GRID_EDGE_TOL_M of it, weight 1; by strips, each rectangle the row's
     centre line meets inside the cell, with the fraction of its width
     covered."""
     n = params.cell_grid
-    xmin, ymin = v.min(axis=0)
-    xmax, ymax = v.max(axis=0)
+    xmin, ymin, xmax, ymax = cell.bounds
     w = (xmax - xmin) / n
-    xs = xmin + (np.arange(n) + 0.5) * w
-    ys = ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n
+    xs = np.asarray(xmin + (np.arange(n) + 0.5) * w, dtype=np.float64)
+    ys = np.asarray(ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n, dtype=np.float64)
     dq = float((xmax - xmin) * (ymax - ymin) / (n * n))
-    xl, xr = chords(v, ys)
+    xl, xr = chords(cell, ys)
     if params.integration == Integration.CENTRES:
         inside = (xl[:, None] <= xs) & (xs <= xr[:, None])
         gx, gy = np.meshgrid(xs, ys)
-        near = segment_distance(v, gx.ravel(), gy.ravel()).reshape(n, n) <= CELL_GRID_EDGE_TOL_M
+        near = segment_distance(cell.v, gx.ravel(), gy.ravel()).reshape(n, n) \
+            <= CELL_GRID_EDGE_TOL_M
         return TensorGrid(xs, ys, (inside | near).astype(np.float64), dq)
     if w <= 0.0:
         return TensorGrid(xs, ys, np.zeros((n, n)), dq)
@@ -147,9 +147,8 @@ def basis_sums(params: CoverageParams, g: TensorGrid, pos: FArray) -> BasisSums:
             keep = (dx2[j][None, :] + dy2[j][:, None]) / s2[j] < SUPPORT_U
             sel = [j, m + j, 2 * m + j]
             a[:, sel] = (g.w * keep) @ cols[sel].T
-    k = np.einsum("jr,rj->j", ey, a[:, :m]) / den
-    kx = np.einsum("jr,rj->j", ey, a[:, m:2 * m]) / den
-    ky = np.einsum("jr,rj->j", ey * g.ys, a[:, :m]) / den
-    kpx = np.einsum("jr,rj->j", ey, a[:, 2 * m:]) / den
-    kpy = np.einsum("jr,rj->j", ey * (g.ys - pos[1]), a[:, :m]) / den
+    rows = np.concatenate([ey, ey, ey, ey * g.ys, ey * (g.ys - pos[1])])
+    k, kx, kpx, ky, kpy = np.split(
+        np.einsum("jr,rj->j", rows, np.concatenate([a, a[:, :m], a[:, :m]], axis=1))
+        / np.tile(den, 5), 5)
     return BasisSums(k, np.column_stack([kx, ky]), np.column_stack([kpx, kpy]))
