@@ -169,6 +169,7 @@ def convex(cell: Polygon | FArray | ConvexCell) -> ConvexCell:
 class _Env:
     ring: Ring
     polygon: Polygon
+    corner: tuple[float, float]  # the lower-left bounding corner (the lattice's)
 
 
 _ENVS: dict[bytes, _Env] = {}
@@ -186,7 +187,8 @@ def _env(params: CoverageParams) -> _Env:
             _ENVS.clear()
         poly = Polygon(e)
         shapely.prepare(poly)
-        got = _ENVS[key] = _Env(ccw(e), poly)
+        x0, y0 = e.min(axis=0)
+        got = _ENVS[key] = _Env(ccw(e), poly, (float(x0), float(y0)))
     return got
 
 
@@ -283,7 +285,8 @@ def cell_sums(
         return _grid_sums(params, cell_grid(params, shape), shape, p, a_hat, with_moments, 0.0,
                           set())
     flags: set[str] = set()
-    x0, y0 = params.env.min(axis=0)
+    corner = _env(params).corner
+    x0, y0 = corner
     xmin, ymin, xmax, ymax = shape.bounds
     while True:
         ncols = square(x0, h, xmax) - square(x0, h, xmin) + 1
@@ -295,7 +298,7 @@ def cell_sums(
             break
         h *= 2.0
         flags.add("grid_coarsened")
-    return _grid_sums(params, lattice_grid(params, shape, h, rlo, rhi), shape, p, a_hat,
+    return _grid_sums(params, lattice_grid(params, shape, corner, h, rlo, rhi), shape, p, a_hat,
                       with_moments, h, flags)
 
 

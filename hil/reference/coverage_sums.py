@@ -16,6 +16,7 @@ point, for the basis functions whose cut reaches into the grid.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,28 +69,29 @@ class BasisSums:
 
 def lattice_range(corner: float, h: float, lo: float, hi: float) -> tuple[int, int]:
     """Indices k with corner + (k + 1/2) h in [lo, hi]."""
-    return int(np.ceil((lo - corner) / h - 0.5)), int(np.floor((hi - corner) / h - 0.5))
+    return math.ceil((lo - corner) / h - 0.5), math.floor((hi - corner) / h - 0.5)
 
 
 def square(corner: float, h: float, x: float) -> int:
     """Index of the lattice square [corner + k h, corner + (k + 1) h) holding x."""
-    return int(np.floor((x - corner) / h))
+    return math.floor((x - corner) / h)
 
 
-def lattice_grid(params: CoverageParams, cell: ConvexCell, h: float, rlo: int,
-                 rhi: int) -> TensorGrid:
+def lattice_grid(params: CoverageParams, cell: ConvexCell, corner: tuple[float, float],
+                 h: float, rlo: int, rhi: int) -> TensorGrid:
     """The pitch-h lattice squares of rows rlo..rhi counted in the cell by
     params.integration: centres, the squares whose centre is in the cell
     (boundary included), weight 1; strips, each square along the row's chord
     (the chord of the row's centre line, clamped into the cell's y-extent)
     weighted by the fraction of its width the chord covers times the fraction
-    of the row's height inside the cell's y-extent."""
-    x0, y0 = params.env.min(axis=0)
+    of the row's height inside the cell's y-extent.  corner: the lattice's
+    (the environment's lower-left bounding corner)."""
+    x0, y0 = corner
     xmin, ymin, xmax, ymax = cell.bounds
-    ys = y0 + (np.arange(rlo, rhi + 1) + 0.5) * h
+    ys = np.asarray(y0 + (np.arange(rlo, rhi + 1) + 0.5) * h, dtype=np.float64)
     if params.integration == Integration.CENTRES:
         klo, khi = lattice_range(x0, h, xmin, xmax)
-        xs = x0 + (np.arange(klo, khi + 1) + 0.5) * h
+        xs = np.asarray(x0 + (np.arange(klo, khi + 1) + 0.5) * h, dtype=np.float64)
         xl, xr = chords(cell, ys)
         w = ((xl[:, None] <= xs) & (xs <= xr[:, None])).astype(np.float64)
         # a centre within rounding of a chord's end is decided on the edges
@@ -100,7 +102,8 @@ def lattice_grid(params: CoverageParams, cell: ConvexCell, h: float, rlo: int,
         return TensorGrid(xs, ys, w, h * h)
     fy = np.clip(np.minimum(ys + 0.5 * h, ymax) - np.maximum(ys - 0.5 * h, ymin), 0.0, h) / h
     xl, xr = chords(cell, np.clip(ys, ymin, ymax))
-    left = x0 + np.arange(square(x0, h, xmin), square(x0, h, xmax) + 1) * h
+    left = np.asarray(x0 + np.arange(square(x0, h, xmin), square(x0, h, xmax) + 1) * h,
+                      dtype=np.float64)
     f = np.clip(np.minimum(xr[:, None], left + h) - np.maximum(xl[:, None], left), 0.0, h) / h
     return TensorGrid(left + 0.5 * h, ys, f * fy[:, None], h * h)
 
@@ -142,11 +145,12 @@ def basis_sums(params: CoverageParams, g: TensorGrid, pos: FArray) -> BasisSums:
     ey = np.exp(-dy2 / s2[:, None])
     cols = np.concatenate([ex, ex * g.xs, ex * (g.xs - pos[0])])
     a = g.w @ cols.T  # rows x 3m: sum over the row of f K's x-factor (, x, x - px)
-    if g.xs.size and g.ys.size:
-        for j in np.flatnonzero((dx2.max(axis=1) + dy2.max(axis=1)) / s2 >= SUPPORT_U):
-            keep = (dx2[j][None, :] + dy2[j][:, None]) / s2[j] < SUPPORT_U
-            sel = [j, m + j, 2 * m + j]
-            a[:, sel] = (g.w * keep) @ cols[sel].T
+    cut = np.flatnonzero((dx2.max(axis=1, initial=0.0) + dy2.max(axis=1, initial=0.0)) / s2
+                         >= SUPPORT_U)
+    if cut.size:  # the support cut reaches into the grid: those K point by point
+        keep = (dx2[cut][:, None, :] + dy2[cut][:, :, None]) / s2[cut][:, None, None] < SUPPORT_U
+        a.reshape(-1, 3, m)[:, :, cut] = np.einsum(
+            "jrc,kjc->rkj", g.w * keep, cols.reshape(3, m, -1)[:, cut])
     rows = np.concatenate([ey, ey, ey, ey * g.ys, ey * (g.ys - pos[1])])
     k, kx, kpx, ky, kpy = np.split(
         np.einsum("jr,rj->j", rows, np.concatenate([a, a[:, :m], a[:, :m]], axis=1))
