@@ -3,14 +3,21 @@ robots of swarmbot-sim16 (16 robots, every other robot a neighbour, the
 scenario's pitch) by the fixed-point core through its ctypes binding
 (hil/bindings/coverage_core.py), by the first float64 reference
 (hil/reference/coverage_slow.py, shapely per point and per row) and by the
-vectorised one (hil/reference/coverage.py), on identical inputs: the
+vectorised one (hil/reference/coverage.py), robot by robot (``step``, as
+the HIL's shadow check calls it) and all robots in one call (``step_swarm``),
+on identical inputs: the
 scenario's seeded start positions, phi from its true a, the neighbours'
 a-hat the truth.  Prints milliseconds of one whole-swarm step (the best of
---repeat runs of --number steps each; wall clock on one thread, so compare
-rows of one run) and the ratios, and the largest difference of the two
-references' waypoints and a-hat."""
+--repeat runs of --number steps each, in CPU time of this process, with
+OpenBLAS held to one thread: one core; compare rows of one run) and the
+ratios, and the largest difference of the references' waypoints and
+a-hat."""
 
 from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one core (before numpy loads)
 
 import argparse
 import sys
@@ -31,21 +38,21 @@ FArray = npt.NDArray[np.float64]
 
 
 def _best_ms(run: Callable[[], object], number: int, repeat: int) -> float:
-    """Best over repeat of the mean wall time of number calls, in ms."""
+    """Best over repeat of the mean CPU time of number calls, in ms."""
     best = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(number):
             run()
-        best = min(best, (time.perf_counter() - t0) / number)
+        best = min(best, (time.process_time() - t0) / number)
     return 1e3 * best
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("--scenario", default="swarmbot-sim16")
-    ap.add_argument("--number", type=int, default=5, help="swarm steps per timing")
-    ap.add_argument("--repeat", type=int, default=5, help="timings (the best is kept)")
+    ap.add_argument("--number", type=int, default=10, help="swarm steps per timing")
+    ap.add_argument("--repeat", type=int, default=7, help="timings (the best is kept)")
     args = ap.parse_args(argv)
     sc = load_coverage(args.scenario)
     if sc.a_true is None:
@@ -73,9 +80,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return run
 
+    def swarm_step() -> list[fast.StepResult]:
+        return fast.step_swarm(p, [start.copy() for _ in range(n)], pos, phi, others,
+                               [nb_ahat] * n)
+
     rows = [("fixed-point core (ctypes)", core_step),
             ("float64 reference, first (shapely)", ref_step(slow)),
-            ("float64 reference, vectorised", ref_step(fast))]
+            ("float64 reference, vectorised, robot by robot", ref_step(fast)),
+            ("float64 reference, vectorised, whole swarm", swarm_step)]
     times = {name: _best_ms(run, args.number, args.repeat) for name, run in rows}
     core_ms = times[rows[0][0]]
     slow_ms = times[rows[1][0]]
@@ -85,11 +97,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(table(["implementation", "ms / swarm step", "us / robot", "x core", "x first ref"],
                 [[name, f"{ms:.3f}", f"{1e3 * ms / n:.0f}", f"{ms / core_ms:.1f}",
                   f"{ms / slow_ms:.3f}"] for name, ms in times.items()]))
-    rs, rf = ref_step(slow)(), ref_step(fast)()
-    dw = max(float(np.abs(a.waypoint - b.waypoint).max()) for a, b in zip(rs, rf, strict=True))
-    da = max(float((np.abs(a.a_hat - b.a_hat) / np.abs(a.a_hat)).max())
-             for a, b in zip(rs, rf, strict=True))
-    print(f"references agree: waypoints within {dw:.2e} m, a-hat within {da:.2e} relative")
+    rs = ref_step(slow)()
+    for label, rf in (("robot by robot", ref_step(fast)()), ("whole swarm", swarm_step())):
+        dw = max(float(np.abs(a.waypoint - b.waypoint).max()) for a, b in zip(rs, rf, strict=True))
+        da = max(float((np.abs(a.a_hat - b.a_hat) / np.abs(a.a_hat)).max())
+                 for a, b in zip(rs, rf, strict=True))
+        print(f"vectorised ({label}) vs first reference: waypoints within {dw:.2e} m, "
+              f"a-hat within {da:.2e} relative")
     return 0
 
 

@@ -57,7 +57,8 @@ the 2^forget_shift-th, then 0.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -245,20 +246,70 @@ def cell_grid_points(
     return q, f, g.dq
 
 
-def _grid_sums(params: CoverageParams, g: TensorGrid, cell: ConvexCell, pos: FArray,
-               a_hat: FArray, with_moments: bool, pitch_used: float, flags: set[str]) -> CellSums:
-    """Mass, centroid (and moments) of the cell from its grid g."""
-    n = g.count
-    b = basis_sums(params, g, pos) if n else None
-    total = float(a_hat @ b.k) if b is not None else 0.0
-    if b is None or total <= 0.0 or g.dq <= 0.0:
-        c = area_centroid(cell.v)[1]
-        flags.add("zero_mass")
-        return CellSums(0.0, c, c, n, pitch_used, flags,
-                        CellMoments.zeros(params.m) if with_moments else None)
-    c = (a_hat @ b.kq) / total
-    mom = CellMoments(b.k * g.dq, b.kqp * g.dq) if with_moments else None
-    return CellSums(total * g.dq, c, c, n, pitch_used, flags, mom)
+def _zero_mass(params: CoverageParams, cell: ConvexCell, n: int, pitch_used: float,
+               flags: set[str], with_moments: bool) -> CellSums:
+    c = area_centroid(cell.v)[1]
+    return CellSums(0.0, c, c, n, pitch_used, flags | {"zero_mass"},
+                    CellMoments.zeros(params.m) if with_moments else None)
+
+
+def _grid_of(params: CoverageParams, cell: ConvexCell) -> tuple[TensorGrid, float, set[str]]:
+    """The grid a cell is summed on (``cell_sums``), the pitch used (0 for
+    the cell grid) and the flags it raised."""
+    if params.cell_grid:
+        return cell_grid(params, cell), 0.0, set()
+    flags: set[str] = set()
+    h = params.pitch
+    corner = _env(params).corner
+    x0, y0 = corner
+    xmin, ymin, xmax, ymax = cell.bounds
+    while True:
+        ncols = square(x0, h, xmax) - square(x0, h, xmin) + 1
+        if params.integration == Integration.STRIPS:
+            rlo, rhi = square(y0, h, ymin), square(y0, h, ymax)
+        else:
+            rlo, rhi = lattice_range(y0, h, ymin, ymax)
+        if ncols <= GRID_MAX and rhi - rlo + 1 <= GRID_MAX:
+            break
+        h *= 2.0
+        flags.add("grid_coarsened")
+    return lattice_grid(params, cell, corner, h, rlo, rhi), h, flags
+
+
+def cell_sums_swarm(
+    params: CoverageParams, cells: Sequence[Polygon | FArray | ConvexCell], pos: npt.ArrayLike,
+    a_hat: npt.ArrayLike, with_moments: bool = False,
+) -> list[CellSums]:
+    """``cell_sums`` of many cells (robot b's cell, position pos[b], a-hat
+    a_hat[b]), their basis sums taken together."""
+    shapes = [convex(c) for c in cells]
+    p = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    ah = np.asarray(a_hat, dtype=np.float64).reshape(len(shapes), -1)
+    out: list[CellSums | None] = [None] * len(shapes)
+    todo: list[tuple[int, TensorGrid, float, set[str]]] = []
+    for b, shape in enumerate(shapes):
+        if shape.empty:
+            wp = np.asarray(nearest_points(_env(params).polygon, Point(p[b]))[0].coords[0])
+            out[b] = CellSums(0.0, wp, wp, 0, 0.0 if params.cell_grid else params.pitch,
+                              {"empty_cell"}, CellMoments.zeros(params.m) if with_moments else None)
+            continue
+        g, h, flags = _grid_of(params, shape)
+        if g.count:
+            todo.append((b, g, h, flags))
+        else:
+            out[b] = _zero_mass(params, shape, 0, h, flags, with_moments)
+    if todo:
+        at = [b for b, _, _, _ in todo]
+        bs = basis_sums(params, [g for _, g, _, _ in todo], p[at])
+        for k, (b, g, h, flags) in enumerate(todo):
+            total = float(ah[b] @ bs.k[k])
+            if total <= 0.0 or g.dq <= 0.0:
+                out[b] = _zero_mass(params, shapes[b], g.count, h, flags, with_moments)
+                continue
+            c = (ah[b] @ bs.kq[k]) / total
+            mom = CellMoments(bs.k[k] * g.dq, bs.kqp[k] * g.dq) if with_moments else None
+            out[b] = CellSums(total * g.dq, c, c, g.count, h, flags, mom)
+    return [o for o in out if o is not None]
 
 
 def cell_sums(
@@ -274,32 +325,7 @@ def cell_sums(
     is summed at 2h, 4h, ... (as the firmware does).  With
     ``params.cell_grid > 0`` the cell grid rule instead (``cell_grid_points``).
     ``with_moments`` adds the basis moments (``CellMoments``)."""
-    shape = convex(cell)
-    p = np.asarray(pos, dtype=np.float64)
-    h = params.pitch
-    if shape.empty:
-        wp = np.asarray(nearest_points(_env(params).polygon, Point(p))[0].coords[0])
-        return CellSums(0.0, wp, wp, 0, 0.0 if params.cell_grid else h, {"empty_cell"},
-                        CellMoments.zeros(params.m) if with_moments else None)
-    if params.cell_grid:
-        return _grid_sums(params, cell_grid(params, shape), shape, p, a_hat, with_moments, 0.0,
-                          set())
-    flags: set[str] = set()
-    corner = _env(params).corner
-    x0, y0 = corner
-    xmin, ymin, xmax, ymax = shape.bounds
-    while True:
-        ncols = square(x0, h, xmax) - square(x0, h, xmin) + 1
-        if params.integration == Integration.STRIPS:
-            rlo, rhi = square(y0, h, ymin), square(y0, h, ymax)
-        else:
-            rlo, rhi = lattice_range(y0, h, ymin, ymax)
-        if ncols <= GRID_MAX and rhi - rlo + 1 <= GRID_MAX:
-            break
-        h *= 2.0
-        flags.add("grid_coarsened")
-    return _grid_sums(params, lattice_grid(params, shape, corner, h, rlo, rhi), shape, p, a_hat,
-                      with_moments, h, flags)
+    return cell_sums_swarm(params, [cell], [pos], [a_hat], with_moments)[0]
 
 
 @dataclass
@@ -374,6 +400,20 @@ def learn_data(params: CoverageParams, st: RobotState, k: FArray, phi: float,
     return omega
 
 
+def _consensus(weight: FArray, nb_ahat: list[FArray | None],
+               a_hat: FArray) -> tuple[FArray, float]:
+    """sum_j w_ij (a_j - a) and sum_j w_ij over the neighbours with an a-hat
+    and a weight (the weights summed in neighbour order)."""
+    w = weight.tolist()
+    use = [j for j, ah in enumerate(nb_ahat) if ah is not None and w[j] > 0.0]
+    if not use:
+        return np.zeros(a_hat.shape[0]), 0.0
+    wsum = 0.0
+    for j in use:
+        wsum += w[j]
+    return weight[use] @ (np.array([nb_ahat[j] for j in use]) - a_hat), wsum
+
+
 def learn(
     params: CoverageParams,
     st: RobotState,
@@ -386,12 +426,7 @@ def learn(
     / gamma = tr / (c0 + tr), and whether the consensus gain was capped."""
     k = basis(params, pos)[0]
     omega = learn_data(params, st, k, phi, pos)
-    cons = np.zeros(params.m)
-    wsum = 0.0
-    for j, ah in enumerate(nb_ahat):
-        if ah is not None and weight[j] > 0.0:
-            cons += weight[j] * (ah - st.a_hat)
-            wsum += weight[j]
+    cons, wsum = _consensus(weight, nb_ahat, st.a_hat)
     c = 1.0 / (2.0 * np.pi * params.sigma**2)
     c0 = float(np.max(c) ** 2) / 1024.0
     r = phi - float(k @ st.a_hat)  # this sample's prediction error
@@ -483,6 +518,46 @@ def _inputs(
     return p, nb, [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
 
 
+def step_swarm(
+    params: CoverageParams,
+    states: Sequence[RobotState],
+    pos: npt.ArrayLike,
+    phi: Sequence[float],
+    nb_pos: Sequence[npt.ArrayLike],
+    nb_ahat: Sequence[list[FArray | None] | None] | None = None,
+) -> list[StepResult]:
+    """``step`` for many robots at once (robot b: states[b], pos[b], phi[b],
+    nb_pos[b], nb_ahat[b]; updates the states in place), the cells' sums
+    taken together."""
+    p = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    ins = [_inputs(p[b], nb_pos[b], None if nb_ahat is None else nb_ahat[b])
+           for b in range(p.shape[0])]
+    cells = [voronoi_cell(params, q, nb) for q, nb, _ in ins]
+    weights = [consensus_weights(params, c) for c in cells]
+    shapes = [c.shape for c in cells]
+    out: list[StepResult] = []
+    if params.mode == Mode.CONTINUOUS:
+        sums = cell_sums_swarm(params, shapes, p, [st.a_hat for st in states], with_moments=True)
+        for (q, nb, ahs), cell, w, sm, st, ph in zip(ins, cells, weights, sums, states, phi,
+                                                     strict=True):
+            learn_data(params, st, basis(params, q)[0], ph, q)
+            A, b = implicit_system(params, st, f_term(params, sm), w, ahs)
+            st.a_hat = np.maximum(np.linalg.solve(A, b), params.a_min)
+            st.steps += 1
+            sm.waypoint = sm.centroid + (q - sm.centroid) * np.exp(-params.k_gain * params.dt)
+            out.append(StepResult(cell, sm, cell.area, 0.0, w, st.a_hat.copy(),
+                                  _step_flags(params, sm, cell, q, nb)))
+        return out
+    learned = [learn(params, st, q, ph, w, ahs)
+               for (q, _, ahs), w, st, ph in zip(ins, weights, states, phi, strict=True)]
+    sums = cell_sums_swarm(params, shapes, p, [st.a_hat for st in states])
+    for (q, nb, _), cell, w, sm, st, (nu, capped) in zip(ins, cells, weights, sums, states,
+                                                         learned, strict=True):
+        flags = _step_flags(params, sm, cell, q, nb) | ({"normalised"} if capped else set())
+        out.append(StepResult(cell, sm, cell.area, nu, w, st.a_hat.copy(), flags))
+    return out
+
+
 def step_continuous(
     params: CoverageParams,
     st: RobotState,
@@ -494,17 +569,9 @@ def step_continuous(
     """One step of the continuous mode (module docstring) for one robot
     (updates ``st`` in place).  ``StepResult.sums.centroid`` is C, the
     waypoint p+."""
-    p, nb, ahs = _inputs(pos, nb_pos, nb_ahat)
-    cell = voronoi_cell(params, p, nb)
-    weight = consensus_weights(params, cell)
-    sums = cell_sums(params, cell.shape, p, st.a_hat, with_moments=True)
-    learn_data(params, st, basis(params, p)[0], phi, p)
-    A, b = implicit_system(params, st, f_term(params, sums), weight, ahs)
-    st.a_hat = np.maximum(np.linalg.solve(A, b), params.a_min)
-    st.steps += 1
-    sums.waypoint = sums.centroid + (p - sums.centroid) * np.exp(-params.k_gain * params.dt)
-    return StepResult(cell, sums, cell.shape.area, 0.0, weight, st.a_hat.copy(),
-                      _step_flags(params, sums, cell, p, nb))
+    cont = params if params.mode == Mode.CONTINUOUS else replace(params, mode=Mode.CONTINUOUS)
+    return step_swarm(cont, [st], np.asarray(pos, dtype=np.float64), [phi], [nb_pos],
+                      [nb_ahat])[0]
 
 
 def step(
@@ -517,12 +584,5 @@ def step(
 ) -> StepResult:
     """One Algorithm 1 step for one robot (updates ``st`` in place); the
     continuous mode's step (``step_continuous``) when ``params.mode`` says so."""
-    if params.mode == Mode.CONTINUOUS:
-        return step_continuous(params, st, pos, phi, nb_pos, nb_ahat)
-    p, nb, ahs = _inputs(pos, nb_pos, nb_ahat)
-    cell = voronoi_cell(params, p, nb)
-    weight = consensus_weights(params, cell)
-    nu, capped = learn(params, st, p, phi, weight, ahs)
-    sums = cell_sums(params, cell.shape, p, st.a_hat)
-    flags = _step_flags(params, sums, cell, p, nb) | ({"normalised"} if capped else set())
-    return StepResult(cell, sums, cell.shape.area, nu, weight, st.a_hat.copy(), flags)
+    return step_swarm(params, [st], np.asarray(pos, dtype=np.float64), [phi], [nb_pos],
+                      [nb_ahat])[0]

@@ -20,8 +20,10 @@ from shapely.ops import nearest_points
 from hil.problem.coverage_params import (
     EDGE_EPS_M,
     GRID_MAX,
+    LS_EPS,
     CoverageParams,
     Integration,
+    Law,
     Mode,
 )
 from hil.reference.coverage import (
@@ -36,7 +38,6 @@ from hil.reference.coverage import (
     consensus_weights,
     f_term,
     implicit_system,
-    learn,
     learn_data,
     phi_hat,
 )
@@ -242,6 +243,48 @@ def cell_sums(
     c = (q * w[:, None]).sum(axis=0) / total
     return CellSums(total * h * h, c, c, n, h, flags,
                     _moments(params, q, f, h * h, pos) if with_moments else None)
+
+
+def learn(
+    params: CoverageParams,
+    st: RobotState,
+    pos: FArray,
+    phi: float,
+    weight: FArray,
+    nb_ahat: list[FArray | None],
+) -> tuple[float, bool]:
+    """The a-hat update (in place); returns (nu, capped): nu = alpha tr(Lambda)
+    / gamma = tr / (c0 + tr), and whether the consensus gain was capped."""
+    k = basis(params, pos)[0]
+    omega = learn_data(params, st, k, phi, pos)
+    cons = np.zeros(params.m)
+    wsum = 0.0
+    for j, ah in enumerate(nb_ahat):
+        if ah is not None and weight[j] > 0.0:
+            cons += weight[j] * (ah - st.a_hat)
+            wsum += weight[j]
+    c = 1.0 / (2.0 * np.pi * params.sigma**2)
+    c0 = float(np.max(c) ** 2) / 1024.0
+    r = phi - float(k @ st.a_hat)  # this sample's prediction error
+    tr = float(np.trace(st.Lambda))
+    resid = st.lam - st.Lambda @ st.a_hat
+    if params.law == Law.LEAST_SQUARES:
+        lam_t = st.Lambda + 0.5 * omega * np.outer(k, k)
+        p_inv = lam_t + LS_EPS * np.diag(c**2)
+        learn_term = params.gamma * np.linalg.solve(p_inv, resid + 0.5 * omega * k * r)
+    else:
+        if params.law == Law.INSTANT:
+            tr, resid = 0.0, np.zeros(params.m)
+        if params.law in (Law.GRADIENT, Law.INSTANT):
+            tr += omega * float(k @ k)
+            resid = resid + omega * k * r
+        learn_term = params.gamma / (c0 + tr) * resid
+    capped = params.zeta * wsum > 0.5
+    zeta_i = 0.5 / wsum if capped else params.zeta
+    pre = st.a_hat + learn_term + zeta_i * cons
+    st.a_hat = np.maximum(pre, params.a_min)
+    st.steps += 1
+    return tr / (c0 + tr), capped
 
 
 def _step_flags(
