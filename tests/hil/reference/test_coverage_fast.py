@@ -250,3 +250,31 @@ def test_fast_integration_of_the_first_cells(case: Case) -> None:
         assert s.moments is not None and f.moments is not None
         _close(f"{tag} k_mass", s.moments.k_mass, f.moments.k_mass)
         _close(f"{tag} G", s.moments.G, f.moments.G)
+
+
+SWARM_CASES = [c for c in CASES if len(c.robots) > 1]
+
+
+@pytest.mark.parametrize("case", SWARM_CASES[:: max(1, len(SWARM_CASES) // 40)],
+                         ids=[c.name for c in SWARM_CASES[:: max(1, len(SWARM_CASES) // 40)]])
+def test_swarm_step_matches_the_first_robot_by_robot(case: Case) -> None:
+    """step_swarm (all the robots' sums in one set of arrays) against the
+    first reference's step of each robot."""
+    p = case.params
+    rng = np.random.default_rng(case.seed)
+    a_true = p.a_min + rng.exponential(50.0, size=p.m)
+    pos = case.positions[case.robots].copy()
+    n = case.positions.shape[0]
+    others = [np.delete(case.positions, i, axis=0) for i in case.robots]
+    ahs: list[list[FArray | None]] = [
+        [None if rng.uniform() < 0.2 else np.maximum(p.a_min, a_true * rng.uniform(0.5, 1.5))
+         for _ in range(n - 1)] for _ in case.robots]
+    ss = [fast.RobotState.initial(p) for _ in case.robots]
+    sf = [s.copy() for s in ss]
+    for k in range(case.steps):
+        phi = [float(fast.phi_hat(p, a_true, q)[0]) for q in pos]
+        rf = fast.step_swarm(p, sf, pos, phi, others, ahs)
+        for b, i in enumerate(case.robots):
+            rs = slow.step(p, ss[b], pos[b], phi[b], others[b], ahs[b])
+            _compare(f"{case.name} robot {i} step {k}", rs, rf[b], ss[b], sf[b])
+        pos = quantise(np.array([r.waypoint for r in rf]))
