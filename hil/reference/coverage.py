@@ -193,14 +193,24 @@ def _env(params: CoverageParams) -> _Env:
     return got
 
 
+def voronoi_cells(params: CoverageParams, pos: npt.ArrayLike,
+                  nb_pos: Sequence[npt.ArrayLike]) -> list[Cell]:
+    """``voronoi_cell`` of robot b at pos[b] with neighbours nb_pos[b], for
+    all b (the edge lengths of all cells at once)."""
+    p = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    nbs = [np.asarray(q, dtype=np.float64).reshape(-1, 2) for q in nb_pos]
+    env = _env(params).ring
+    clipped = [clip_cell(env, p[b], nbs[b]) for b in range(p.shape[0])]
+    shapes = [ConvexCell.of(ring) for ring, _ in clipped]
+    edges = edge_lengths([c.v for c in shapes], p, nbs)
+    return [Cell(edge_len=e, coincident=co, shape=sh)
+            for e, (_, co), sh in zip(edges, clipped, shapes, strict=True)]
+
+
 def voronoi_cell(params: CoverageParams, pos: FArray, nb_pos: FArray) -> Cell:
     """V_i: the environment clipped by the bisector half-plane of every neighbour;
     a neighbour at the robot's own position is ignored (coverage_cell)."""
-    p = np.asarray(pos, dtype=np.float64)
-    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
-    ring, coincident = clip_cell(_env(params).ring, p, nb)
-    shape = ConvexCell.of(ring)
-    return Cell(edge_len=edge_lengths(shape.v, p, nb), coincident=coincident, shape=shape)
+    return voronoi_cells(params, pos, [nb_pos])[0]
 
 
 @dataclass
@@ -380,24 +390,32 @@ def data_omega(params: CoverageParams, st: RobotState, pos: FArray) -> float:
     return 1.0
 
 
+def learn_data_swarm(params: CoverageParams, states: Sequence[RobotState], k: FArray,
+                     phi: Sequence[float], pos: FArray) -> FArray:
+    """The data part of a step of each robot b (in place): forgetting, then
+    this sample (basis k[b] at its position pos[b], measurement phi[b]) into
+    Lambda, lambda by the data weighting; returns each omega, the sample's
+    weight.  Does not count the step."""
+    omega = np.array([data_omega(params, st, q) for st, q in zip(states, pos, strict=True)])
+    window = 1 << params.forget_shift
+    forget = [params.data_weight == DataWeight.EXPONENTIAL or (
+        params.data_weight == DataWeight.UNIFORM_FORGET and st.steps >= window) for st in states]
+    beta = np.where(forget, 1.0 - 2.0 ** (-params.forget_shift), 1.0)
+    lam_m = np.stack([st.Lambda for st in states]) * beta[:, None, None] \
+        + omega[:, None, None] * (k[:, :, None] * k[:, None, :])
+    lam_v = np.stack([st.lam for st in states]) * beta[:, None] \
+        + omega[:, None] * k * np.asarray(phi, dtype=np.float64)[:, None]
+    for b, st in enumerate(states):
+        st.prev_pos = np.array(pos[b], dtype=np.float64)
+        st.Lambda, st.lam = lam_m[b], lam_v[b]
+    return omega
+
+
 def learn_data(params: CoverageParams, st: RobotState, k: FArray, phi: float,
                pos: FArray) -> float:
-    """The data part of a step (in place): forgetting, then this sample (basis
-    k at the robot's position pos, measurement phi) into Lambda, lambda by the
-    data weighting; returns omega, the sample's weight.  Does not count the
-    step."""
-    in_window = st.steps < (1 << params.forget_shift)
-    omega = data_omega(params, st, pos)
-    st.prev_pos = np.asarray(pos, dtype=np.float64).copy()
-    if params.data_weight == DataWeight.EXPONENTIAL or (
-        params.data_weight == DataWeight.UNIFORM_FORGET and not in_window
-    ):
-        beta = 1.0 - 2.0 ** (-params.forget_shift)
-        st.Lambda *= beta
-        st.lam *= beta
-    st.Lambda += omega * np.outer(k, k)
-    st.lam += omega * k * phi
-    return omega
+    """``learn_data_swarm`` of one robot."""
+    p = np.asarray(pos, dtype=np.float64)
+    return float(learn_data_swarm(params, [st], k[None, :], [phi], p[None, :])[0])
 
 
 def _consensus(weight: FArray, nb_ahat: list[FArray | None],
@@ -414,6 +432,54 @@ def _consensus(weight: FArray, nb_ahat: list[FArray | None],
     return weight[use] @ (np.array([nb_ahat[j] for j in use]) - a_hat), wsum
 
 
+def learn_swarm(
+    params: CoverageParams,
+    states: Sequence[RobotState],
+    pos: FArray,
+    phi: Sequence[float],
+    weights: Sequence[FArray],
+    nb_ahat: Sequence[list[FArray | None]],
+) -> list[tuple[float, bool]]:
+    """The a-hat update of each robot b (in place; at pos[b], measuring
+    phi[b], its neighbours' weights[b] and a-hats nb_ahat[b]); returns each
+    (nu, capped): nu = alpha tr(Lambda) / gamma = tr / (c0 + tr), and whether
+    the consensus gain was capped."""
+    k = basis(params, pos)
+    omega = learn_data_swarm(params, states, k, phi, pos)
+    a = np.stack([st.a_hat for st in states])
+    both = [_consensus(w, ah, st.a_hat)
+            for w, ah, st in zip(weights, nb_ahat, states, strict=True)]
+    cons = np.stack([cs for cs, _ in both])
+    wsum = np.array([ws for _, ws in both])
+    lam_m = np.stack([st.Lambda for st in states])
+    lam_v = np.stack([st.lam for st in states])
+    c = 1.0 / (2.0 * np.pi * params.sigma**2)
+    c0 = float(np.max(c) ** 2) / 1024.0
+    r = np.asarray(phi, dtype=np.float64) - (k * a).sum(axis=1)  # the samples' prediction errors
+    tr = np.trace(lam_m, axis1=1, axis2=2)
+    resid = lam_v - (lam_m @ a[:, :, None])[:, :, 0]
+    if params.law == Law.LEAST_SQUARES:
+        lam_t = lam_m + (0.5 * omega)[:, None, None] * (k[:, :, None] * k[:, None, :])
+        p_inv = lam_t + LS_EPS * np.diag(c**2)
+        rhs = resid + (0.5 * omega)[:, None] * k * r[:, None]
+        learn_term = params.gamma * np.linalg.solve(p_inv, rhs[:, :, None])[:, :, 0]
+    else:
+        if params.law == Law.INSTANT:
+            tr, resid = np.zeros_like(tr), np.zeros_like(resid)
+        if params.law in (Law.GRADIENT, Law.INSTANT):
+            tr = tr + omega * (k * k).sum(axis=1)
+            resid = resid + omega[:, None] * k * r[:, None]
+        learn_term = (params.gamma / (c0 + tr))[:, None] * resid
+    capped = params.zeta * wsum > 0.5
+    zeta_i = np.where(capped, 0.5 / np.where(capped, wsum, 1.0), params.zeta)
+    a_new = np.maximum(a + learn_term + zeta_i[:, None] * cons, params.a_min)
+    for b, st in enumerate(states):
+        st.a_hat = a_new[b]
+        st.steps += 1
+    nu = tr / (c0 + tr)
+    return [(float(nu[b]), bool(capped[b])) for b in range(len(states))]
+
+
 def learn(
     params: CoverageParams,
     st: RobotState,
@@ -422,33 +488,9 @@ def learn(
     weight: FArray,
     nb_ahat: list[FArray | None],
 ) -> tuple[float, bool]:
-    """The a-hat update (in place); returns (nu, capped): nu = alpha tr(Lambda)
-    / gamma = tr / (c0 + tr), and whether the consensus gain was capped."""
-    k = basis(params, pos)[0]
-    omega = learn_data(params, st, k, phi, pos)
-    cons, wsum = _consensus(weight, nb_ahat, st.a_hat)
-    c = 1.0 / (2.0 * np.pi * params.sigma**2)
-    c0 = float(np.max(c) ** 2) / 1024.0
-    r = phi - float(k @ st.a_hat)  # this sample's prediction error
-    tr = float(np.trace(st.Lambda))
-    resid = st.lam - st.Lambda @ st.a_hat
-    if params.law == Law.LEAST_SQUARES:
-        lam_t = st.Lambda + 0.5 * omega * np.outer(k, k)
-        p_inv = lam_t + LS_EPS * np.diag(c**2)
-        learn_term = params.gamma * np.linalg.solve(p_inv, resid + 0.5 * omega * k * r)
-    else:
-        if params.law == Law.INSTANT:
-            tr, resid = 0.0, np.zeros(params.m)
-        if params.law in (Law.GRADIENT, Law.INSTANT):
-            tr += omega * float(k @ k)
-            resid = resid + omega * k * r
-        learn_term = params.gamma / (c0 + tr) * resid
-    capped = params.zeta * wsum > 0.5
-    zeta_i = 0.5 / wsum if capped else params.zeta
-    pre = st.a_hat + learn_term + zeta_i * cons
-    st.a_hat = np.maximum(pre, params.a_min)
-    st.steps += 1
-    return tr / (c0 + tr), capped
+    """``learn_swarm`` of one robot."""
+    p = np.asarray(pos, dtype=np.float64)
+    return learn_swarm(params, [st], p[None, :], [phi], [weight], [nb_ahat])[0]
 
 
 def consensus_weights(params: CoverageParams, cell: Cell) -> FArray:
@@ -459,21 +501,27 @@ def consensus_weights(params: CoverageParams, cell: Cell) -> FArray:
     return cell.voronoi.astype(np.float64)
 
 
-def _step_flags(
-    params: CoverageParams, sums: CellSums, cell: Cell, p: FArray, nb: FArray
-) -> set[str]:
-    flags = set(sums.flags)
-    if nb.shape[0] == 0:
-        flags.add("no_neighbours")
-    if cell.coincident:
-        flags.add("neighbour_coincident")
-    pts = np.vstack([p[None, :], nb])
+def _step_flags(params: CoverageParams, sums: Sequence[CellSums], cells: Sequence[Cell],
+                p: FArray, nbs: Sequence[FArray]) -> list[set[str]]:
+    """Each robot's step flags (its sums' and its inputs'); the positions of
+    all robots and neighbours tested against the environment at once."""
+    pts = np.vstack([p, *nbs])
     covered = shapely.intersects_xy(_env(params).polygon, pts[:, 0], pts[:, 1])
-    if not covered[0]:
-        flags.add("outside_env")
-    if not covered[1:].all():
-        flags.add("neighbour_outside")
-    return flags
+    out: list[set[str]] = []
+    at = p.shape[0]
+    for b, (sm, cell, nb) in enumerate(zip(sums, cells, nbs, strict=True)):
+        flags = set(sm.flags)
+        if nb.shape[0] == 0:
+            flags.add("no_neighbours")
+        if cell.coincident:
+            flags.add("neighbour_coincident")
+        if not covered[b]:
+            flags.add("outside_env")
+        if not covered[at:at + nb.shape[0]].all():
+            flags.add("neighbour_outside")
+        at += nb.shape[0]
+        out.append(flags)
+    return out
 
 
 def f_term(params: CoverageParams, sums: CellSums) -> FArray:
@@ -509,15 +557,6 @@ def implicit_system(
     return A, b
 
 
-def _inputs(
-    pos: npt.ArrayLike, nb_pos: npt.ArrayLike, nb_ahat: list[FArray | None] | None
-) -> tuple[FArray, FArray, list[FArray | None]]:
-    """A step's position, neighbour positions (n x 2) and neighbour a-hats."""
-    p = np.asarray(pos, dtype=np.float64)
-    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
-    return p, nb, [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
-
-
 def step_swarm(
     params: CoverageParams,
     states: Sequence[RobotState],
@@ -527,35 +566,37 @@ def step_swarm(
     nb_ahat: Sequence[list[FArray | None] | None] | None = None,
 ) -> list[StepResult]:
     """``step`` for many robots at once (robot b: states[b], pos[b], phi[b],
-    nb_pos[b], nb_ahat[b]; updates the states in place), the cells' sums
-    taken together."""
+    nb_pos[b], nb_ahat[b]; updates the states in place): cells, learning and
+    sums each taken together."""
     p = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
-    ins = [_inputs(p[b], nb_pos[b], None if nb_ahat is None else nb_ahat[b])
-           for b in range(p.shape[0])]
-    cells = [voronoi_cell(params, q, nb) for q, nb, _ in ins]
+    nbs = [np.asarray(q, dtype=np.float64).reshape(-1, 2) for q in nb_pos]
+    given = [None] * len(nbs) if nb_ahat is None else list(nb_ahat)
+    ahs: list[list[FArray | None]] = [[None] * nb.shape[0] if g is None else list(g)
+                                      for g, nb in zip(given, nbs, strict=True)]
+    cells = voronoi_cells(params, p, nbs)
     weights = [consensus_weights(params, c) for c in cells]
     shapes = [c.shape for c in cells]
-    out: list[StepResult] = []
     if params.mode == Mode.CONTINUOUS:
         sums = cell_sums_swarm(params, shapes, p, [st.a_hat for st in states], with_moments=True)
-        for (q, nb, ahs), cell, w, sm, st, ph in zip(ins, cells, weights, sums, states, phi,
-                                                     strict=True):
-            learn_data(params, st, basis(params, q)[0], ph, q)
-            A, b = implicit_system(params, st, f_term(params, sm), w, ahs)
-            st.a_hat = np.maximum(np.linalg.solve(A, b), params.a_min)
+        learn_data_swarm(params, states, basis(params, p), phi, p)
+        systems = [implicit_system(params, st, f_term(params, sm), w, ah)
+                   for st, sm, w, ah in zip(states, sums, weights, ahs, strict=True)]
+        a_new = np.linalg.solve(np.stack([A for A, _ in systems]),
+                                np.stack([b for _, b in systems])[:, :, None])[:, :, 0]
+        decay = np.exp(-params.k_gain * params.dt)
+        for b, (st, sm) in enumerate(zip(states, sums, strict=True)):
+            st.a_hat = np.maximum(a_new[b], params.a_min)
             st.steps += 1
-            sm.waypoint = sm.centroid + (q - sm.centroid) * np.exp(-params.k_gain * params.dt)
-            out.append(StepResult(cell, sm, cell.area, 0.0, w, st.a_hat.copy(),
-                                  _step_flags(params, sm, cell, q, nb)))
-        return out
-    learned = [learn(params, st, q, ph, w, ahs)
-               for (q, _, ahs), w, st, ph in zip(ins, weights, states, phi, strict=True)]
-    sums = cell_sums_swarm(params, shapes, p, [st.a_hat for st in states])
-    for (q, nb, _), cell, w, sm, st, (nu, capped) in zip(ins, cells, weights, sums, states,
-                                                         learned, strict=True):
-        flags = _step_flags(params, sm, cell, q, nb) | ({"normalised"} if capped else set())
-        out.append(StepResult(cell, sm, cell.area, nu, w, st.a_hat.copy(), flags))
-    return out
+            sm.waypoint = sm.centroid + (p[b] - sm.centroid) * decay
+        learned = [(0.0, False)] * len(states)
+    else:
+        learned = learn_swarm(params, states, p, phi, weights, ahs)
+        sums = cell_sums_swarm(params, shapes, p, [st.a_hat for st in states])
+    flags = _step_flags(params, sums, cells, p, nbs)
+    return [StepResult(cell, sm, cell.area, nu, w, st.a_hat.copy(),
+                       fl | ({"normalised"} if capped else set()))
+            for cell, sm, w, st, fl, (nu, capped)
+            in zip(cells, sums, weights, states, flags, learned, strict=True)]
 
 
 def step_continuous(

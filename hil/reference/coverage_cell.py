@@ -88,15 +88,17 @@ def clip_cell(env: Ring, pos: FArray, nb: FArray) -> tuple[Ring, bool]:
     px, py = float(pos[0]), float(pos[1])
     d = nb - pos
     dist2 = (d * d).sum(axis=1)
-    coincident = bool(np.any(dist2 == 0.0))
+    order = np.argsort(dist2, kind="stable").tolist()
+    d2, q = dist2.tolist(), nb.tolist()
+    coincident = 0.0 in d2
     ring = env
     r2 = max((x - px) ** 2 + (y - py) ** 2 for x, y in ring)
-    for j in np.argsort(dist2, kind="stable").tolist():
-        if dist2[j] == 0.0:
+    for j in order:
+        if d2[j] == 0.0:
             continue
-        if 0.25 * float(dist2[j]) * PRUNE_MARGIN > r2:
+        if 0.25 * d2[j] * PRUNE_MARGIN > r2:
             break
-        qx, qy = float(nb[j, 0]), float(nb[j, 1])
+        qx, qy = q[j]
         dx, dy = qx - px, qy - py
         dist = math.hypot(dx, dy)
         nx, ny = dx / dist, dy / dist
@@ -169,23 +171,40 @@ def area_centroid(v: FArray) -> tuple[float, FArray]:
     return abs(0.5 * a2), o + c
 
 
-def edge_lengths(v: FArray, pos: FArray, nb: FArray) -> FArray:
-    """For each neighbour, the length of the cell's boundary on its bisector
-    (edges whose midpoint is within ON_BISECTOR of it, times max(1,
-    distance)); 0 for a neighbour at pos or for the empty cell."""
-    out = np.zeros(nb.shape[0])
-    if v.shape[0] == 0 or nb.shape[0] == 0:
-        return out
-    e = np.roll(v, -1, axis=0) - v
+def edge_lengths(cells: list[FArray], pos: FArray, nbs: list[FArray]) -> list[FArray]:
+    """For each cell b (vertices k x 2, k = 0 for the empty cell) and each of
+    its robot's neighbours, the length of the cell's boundary on their
+    bisector (edges whose midpoint is within ON_BISECTOR of it, times max(1,
+    distance)); 0 for a neighbour at pos[b].  All cells at once: vertices
+    padded by repeating the last (edges of length 0), neighbours by the
+    robot's own position."""
+    nb_ = len(cells)
+    if nb_ == 1:  # nothing to pad
+        if cells[0].shape[0] == 0 or nbs[0].shape[0] == 0:
+            return [np.zeros(nbs[0].shape[0])]
+        v, q = cells[0][None], nbs[0][None]
+    else:
+        nv = max(1, max(v.shape[0] for v in cells))
+        nn = max(1, max(q.shape[0] for q in nbs))
+        v = np.zeros((nb_, nv, 2))
+        q = np.repeat(pos[:, None, :], nn, axis=1)
+        for b in range(nb_):
+            k = cells[b].shape[0]
+            if k:
+                v[b, :k], v[b, k:] = cells[b], cells[b][-1]
+            q[b, :nbs[b].shape[0]] = nbs[b]
+    e = np.roll(v, -1, axis=1) - v
     mids = v + 0.5 * e
-    lens = np.hypot(e[:, 0], e[:, 1])
-    d = nb - pos
-    dist = np.hypot(d[:, 0], d[:, 1])
-    live = dist > 0.0
-    n = d[live] / dist[live, None]
-    off = np.abs(mids @ n.T - ((pos + 0.5 * d[live]) * n).sum(axis=1))
-    out[live] = lens @ (off < ON_BISECTOR * np.maximum(1.0, dist[live]))
-    return out
+    lens = np.hypot(e[..., 0], e[..., 1])  # B x V
+    d = q - pos[:, None, :]
+    dist = np.hypot(d[..., 0], d[..., 1])  # B x N
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = d / dist[..., None]
+    off = np.abs(mids @ n.transpose(0, 2, 1)
+                 - ((pos[:, None, :] + 0.5 * d) * n).sum(axis=2)[:, None])
+    on = (off < ON_BISECTOR * np.maximum(1.0, dist)[:, None, :]) & (dist > 0.0)[:, None, :]
+    out = (lens[:, None, :] @ on)[:, 0, :]
+    return [out[b, :nbs[b].shape[0]] for b in range(nb_)]
 
 
 def chords(cell: ConvexCell, ys: FArray) -> tuple[FArray, FArray]:

@@ -22,6 +22,7 @@ from hil.problem.coverage_params import (
     GRID_MAX,
     LS_EPS,
     CoverageParams,
+    DataWeight,
     Integration,
     Law,
     Mode,
@@ -36,9 +37,9 @@ from hil.reference.coverage import (
     StepResult,
     basis,
     consensus_weights,
+    data_omega,
     f_term,
     implicit_system,
-    learn_data,
     phi_hat,
 )
 
@@ -243,6 +244,26 @@ def cell_sums(
     c = (q * w[:, None]).sum(axis=0) / total
     return CellSums(total * h * h, c, c, n, h, flags,
                     _moments(params, q, f, h * h, pos) if with_moments else None)
+
+
+def learn_data(params: CoverageParams, st: RobotState, k: FArray, phi: float,
+               pos: FArray) -> float:
+    """The data part of a step (in place): forgetting, then this sample (basis
+    k at the robot's position pos, measurement phi) into Lambda, lambda by the
+    data weighting; returns omega, the sample's weight.  Does not count the
+    step."""
+    in_window = st.steps < (1 << params.forget_shift)
+    omega = data_omega(params, st, pos)
+    st.prev_pos = np.asarray(pos, dtype=np.float64).copy()
+    if params.data_weight == DataWeight.EXPONENTIAL or (
+        params.data_weight == DataWeight.UNIFORM_FORGET and not in_window
+    ):
+        beta = 1.0 - 2.0 ** (-params.forget_shift)
+        st.Lambda *= beta
+        st.lam *= beta
+    st.Lambda += omega * np.outer(k, k)
+    st.lam += omega * k * phi
+    return omega
 
 
 def learn(

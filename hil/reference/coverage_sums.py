@@ -112,8 +112,12 @@ def lattice_grid(params: CoverageParams, cell: ConvexCell, corner: tuple[float, 
     xl, xr = chords(cell, np.clip(ys, ymin, ymax))
     left = np.asarray(x0 + np.arange(square(x0, h, xmin), square(x0, h, xmax) + 1) * h,
                       dtype=np.float64)
-    f = np.clip(np.minimum(xr[:, None], left + h) - np.maximum(xl[:, None], left), 0.0, h) / h
-    return TensorGrid(left + 0.5 * h, ys, f * fy[:, None], h * h, cell, math.sqrt(2.0) * h)
+    f = np.minimum(xr[:, None], left + h)
+    f -= np.maximum(xl[:, None], left)
+    np.clip(f, 0.0, h, out=f)
+    f /= h
+    f *= fy[:, None]
+    return TensorGrid(left + 0.5 * h, ys, f, h * h, cell, math.sqrt(2.0) * h)
 
 
 def cell_grid(params: CoverageParams, cell: ConvexCell) -> TensorGrid:
@@ -147,6 +151,8 @@ def _axes(grids: Sequence[TensorGrid]) -> tuple[FArray, FArray]:
     """The grids' columns (B x C) and rows (B x R), padded to the largest with
     the last column's or row's centre (so that padding adds no new extreme)."""
     nb = len(grids)
+    if nb == 1 and grids[0].xs.size and grids[0].ys.size:  # nothing to pad
+        return grids[0].xs[None], grids[0].ys[None]
     xs = np.zeros((nb, max(1, max(g.xs.size for g in grids))))
     ys = np.zeros((nb, max(1, max(g.ys.size for g in grids))))
     for b, g in enumerate(grids):
