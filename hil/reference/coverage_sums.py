@@ -33,10 +33,6 @@ FArray = npt.NDArray[np.float64]
 #: exactly through n of them, which float rounding would scatter to either
 #: side (the firmware decides them exactly).
 CELL_GRID_EDGE_TOL_M = 1e-9
-#: Safety factor of the test that a basis function's support cut cannot
-#: reach a grid (coverage_sums._may_cut): the test is a bound, rounded.
-CUT_MARGIN = 1.0 - 1e-9
-
 #: Bound on a chord end's rounding (an interpolation inside an edge of a
 #: cell a few metres wide): lattice centres this near one are tested exactly.
 CHORD_ROUNDING_M = 1e-12
@@ -44,16 +40,13 @@ CHORD_ROUNDING_M = 1e-12
 
 @dataclass
 class TensorGrid:
-    """Points (xs[c], ys[r]) with weights w[r, c] (0: not counted), the
-    area element dq, the cell they sum, and how far at most a counted point
-    lies from the cell (a lattice square's or grid rectangle's diagonal)."""
+    """Points (xs[c], ys[r]) with weights w[r, c] (0: not counted) and the
+    area element dq."""
 
     xs: FArray
     ys: FArray
     w: FArray
     dq: float
-    cell: ConvexCell
-    reach: float
 
     @property
     def count(self) -> int:
@@ -107,7 +100,7 @@ def lattice_grid(params: CoverageParams, cell: ConvexCell, corner: tuple[float, 
                           | (np.abs(xs - xr[:, None]) <= CHORD_ROUNDING_M))
         if edge[0].size:
             w[edge] = covers(cell.v, xs[edge[1]], ys[edge[0]])
-        return TensorGrid(xs, ys, w, h * h, cell, math.sqrt(2.0) * h)
+        return TensorGrid(xs, ys, w, h * h)
     fy = np.clip(np.minimum(ys + 0.5 * h, ymax) - np.maximum(ys - 0.5 * h, ymin), 0.0, h) / h
     xl, xr = chords(cell, np.clip(ys, ymin, ymax))
     left = np.asarray(x0 + np.arange(square(x0, h, xmin), square(x0, h, xmax) + 1) * h,
@@ -117,7 +110,7 @@ def lattice_grid(params: CoverageParams, cell: ConvexCell, corner: tuple[float, 
     np.clip(f, 0.0, h, out=f)
     f /= h
     f *= fy[:, None]
-    return TensorGrid(left + 0.5 * h, ys, f, h * h, cell, math.sqrt(2.0) * h)
+    return TensorGrid(left + 0.5 * h, ys, f, h * h)
 
 
 def cell_grid(params: CoverageParams, cell: ConvexCell) -> TensorGrid:
@@ -132,19 +125,18 @@ def cell_grid(params: CoverageParams, cell: ConvexCell) -> TensorGrid:
     xs = np.asarray(xmin + (np.arange(n) + 0.5) * w, dtype=np.float64)
     ys = np.asarray(ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n, dtype=np.float64)
     dq = float((xmax - xmin) * (ymax - ymin) / (n * n))
-    reach = math.hypot(w, (ymax - ymin) / n)
     xl, xr = chords(cell, ys)
     if params.integration == Integration.CENTRES:
         inside = (xl[:, None] <= xs) & (xs <= xr[:, None])
         gx, gy = np.meshgrid(xs, ys)
         near = segment_distance(cell.v, gx.ravel(), gy.ravel()).reshape(n, n) \
             <= CELL_GRID_EDGE_TOL_M
-        return TensorGrid(xs, ys, (inside | near).astype(np.float64), dq, cell, reach)
+        return TensorGrid(xs, ys, (inside | near).astype(np.float64), dq)
     if w <= 0.0:
-        return TensorGrid(xs, ys, np.zeros((n, n)), dq, cell, reach)
+        return TensorGrid(xs, ys, np.zeros((n, n)), dq)
     lo, hi = xs - w / 2, xs + w / 2
     f = (np.clip(xr[:, None], lo, hi) - np.clip(xl[:, None], lo, hi)) / w
-    return TensorGrid(xs, ys, np.where(f > 0.0, f, 0.0), dq, cell, reach)
+    return TensorGrid(xs, ys, np.where(f > 0.0, f, 0.0), dq)
 
 
 def _axes(grids: Sequence[TensorGrid]) -> tuple[FArray, FArray]:
@@ -162,23 +154,10 @@ def _axes(grids: Sequence[TensorGrid]) -> tuple[FArray, FArray]:
     return xs, ys
 
 
-def _may_cut(params: CoverageParams, grids: Sequence[TensorGrid], dx2: FArray,
-             dy2: FArray) -> npt.NDArray[np.bool_]:
-    """(B x m) whether the support cut of K_j can reach a counted point of
-    grid b: the grid's bounding box reaches it, and so does the cell, grown by
-    the most a counted point lies outside it."""
-    s2 = 2.0 * params.sigma**2
-    box = (dx2.max(axis=2) + dy2.max(axis=2)) / s2[None, :] >= SUPPORT_U
-    if not box.any():
-        return box
-    reach = np.array([np.sqrt(((g.cell.v[:, None, :] - params.mu[None]) ** 2).sum(axis=2)
-                              .max(axis=0)) + g.reach for g in grids])
-    return box & (reach * reach / s2[None, :] >= SUPPORT_U * CUT_MARGIN)
-
-
 def basis_sums(params: CoverageParams, grids: Sequence[TensorGrid], pos: FArray) -> BasisSums:
     """The basis sums of each grid b about pos[b], for all grids at once (the
-    BasisSums arrays get a leading axis, one entry per grid)."""
+    BasisSums arrays get a leading axis, one entry per grid); the sums of
+    f K (q - p) as those of f K q less p times those of f K."""
     m = params.m
     s2 = 2.0 * params.sigma**2
     den = 2.0 * np.pi * params.sigma**2
@@ -188,24 +167,24 @@ def basis_sums(params: CoverageParams, grids: Sequence[TensorGrid], pos: FArray)
     dy2 = (ys[:, None, :] - params.mu[None, :, 1:2]) ** 2  # B x m x R
     ex = np.exp(-dx2 / s2[None, :, None])
     ey = np.exp(-dy2 / s2[None, :, None])
-    cols = np.concatenate([ex, ex * xs[:, None, :], ex * (xs - pos[:, 0:1])[:, None, :]], axis=1)
-    # each row's sums of f K's x-factor, of f K's x-factor x and of it (x - px): B x R x 3m
-    a = np.zeros((nb, nr, 3 * m))
+    cols = np.concatenate([ex, ex * xs[:, None, :]], axis=1)
+    # each row's sums of f times K's x-factor, and times it and x: B x R x 2m
+    a = np.empty((nb, nr, 2 * m))
     for b, g in enumerate(grids):
         a[b, :g.ys.size] = g.w @ cols[b, :, :g.xs.size].T
-    bs, js = np.nonzero(_may_cut(params, grids, dx2, dy2))
+        a[b, g.ys.size:] = 0.0
+    # the support cut, point by point in the rows of a grid it reaches
+    bs, js = np.nonzero((dx2.max(axis=2) + dy2.max(axis=2)) / s2[None, :] >= SUPPORT_U)
     for b, j in zip(bs.tolist(), js.tolist(), strict=True):
-        # the support cut reaches into grid b: K_j point by point in the rows it reaches
         g = grids[b]
         d2x, d2y = dx2[b, j, :g.xs.size], dy2[b, j, :g.ys.size]
         rows = np.flatnonzero((d2x.max() + d2y) / s2[j] >= SUPPORT_U)
         keep = (d2x[None, :] + d2y[rows, None]) / s2[j] < SUPPORT_U
-        sel = [j, m + j, 2 * m + j]
+        sel = [j, m + j]
         a[b, rows[:, None], sel] = (g.w[rows] * keep) @ cols[b, sel, :g.xs.size].T
-    a3 = a.reshape(nb, nr, 3, m).transpose(0, 2, 3, 1)  # B x 3 x m x R
-    e0 = ey * a3[:, 0]
+    a2 = a.reshape(nb, nr, 2, m).transpose(0, 2, 3, 1)  # B x 2 x m x R
+    e0 = ey * a2[:, 0]
     k = e0.sum(axis=2) / den
-    kq = np.stack([(ey * a3[:, 1]).sum(axis=2), np.einsum("bjr,br->bj", e0, ys)], axis=2)
-    kqp = np.stack([(ey * a3[:, 2]).sum(axis=2), np.einsum("bjr,br->bj", e0, ys - pos[:, 1:2])],
-                   axis=2)
-    return BasisSums(k, kq / den[None, :, None], kqp / den[None, :, None])
+    kq = np.stack([(ey * a2[:, 1]).sum(axis=2), np.einsum("bjr,br->bj", e0, ys)], axis=2) \
+        / den[None, :, None]
+    return BasisSums(k, kq, kq - pos[:, None, :] * k[:, :, None])
