@@ -8,9 +8,11 @@ chords the grid's rows cut from the convex cell, and the sums over all of
 them of K(q), K(q) q and K(q) (q - p) are array products with the basis in its
 thesis form K_j(q) = exp(-|q - mu_j|^2 / (2 sigma_j^2)) / (2 pi sigma_j^2)
 factored by rows and columns (coverage_sums.py); Lambda, lambda are kept in
-thesis units.  The first version, with shapely clipping the cell and testing
-every point (hil/reference/coverage_slow.py), gives the same results to
-rounding (tests/hil/reference/test_coverage_fast.py).
+thesis units.  ``step_swarm`` takes the steps of many robots at once
+(cells, learning and sums each in one set of arrays); ``step`` is its
+one-robot case.  The first version, with shapely clipping the cell and
+testing every point (hil/reference/coverage_slow.py), gives the same
+results to rounding (tests/hil/reference/test_coverage_fast.py).
 
 The step for robot i (identical maths to the firmware):
 
@@ -87,7 +89,6 @@ from hil.reference.coverage_cell import (
     edge_lengths,
 )
 from hil.reference.coverage_sums import (
-    CELL_GRID_EDGE_TOL_M,
     TensorGrid,
     basis_sums,
     cell_grid,
@@ -97,7 +98,6 @@ from hil.reference.coverage_sums import (
 )
 
 FArray = npt.NDArray[np.float64]
-__all__ = ["CELL_GRID_EDGE_TOL_M"]
 
 
 def basis(params: CoverageParams, q: npt.ArrayLike) -> FArray:

@@ -5,8 +5,9 @@ membership and intersects every strip's centre line with the cell.
 Kept verbatim as the cross-check of the vectorised reference
 (hil/reference/coverage.py, tests/hil/reference/test_coverage_fast.py) and
 for tools/bench_reference.py; nothing else imports it.  What the two share
-unchanged (the basis, the learning laws, the result types) it imports from
-there.
+unchanged (the basis, the data weight omega, the consensus weights, the
+continuous step's linear system and F term, the result types) it imports
+from there.
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ from hil.problem.coverage_params import (
     Mode,
 )
 from hil.reference.coverage import (
-    CELL_GRID_EDGE_TOL_M,
     Cell,
     CellMoments,
     CellSums,
@@ -42,6 +42,7 @@ from hil.reference.coverage import (
     implicit_system,
     phi_hat,
 )
+from hil.reference.coverage_sums import CELL_GRID_EDGE_TOL_M
 
 
 def _halfplane(p: FArray, other: FArray, reach: float) -> Polygon:
