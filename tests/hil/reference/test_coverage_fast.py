@@ -19,6 +19,7 @@ bisectors parallel to the axes, and a cell coarsened past GRID_MAX.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -115,7 +116,7 @@ def _continuous_cases() -> list[Case]:
     return out
 
 
-def _sim16(**kw: object) -> CoverageParams:
+def _sim16(**kw: Any) -> CoverageParams:
     mu, sig = grid_basis(2.44, 3, 0.37)
     return replace(CoverageParams(env=square(2.44), mu=mu, sigma=sig, gamma=1.0, zeta=0.1,
                                   a_min=1.0, pitch=0.02), **kw).quantised()
@@ -125,7 +126,7 @@ def _degenerate_cases() -> list[Case]:
     out: list[Case] = []
     for integ in Integration:
         for mode in Mode:
-            extra: dict[str, object] = {"integration": integ}
+            extra: dict[str, Any] = {"integration": integ}
             if mode == Mode.CONTINUOUS:
                 extra |= {"mode": mode, "dt": 0.01, "k_gain": 3.0, "gamma": 100.0}
             p = _sim16(**extra)
@@ -185,7 +186,7 @@ def _compare(tag: str, rs: slow.StepResult, rf: fast.StepResult, ss: fast.RobotS
     assert rs.sums.pitch_used == rf.sums.pitch_used, f"{tag} pitch"
     assert np.array_equal(rs.cell.voronoi, rf.cell.voronoi), f"{tag} Voronoi neighbours"
     assert rs.cell.coincident == rf.cell.coincident, f"{tag} coincident"
-    for name, x, y in [
+    pairs: list[tuple[str, npt.ArrayLike, npt.ArrayLike]] = [
         ("area", rs.area, rf.area),
         ("edge_len", rs.cell.edge_len, rf.cell.edge_len),
         ("mass", rs.sums.mass, rf.sums.mass),
@@ -197,7 +198,8 @@ def _compare(tag: str, rs: slow.StepResult, rf: fast.StepResult, ss: fast.RobotS
         ("Lambda", ss.Lambda, sf.Lambda),
         ("lambda", ss.lam, sf.lam),
         ("prev_pos", ss.prev_pos, sf.prev_pos),
-    ]:
+    ]
+    for name, x, y in pairs:
         _close(f"{tag} {name}", x, y)
     assert ss.steps == sf.steps
     if rs.sums.moments is not None or rf.sums.moments is not None:
