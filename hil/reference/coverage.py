@@ -311,14 +311,16 @@ def cell_sums_swarm(
     if todo:
         at = [b for b, _, _, _ in todo]
         bs = basis_sums(params, [g for _, g, _, _ in todo], p[at])
+        totals = (ah[at] * bs.k).sum(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cents = np.einsum("bj,bjk->bk", ah[at], bs.kq) / totals[:, None]
         for k, (b, g, h, flags) in enumerate(todo):
-            total = float(ah[b] @ bs.k[k])
+            total = float(totals[k])
             if total <= 0.0 or g.dq <= 0.0:
                 out[b] = _zero_mass(params, shapes[b], g.count, h, flags, with_moments)
                 continue
-            c = (ah[b] @ bs.kq[k]) / total
             mom = CellMoments(bs.k[k] * g.dq, bs.kqp[k] * g.dq) if with_moments else None
-            out[b] = CellSums(total * g.dq, c, c, g.count, h, flags, mom)
+            out[b] = CellSums(total * g.dq, cents[k], cents[k], g.count, h, flags, mom)
     return [o for o in out if o is not None]
 
 

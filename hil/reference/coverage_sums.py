@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -48,8 +49,9 @@ class TensorGrid:
     w: FArray
     dq: float
 
-    @property
+    @cached_property
     def count(self) -> int:
+        """How many points count (weight > 0)."""
         return int(np.count_nonzero(self.w))
 
     def points(self) -> tuple[FArray, FArray]:
@@ -101,13 +103,16 @@ def lattice_grid(params: CoverageParams, cell: ConvexCell, corner: tuple[float, 
         if edge[0].size:
             w[edge] = covers(cell.v, xs[edge[1]], ys[edge[0]])
         return TensorGrid(xs, ys, w, h * h)
-    fy = np.clip(np.minimum(ys + 0.5 * h, ymax) - np.maximum(ys - 0.5 * h, ymin), 0.0, h) / h
-    xl, xr = chords(cell, np.clip(ys, ymin, ymax))
+    # (np.minimum / np.maximum: np.clip's Python layers cost more than its work here)
+    fy = np.minimum(np.maximum(np.minimum(ys + 0.5 * h, ymax) - np.maximum(ys - 0.5 * h, ymin),
+                               0.0), h) / h
+    xl, xr = chords(cell, np.minimum(np.maximum(ys, ymin), ymax))
     left = np.asarray(x0 + np.arange(square(x0, h, xmin), square(x0, h, xmax) + 1) * h,
                       dtype=np.float64)
     f = np.minimum(xr[:, None], left + h)
     f -= np.maximum(xl[:, None], left)
-    np.clip(f, 0.0, h, out=f)
+    np.maximum(f, 0.0, out=f)
+    np.minimum(f, h, out=f)
     f /= h
     f *= fy[:, None]
     return TensorGrid(left + 0.5 * h, ys, f, h * h)
