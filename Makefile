@@ -8,8 +8,8 @@
 #   make ch3       Sec. 3.5: every halpha10-* scenario, Fig. 3-6 in runs/ch3
 #   make test      everything CI runs (firmware build, analysis, pytest)
 #   make firmware  host libraries + Cortex-M3 and ARM7TDMI cross builds
-#   make bench     instruction counts (Algorithm 1, H_alpha), code/RAM sizes, stack depth, HIL,
-#                  console and campaign speed
+#   make bench     instruction counts (Algorithm 1, H_alpha), code/RAM sizes, stack depth,
+#                  the float reference, HIL (each target), console and campaign speed
 #   make test-slow the long runs behind the `slow` marker
 #   make herd-sim  Ch. 7 synthetic herd: OUT=dir [AGENTS=3] [SAMPLES=4000] [SEED=n]
 #                  -> tracks.csv (t,id,lat,lon), truth.json
@@ -179,6 +179,7 @@ BENCH_HIL_ROBOTS ?= 16 32 64 128
 bench: $(STAMP_DEPS) $(STAMP_VENV) firmware
 	$(PY) -m tools.bench
 	$(PY) -m tools.bench_halpha
+	$(PY) -m tools.bench_reference
 	$(PY) -m tools.bench_hil --robots $(BENCH_HIL_ROBOTS)
 	$(PY) -m tools.bench_console
 	$(PY) -m tools.bench_campaign

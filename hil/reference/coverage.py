@@ -1,11 +1,18 @@
 """Float64 reference of Algorithm 1 (thesis Sec. 5.2), written from the thesis.
 
 It implements the same discrete algorithm and options as the firmware
-(covctl/coverage.h) but independently: the Voronoi cell is the environment
-intersected with bisector half-planes by shapely, grid squares are selected by
-shapely's point-in-polygon test over the whole lattice, the basis is evaluated
-in its thesis form K_j(q) = exp(-|q - mu_j|^2 / (2 sigma_j^2)) / (2 pi sigma_j^2)
-with numpy, and Lambda, lambda are kept in thesis units.
+(covctl/coverage.h) but independently, in float64 with numpy: the Voronoi
+cell is the environment clipped by the bisector half-planes
+(coverage_cell.py), each rule's grid points and weights follow from the
+chords the grid's rows cut from the convex cell, and the sums over all of
+them of K(q), K(q) q and K(q) (q - p) are array products with the basis in its
+thesis form K_j(q) = exp(-|q - mu_j|^2 / (2 sigma_j^2)) / (2 pi sigma_j^2)
+factored by rows and columns (coverage_sums.py); Lambda, lambda are kept in
+thesis units.  ``step_swarm`` takes the steps of many robots at once
+(cells, learning and sums each in one set of arrays); ``step`` is its
+one-robot case.  The first version, with shapely clipping the cell and
+testing every point (hil/reference/coverage_slow.py), gives the same
+results to rounding (tests/hil/reference/test_coverage_fast.py).
 
 The step for robot i (identical maths to the firmware):
 
@@ -52,12 +59,13 @@ the 2^forget_shift-th, then 0.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
 import shapely
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import Point, Polygon
 from shapely.ops import nearest_points
 
 from hil.problem.coverage_params import (
@@ -71,6 +79,22 @@ from hil.problem.coverage_params import (
     Law,
     Mode,
     Weighting,
+)
+from hil.reference.coverage_cell import (
+    ConvexCell,
+    Ring,
+    area_centroid,
+    ccw,
+    clip_cell,
+    edge_lengths,
+)
+from hil.reference.coverage_sums import (
+    TensorGrid,
+    basis_sums,
+    cell_grid,
+    lattice_grid,
+    lattice_range,
+    square,
 )
 
 FArray = npt.NDArray[np.float64]
@@ -92,61 +116,101 @@ def phi_hat(params: CoverageParams, a_hat: FArray, q: npt.ArrayLike) -> FArray:
     return basis(params, q) @ a_hat
 
 
-def _halfplane(p: FArray, other: FArray, reach: float) -> Polygon:
-    """The half-plane of points at least as close to p as to other, as a large
-    quadrilateral (reach is larger than any distance in the problem)."""
-    mid = 0.5 * (p + other)
-    d = other - p
-    n = d / np.hypot(d[0], d[1])
-    t = np.array([-n[1], n[0]])
-    return Polygon(
-        [mid + reach * t, mid - reach * t, mid - reach * t - reach * n, mid + reach * t - reach * n]
-    )
-
-
-@dataclass
 class Cell:
-    """A Voronoi cell and what the step derives from it."""
+    """A Voronoi cell and what the step derives from it: the cell (a
+    ``ConvexCell``, or a shapely polygon; the other is made when first asked
+    for), the Voronoi neighbours, the boundary length shared with each
+    neighbour, and whether a neighbour stood at the robot's own position."""
 
+    def __init__(self, polygon: Polygon | None = None, voronoi: npt.NDArray[np.bool_] | None = None,
+                 edge_len: FArray | None = None, coincident: bool = False,
+                 shape: ConvexCell | None = None) -> None:
+        self._polygon = polygon
+        self._shape = shape
+        self.edge_len = np.zeros(0) if edge_len is None else edge_len
+        self.voronoi = self.edge_len > EDGE_EPS_M if voronoi is None else voronoi
+        self.coincident = coincident
+
+    @property
+    def polygon(self) -> Polygon:
+        if self._polygon is None:
+            v = self.shape.v
+            self._polygon = shapely.polygons(v) if v.shape[0] else Polygon()
+        return self._polygon
+
+    @property
+    def shape(self) -> ConvexCell:
+        if self._shape is None:
+            self._shape = convex(self.polygon)
+        return self._shape
+
+    @property
+    def vertices(self) -> FArray:
+        return self.shape.v
+
+    @property
+    def area(self) -> float:
+        return self.shape.area
+
+
+def convex(cell: Polygon | FArray | ConvexCell) -> ConvexCell:
+    """A cell given as a polygon, a vertex array (k x 2, either orientation,
+    no repeated closing vertex) or a ``ConvexCell``, as a ``ConvexCell``."""
+    if isinstance(cell, ConvexCell):
+        return cell
+    if isinstance(cell, Polygon):
+        v = np.asarray(shapely.get_coordinates(cell.exterior))[:-1] if not cell.is_empty \
+            else np.zeros((0, 2))
+    else:
+        v = np.asarray(cell, dtype=np.float64).reshape(-1, 2)
+    return ConvexCell.of([(float(x), float(y)) for x, y in v])
+
+
+@dataclass(frozen=True)
+class _Env:
+    ring: Ring
     polygon: Polygon
-    voronoi: npt.NDArray[np.bool_]
-    edge_len: FArray
-    coincident: bool = False
+    corner: tuple[float, float]  # the lower-left bounding corner (the lattice's)
+
+
+_ENVS: dict[bytes, _Env] = {}
+_ENV_CACHE_MAX = 64
+
+
+def _env(params: CoverageParams) -> _Env:
+    """The environment as the clipper's counter-clockwise ring and as a
+    prepared polygon (for the point tests), kept per distinct environment."""
+    e = np.ascontiguousarray(params.env, dtype=np.float64)
+    key = e.tobytes() + bytes(str(e.shape), "ascii")
+    got = _ENVS.get(key)
+    if got is None:
+        if len(_ENVS) >= _ENV_CACHE_MAX:
+            _ENVS.clear()
+        poly = Polygon(e)
+        shapely.prepare(poly)
+        x0, y0 = e.min(axis=0)
+        got = _ENVS[key] = _Env(ccw(e), poly, (float(x0), float(y0)))
+    return got
+
+
+def voronoi_cells(params: CoverageParams, pos: npt.ArrayLike,
+                  nb_pos: Sequence[npt.ArrayLike]) -> list[Cell]:
+    """``voronoi_cell`` of robot b at pos[b] with neighbours nb_pos[b], for
+    all b (the edge lengths of all cells at once)."""
+    p = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    nbs = [np.asarray(q, dtype=np.float64).reshape(-1, 2) for q in nb_pos]
+    env = _env(params).ring
+    clipped = [clip_cell(env, p[b], nbs[b]) for b in range(p.shape[0])]
+    shapes = [ConvexCell.of(ring) for ring, _ in clipped]
+    edges = edge_lengths([c.v for c in shapes], p, nbs)
+    return [Cell(edge_len=e, coincident=co, shape=sh)
+            for e, (_, co), sh in zip(edges, clipped, shapes, strict=True)]
 
 
 def voronoi_cell(params: CoverageParams, pos: FArray, nb_pos: FArray) -> Cell:
     """V_i: the environment clipped by the bisector half-plane of every neighbour;
-    a neighbour at the robot's own position is ignored."""
-    env = Polygon(params.env)
-    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
-    span = float(np.ptp(params.env, axis=0).max())
-    far = float(np.abs(np.vstack([params.env, nb, pos[None, :]])).max())
-    reach = 10.0 * (span + far + 1.0)
-    cell = env
-    coincident = False
-    for j in range(nb.shape[0]):
-        if np.array_equal(nb[j], pos):
-            coincident = True
-            continue
-        cell = cell.intersection(_halfplane(pos, nb[j], reach))
-    if not isinstance(cell, Polygon):
-        cell = Polygon()
-    edge = np.zeros(nb.shape[0])
-    if not cell.is_empty:
-        ring = np.asarray(cell.exterior.coords)
-        a, b = ring[:-1], ring[1:]
-        mids = 0.5 * (a + b)
-        lens = np.hypot(*(b - a).T)
-        for j in range(nb.shape[0]):
-            if np.array_equal(nb[j], pos):
-                continue
-            d = nb[j] - pos
-            dist = np.hypot(d[0], d[1])
-            # distance of each edge midpoint from the bisector of p and nb[j]
-            off = np.abs((mids - 0.5 * (pos + nb[j])) @ (d / dist))
-            on = off < 1e-7 * max(1.0, dist)
-            edge[j] = lens[on].sum()
-    return Cell(polygon=cell, voronoi=edge > EDGE_EPS_M, edge_len=edge, coincident=coincident)
+    a neighbour at the robot's own position is ignored (coverage_cell)."""
+    return voronoi_cells(params, pos, [nb_pos])[0]
 
 
 @dataclass
@@ -177,126 +241,95 @@ class CellSums:
     moments: CellMoments | None = None
 
 
-def _lattice_range(corner: float, h: float, lo: float, hi: float) -> tuple[int, int]:
-    """Indices k with corner + (k + 1/2) h in [lo, hi]."""
-    return int(np.ceil((lo - corner) / h - 0.5)), int(np.floor((hi - corner) / h - 0.5))
-
-
-def _square(corner: float, h: float, x: float) -> int:
-    """Index of the lattice square [corner + k h, corner + (k + 1) h) holding x."""
-    return int(np.floor((x - corner) / h))
-
-
-def _weighted_squares(
-    params: CoverageParams, cell: Polygon, h: float, rlo: int, rhi: int
-) -> tuple[FArray, FArray]:
-    """Centres q (n x 2) of the lattice squares counted in the cell, and their
-    weights (1 for whole squares, the covered fraction for strip ends)."""
-    x0, y0 = params.env.min(axis=0)
-    xmin, ymin, xmax, ymax = cell.bounds
-    ys = y0 + (np.arange(rlo, rhi + 1) + 0.5) * h
-    if params.integration == Integration.CENTRES:
-        klo, khi = _lattice_range(x0, h, xmin, xmax)
-        xs = x0 + (np.arange(klo, khi + 1) + 0.5) * h
-        gx, gy = np.meshgrid(xs, ys)
-        inside = shapely.intersects_xy(cell, gx.ravel(), gy.ravel())
-        q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
-        return q, np.ones(q.shape[0])
-    # Strips: the cell's extent along each strip's centre line (clamped into
-    # the cell's y-extent), weighted by the fraction of the strip's height
-    # inside that extent.
-    fy = np.clip(np.minimum(ys + 0.5 * h, ymax) - np.maximum(ys - 0.5 * h, ymin), 0.0, h) / h
-    yline = np.clip(ys, ymin, ymax)
-    lines = [LineString([(xmin - 1.0, y), (xmax + 1.0, y)]) for y in yline]
-    spans = shapely.intersection(cell, lines)
-    qs: list[FArray] = []
-    ws: list[FArray] = []
-    for y, frac_y, seg in zip(ys, fy, spans, strict=True):
-        if frac_y <= 0.0 or seg.is_empty or seg.length <= 0.0:
-            continue
-        sx = np.asarray(seg.bounds)[[0, 2]]
-        xl, xr = float(sx[0]), float(sx[1])
-        ks = np.arange(_square(x0, h, xl), _square(x0, h, xr) + 1)
-        left = x0 + ks * h
-        f = np.clip(np.minimum(xr, left + h) - np.maximum(xl, left), 0.0, h) / h
-        keep = f > 0.0
-        qs.append(np.column_stack([left[keep] + 0.5 * h, np.full(int(keep.sum()), y)]))
-        ws.append(f[keep] * frac_y)
-    if not qs:
-        return np.zeros((0, 2)), np.zeros(0)
-    return np.vstack(qs), np.concatenate(ws)
-
-
-#: Midpoints this close to the cell count as on its boundary (so in it): an
-#: edge through two corners of the box (a triangle's diagonal edge) passes
-#: exactly through n of them, which float rounding would scatter to either
-#: side (the firmware decides them exactly).
-CELL_GRID_EDGE_TOL_M = 1e-9
-
-
-def cell_grid_points(params: CoverageParams, cell: Polygon) -> tuple[FArray, FArray, float]:
+def cell_grid_points(
+    params: CoverageParams, cell: Polygon | FArray | ConvexCell
+) -> tuple[FArray, FArray, float]:
     """The cell grid rule (``params.cell_grid = n``) on the n x n grid of the
     cell's bounding box, midpoints ``min + (k + 1/2) (max - min) / n``: the
     midpoints that count, their weights and the area element ``bbox area /
     n^2``.  By ``params.integration``: the centres rule takes the midpoints
     that lie in the cell (boundary included) with weight 1; the strips rule
     every rectangle that the row's centre line meets inside the cell, with
-    the fraction of its width covered (shapely's intersection of the line
-    with the cell)."""
-    n = params.cell_grid
+    the fraction of its width covered (coverage_sums.cell_grid)."""
+    g = cell_grid(params, convex(cell))
+    q, f = g.points()
+    return q, f, g.dq
+
+
+def _zero_mass(params: CoverageParams, cell: ConvexCell, n: int, pitch_used: float,
+               flags: set[str], with_moments: bool) -> CellSums:
+    c = area_centroid(cell.v)[1]
+    return CellSums(0.0, c, c, n, pitch_used, flags | {"zero_mass"},
+                    CellMoments.zeros(params.m) if with_moments else None)
+
+
+def _grid_of(params: CoverageParams, cell: ConvexCell) -> tuple[TensorGrid, float, set[str]]:
+    """The grid a cell is summed on (``cell_sums``), the pitch used (0 for
+    the cell grid) and the flags it raised."""
+    if params.cell_grid:
+        return cell_grid(params, cell), 0.0, set()
+    flags: set[str] = set()
+    h = params.pitch
+    corner = _env(params).corner
+    x0, y0 = corner
     xmin, ymin, xmax, ymax = cell.bounds
-    w = (xmax - xmin) / n
-    xs = xmin + (np.arange(n) + 0.5) * w
-    ys = ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n
-    dq = (xmax - xmin) * (ymax - ymin) / (n * n)
-    if params.integration == Integration.CENTRES:
-        gx, gy = np.meshgrid(xs, ys)
-        inside = shapely.dwithin(cell, shapely.points(gx.ravel(), gy.ravel()),
-                                 CELL_GRID_EDGE_TOL_M)
-        q = np.column_stack([gx.ravel()[inside], gy.ravel()[inside]])
-        return q, np.ones(q.shape[0]), dq
-    qs: list[tuple[float, float]] = []
-    fs: list[float] = []
-    if w <= 0.0:
-        return np.zeros((0, 2)), np.zeros(0), dq
-    for y in ys:
-        seg = cell.intersection(LineString([(xmin - 1.0, y), (xmax + 1.0, y)]))
-        if seg.is_empty:
+    while True:
+        ncols = square(x0, h, xmax) - square(x0, h, xmin) + 1
+        if params.integration == Integration.STRIPS:
+            rlo, rhi = square(y0, h, ymin), square(y0, h, ymax)
+        else:
+            rlo, rhi = lattice_range(y0, h, ymin, ymax)
+        if ncols <= GRID_MAX and rhi - rlo + 1 <= GRID_MAX:
+            break
+        h *= 2.0
+        flags.add("grid_coarsened")
+    return lattice_grid(params, cell, corner, h, rlo, rhi), h, flags
+
+
+def cell_sums_swarm(
+    params: CoverageParams, cells: Sequence[Polygon | FArray | ConvexCell], pos: npt.ArrayLike,
+    a_hat: npt.ArrayLike, with_moments: bool = False,
+) -> list[CellSums]:
+    """``cell_sums`` of many cells (robot b's cell, position pos[b], a-hat
+    a_hat[b]), their basis sums taken together."""
+    shapes = [convex(c) for c in cells]
+    p = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    ah = np.asarray(a_hat, dtype=np.float64).reshape(len(shapes), -1)
+    out: list[CellSums | None] = [None] * len(shapes)
+    todo: list[tuple[int, TensorGrid, float, set[str]]] = []
+    for b, shape in enumerate(shapes):
+        if shape.empty:
+            wp = np.asarray(nearest_points(_env(params).polygon, Point(p[b]))[0].coords[0])
+            out[b] = CellSums(0.0, wp, wp, 0, 0.0 if params.cell_grid else params.pitch,
+                              {"empty_cell"}, CellMoments.zeros(params.m) if with_moments else None)
             continue
-        xl, _, xr, _ = seg.bounds
-        f = (np.clip(xr, xs - w / 2, xs + w / 2) - np.clip(xl, xs - w / 2, xs + w / 2)) / w
-        for k in np.flatnonzero(f > 0.0):
-            qs.append((float(xs[k]), float(y)))
-            fs.append(float(f[k]))
-    return np.array(qs, dtype=np.float64).reshape(-1, 2), np.array(fs, dtype=np.float64), dq
-
-
-def _moments(params: CoverageParams, q: FArray, f: FArray, dq: float, pos: FArray) -> CellMoments:
-    k = basis(params, q) * f[:, None]
-    return CellMoments(k.sum(axis=0) * dq, (k[:, :, None] * (q - pos)[:, None, :]).sum(axis=0) * dq)
-
-
-def _grid_cell_sums(
-    params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray, with_moments: bool
-) -> CellSums:
-    """cell_sums by the cell grid rule (the cell not empty)."""
-    q, f, dq = cell_grid_points(params, cell)
-    n = int(q.shape[0])
-    w = phi_hat(params, a_hat, q) * f if n else np.zeros(0)
-    total = float(w.sum())
-    zero = CellMoments.zeros(params.m) if with_moments else None
-    if n == 0 or total <= 0.0 or dq <= 0.0:
-        c = np.asarray(cell.centroid.coords[0])
-        return CellSums(0.0, c, c, n, 0.0, {"zero_mass"}, zero)
-    c = (q * w[:, None]).sum(axis=0) / total
-    mom = _moments(params, q, f, dq, pos) if with_moments else None
-    return CellSums(total * dq, c, c, n, 0.0, set(), mom)
+        g, h, flags = _grid_of(params, shape)
+        if g.count:
+            todo.append((b, g, h, flags))
+        else:
+            out[b] = _zero_mass(params, shape, 0, h, flags, with_moments)
+    if todo:
+        at = [b for b, _, _, _ in todo]
+        bs = basis_sums(params, [g for _, g, _, _ in todo], p[at])
+        totals = (ah[at] * bs.k).sum(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cents = np.einsum("bj,bjk->bk", ah[at], bs.kq) / totals[:, None]
+        for k, (b, g, h, flags) in enumerate(todo):
+            total = float(totals[k])
+            if total <= 0.0 or g.dq <= 0.0:
+                out[b] = _zero_mass(params, shapes[b], g.count, h, flags, with_moments)
+                continue
+            mom = CellMoments(bs.k[k] * g.dq, bs.kqp[k] * g.dq) if with_moments else None
+            out[b] = CellSums(total * g.dq, cents[k], cents[k], g.count, h, flags, mom)
+    return [o for o in out if o is not None]
 
 
 def cell_sums(
-    params: CoverageParams, cell: Polygon, pos: FArray, a_hat: FArray, with_moments: bool = False
+    params: CoverageParams, cell: Polygon | FArray | ConvexCell, pos: FArray, a_hat: FArray,
+    with_moments: bool = False,
 ) -> CellSums:
-    """Mass and centroid of the cell summed over lattice squares.
+    """Mass and centroid of the cell (as ``convex`` takes it) summed over
+    lattice squares.
 
     The lattice is anchored at the environment's lower-left bounding corner
     with pitch h; which squares count, and with what weight, is
@@ -304,39 +337,7 @@ def cell_sums(
     is summed at 2h, 4h, ... (as the firmware does).  With
     ``params.cell_grid > 0`` the cell grid rule instead (``cell_grid_points``).
     ``with_moments`` adds the basis moments (``CellMoments``)."""
-    env = Polygon(params.env)
-    flags: set[str] = set()
-    h = params.pitch
-    if cell.is_empty:
-        wp = np.asarray(nearest_points(env, Point(pos))[0].coords[0])
-        return CellSums(0.0, wp, wp, 0, 0.0 if params.cell_grid else h, {"empty_cell"},
-                        CellMoments.zeros(params.m) if with_moments else None)
-    if params.cell_grid:
-        return _grid_cell_sums(params, cell, pos, a_hat, with_moments)
-    x0, y0 = params.env.min(axis=0)
-    xmin, ymin, xmax, ymax = cell.bounds
-    while True:
-        ncols = _square(x0, h, xmax) - _square(x0, h, xmin) + 1
-        if params.integration == Integration.STRIPS:
-            rlo, rhi = _square(y0, h, ymin), _square(y0, h, ymax)
-        else:
-            rlo, rhi = _lattice_range(y0, h, ymin, ymax)
-        if ncols <= GRID_MAX and rhi - rlo + 1 <= GRID_MAX:
-            break
-        h *= 2.0
-        flags.add("grid_coarsened")
-    q, f = _weighted_squares(params, cell, h, rlo, rhi)
-    n = int(q.shape[0])
-    w = phi_hat(params, a_hat, q) * f if n else np.zeros(0)
-    total = float(w.sum())
-    if n == 0 or total <= 0.0:
-        c = np.asarray(cell.centroid.coords[0])
-        flags.add("zero_mass")
-        return CellSums(0.0, c, c, n, h, flags,
-                        CellMoments.zeros(params.m) if with_moments else None)
-    c = (q * w[:, None]).sum(axis=0) / total
-    return CellSums(total * h * h, c, c, n, h, flags,
-                    _moments(params, q, f, h * h, pos) if with_moments else None)
+    return cell_sums_swarm(params, [cell], [pos], [a_hat], with_moments)[0]
 
 
 @dataclass
@@ -391,24 +392,94 @@ def data_omega(params: CoverageParams, st: RobotState, pos: FArray) -> float:
     return 1.0
 
 
+def learn_data_swarm(params: CoverageParams, states: Sequence[RobotState], k: FArray,
+                     phi: Sequence[float], pos: FArray) -> FArray:
+    """The data part of a step of each robot b (in place): forgetting, then
+    this sample (basis k[b] at its position pos[b], measurement phi[b]) into
+    Lambda, lambda by the data weighting; returns each omega, the sample's
+    weight.  Does not count the step."""
+    omega = np.array([data_omega(params, st, q) for st, q in zip(states, pos, strict=True)])
+    window = 1 << params.forget_shift
+    forget = [params.data_weight == DataWeight.EXPONENTIAL or (
+        params.data_weight == DataWeight.UNIFORM_FORGET and st.steps >= window) for st in states]
+    beta = np.where(forget, 1.0 - 2.0 ** (-params.forget_shift), 1.0)
+    lam_m = np.stack([st.Lambda for st in states]) * beta[:, None, None] \
+        + omega[:, None, None] * (k[:, :, None] * k[:, None, :])
+    lam_v = np.stack([st.lam for st in states]) * beta[:, None] \
+        + omega[:, None] * k * np.asarray(phi, dtype=np.float64)[:, None]
+    for b, st in enumerate(states):
+        st.prev_pos = np.array(pos[b], dtype=np.float64)
+        st.Lambda, st.lam = lam_m[b], lam_v[b]
+    return omega
+
+
 def learn_data(params: CoverageParams, st: RobotState, k: FArray, phi: float,
                pos: FArray) -> float:
-    """The data part of a step (in place): forgetting, then this sample (basis
-    k at the robot's position pos, measurement phi) into Lambda, lambda by the
-    data weighting; returns omega, the sample's weight.  Does not count the
-    step."""
-    in_window = st.steps < (1 << params.forget_shift)
-    omega = data_omega(params, st, pos)
-    st.prev_pos = np.asarray(pos, dtype=np.float64).copy()
-    if params.data_weight == DataWeight.EXPONENTIAL or (
-        params.data_weight == DataWeight.UNIFORM_FORGET and not in_window
-    ):
-        beta = 1.0 - 2.0 ** (-params.forget_shift)
-        st.Lambda *= beta
-        st.lam *= beta
-    st.Lambda += omega * np.outer(k, k)
-    st.lam += omega * k * phi
-    return omega
+    """``learn_data_swarm`` of one robot."""
+    p = np.asarray(pos, dtype=np.float64)
+    return float(learn_data_swarm(params, [st], k[None, :], [phi], p[None, :])[0])
+
+
+def _consensus(weight: FArray, nb_ahat: list[FArray | None],
+               a_hat: FArray) -> tuple[FArray, float]:
+    """sum_j w_ij (a_j - a) and sum_j w_ij over the neighbours with an a-hat
+    and a weight (the weights summed in neighbour order)."""
+    w = weight.tolist()
+    use = [j for j, ah in enumerate(nb_ahat) if ah is not None and w[j] > 0.0]
+    if not use:
+        return np.zeros(a_hat.shape[0]), 0.0
+    wsum = 0.0
+    for j in use:
+        wsum += w[j]
+    return weight[use] @ (np.array([nb_ahat[j] for j in use]) - a_hat), wsum
+
+
+def learn_swarm(
+    params: CoverageParams,
+    states: Sequence[RobotState],
+    pos: FArray,
+    phi: Sequence[float],
+    weights: Sequence[FArray],
+    nb_ahat: Sequence[list[FArray | None]],
+) -> list[tuple[float, bool]]:
+    """The a-hat update of each robot b (in place; at pos[b], measuring
+    phi[b], its neighbours' weights[b] and a-hats nb_ahat[b]); returns each
+    (nu, capped): nu = alpha tr(Lambda) / gamma = tr / (c0 + tr), and whether
+    the consensus gain was capped."""
+    k = basis(params, pos)
+    omega = learn_data_swarm(params, states, k, phi, pos)
+    a = np.stack([st.a_hat for st in states])
+    both = [_consensus(w, ah, st.a_hat)
+            for w, ah, st in zip(weights, nb_ahat, states, strict=True)]
+    cons = np.stack([cs for cs, _ in both])
+    wsum = np.array([ws for _, ws in both])
+    lam_m = np.stack([st.Lambda for st in states])
+    lam_v = np.stack([st.lam for st in states])
+    c = 1.0 / (2.0 * np.pi * params.sigma**2)
+    c0 = float(np.max(c) ** 2) / 1024.0
+    r = np.asarray(phi, dtype=np.float64) - (k * a).sum(axis=1)  # the samples' prediction errors
+    tr = np.trace(lam_m, axis1=1, axis2=2)
+    resid = lam_v - (lam_m @ a[:, :, None])[:, :, 0]
+    if params.law == Law.LEAST_SQUARES:
+        lam_t = lam_m + (0.5 * omega)[:, None, None] * (k[:, :, None] * k[:, None, :])
+        p_inv = lam_t + LS_EPS * np.diag(c**2)
+        rhs = resid + (0.5 * omega)[:, None] * k * r[:, None]
+        learn_term = params.gamma * np.linalg.solve(p_inv, rhs[:, :, None])[:, :, 0]
+    else:
+        if params.law == Law.INSTANT:
+            tr, resid = np.zeros_like(tr), np.zeros_like(resid)
+        if params.law in (Law.GRADIENT, Law.INSTANT):
+            tr = tr + omega * (k * k).sum(axis=1)
+            resid = resid + omega[:, None] * k * r[:, None]
+        learn_term = (params.gamma / (c0 + tr))[:, None] * resid
+    capped = params.zeta * wsum > 0.5
+    zeta_i = np.where(capped, 0.5 / np.where(capped, wsum, 1.0), params.zeta)
+    a_new = np.maximum(a + learn_term + zeta_i[:, None] * cons, params.a_min)
+    for b, st in enumerate(states):
+        st.a_hat = a_new[b]
+        st.steps += 1
+    nu = tr / (c0 + tr)
+    return [(float(nu[b]), bool(capped[b])) for b in range(len(states))]
 
 
 def learn(
@@ -419,38 +490,9 @@ def learn(
     weight: FArray,
     nb_ahat: list[FArray | None],
 ) -> tuple[float, bool]:
-    """The a-hat update (in place); returns (nu, capped): nu = alpha tr(Lambda)
-    / gamma = tr / (c0 + tr), and whether the consensus gain was capped."""
-    k = basis(params, pos)[0]
-    omega = learn_data(params, st, k, phi, pos)
-    cons = np.zeros(params.m)
-    wsum = 0.0
-    for j, ah in enumerate(nb_ahat):
-        if ah is not None and weight[j] > 0.0:
-            cons += weight[j] * (ah - st.a_hat)
-            wsum += weight[j]
-    c = 1.0 / (2.0 * np.pi * params.sigma**2)
-    c0 = float(np.max(c) ** 2) / 1024.0
-    r = phi - float(k @ st.a_hat)  # this sample's prediction error
-    tr = float(np.trace(st.Lambda))
-    resid = st.lam - st.Lambda @ st.a_hat
-    if params.law == Law.LEAST_SQUARES:
-        lam_t = st.Lambda + 0.5 * omega * np.outer(k, k)
-        p_inv = lam_t + LS_EPS * np.diag(c**2)
-        learn_term = params.gamma * np.linalg.solve(p_inv, resid + 0.5 * omega * k * r)
-    else:
-        if params.law == Law.INSTANT:
-            tr, resid = 0.0, np.zeros(params.m)
-        if params.law in (Law.GRADIENT, Law.INSTANT):
-            tr += omega * float(k @ k)
-            resid = resid + omega * k * r
-        learn_term = params.gamma / (c0 + tr) * resid
-    capped = params.zeta * wsum > 0.5
-    zeta_i = 0.5 / wsum if capped else params.zeta
-    pre = st.a_hat + learn_term + zeta_i * cons
-    st.a_hat = np.maximum(pre, params.a_min)
-    st.steps += 1
-    return tr / (c0 + tr), capped
+    """``learn_swarm`` of one robot."""
+    p = np.asarray(pos, dtype=np.float64)
+    return learn_swarm(params, [st], p[None, :], [phi], [weight], [nb_ahat])[0]
 
 
 def consensus_weights(params: CoverageParams, cell: Cell) -> FArray:
@@ -461,20 +503,27 @@ def consensus_weights(params: CoverageParams, cell: Cell) -> FArray:
     return cell.voronoi.astype(np.float64)
 
 
-def _step_flags(
-    params: CoverageParams, sums: CellSums, cell: Cell, p: FArray, nb: FArray
-) -> set[str]:
-    flags = set(sums.flags)
-    env = Polygon(params.env)
-    if nb.shape[0] == 0:
-        flags.add("no_neighbours")
-    if cell.coincident:
-        flags.add("neighbour_coincident")
-    if not env.covers(Point(p)):
-        flags.add("outside_env")
-    if any(not env.covers(Point(q)) for q in nb):
-        flags.add("neighbour_outside")
-    return flags
+def _step_flags(params: CoverageParams, sums: Sequence[CellSums], cells: Sequence[Cell],
+                p: FArray, nbs: Sequence[FArray]) -> list[set[str]]:
+    """Each robot's step flags (its sums' and its inputs'); the positions of
+    all robots and neighbours tested against the environment at once."""
+    pts = np.vstack([p, *nbs])
+    covered = shapely.intersects_xy(_env(params).polygon, pts[:, 0], pts[:, 1])
+    out: list[set[str]] = []
+    at = p.shape[0]
+    for b, (sm, cell, nb) in enumerate(zip(sums, cells, nbs, strict=True)):
+        flags = set(sm.flags)
+        if nb.shape[0] == 0:
+            flags.add("no_neighbours")
+        if cell.coincident:
+            flags.add("neighbour_coincident")
+        if not covered[b]:
+            flags.add("outside_env")
+        if not covered[at:at + nb.shape[0]].all():
+            flags.add("neighbour_outside")
+        at += nb.shape[0]
+        out.append(flags)
+    return out
 
 
 def f_term(params: CoverageParams, sums: CellSums) -> FArray:
@@ -510,6 +559,48 @@ def implicit_system(
     return A, b
 
 
+def step_swarm(
+    params: CoverageParams,
+    states: Sequence[RobotState],
+    pos: npt.ArrayLike,
+    phi: Sequence[float],
+    nb_pos: Sequence[npt.ArrayLike],
+    nb_ahat: Sequence[list[FArray | None] | None] | None = None,
+) -> list[StepResult]:
+    """``step`` for many robots at once (robot b: states[b], pos[b], phi[b],
+    nb_pos[b], nb_ahat[b]; updates the states in place): cells, learning and
+    sums each taken together."""
+    p = np.asarray(pos, dtype=np.float64).reshape(-1, 2)
+    nbs = [np.asarray(q, dtype=np.float64).reshape(-1, 2) for q in nb_pos]
+    given = [None] * len(nbs) if nb_ahat is None else list(nb_ahat)
+    ahs: list[list[FArray | None]] = [[None] * nb.shape[0] if g is None else list(g)
+                                      for g, nb in zip(given, nbs, strict=True)]
+    cells = voronoi_cells(params, p, nbs)
+    weights = [consensus_weights(params, c) for c in cells]
+    shapes = [c.shape for c in cells]
+    if params.mode == Mode.CONTINUOUS:
+        sums = cell_sums_swarm(params, shapes, p, [st.a_hat for st in states], with_moments=True)
+        learn_data_swarm(params, states, basis(params, p), phi, p)
+        systems = [implicit_system(params, st, f_term(params, sm), w, ah)
+                   for st, sm, w, ah in zip(states, sums, weights, ahs, strict=True)]
+        a_new = np.linalg.solve(np.stack([A for A, _ in systems]),
+                                np.stack([b for _, b in systems])[:, :, None])[:, :, 0]
+        decay = np.exp(-params.k_gain * params.dt)
+        for b, (st, sm) in enumerate(zip(states, sums, strict=True)):
+            st.a_hat = np.maximum(a_new[b], params.a_min)
+            st.steps += 1
+            sm.waypoint = sm.centroid + (p[b] - sm.centroid) * decay
+        learned = [(0.0, False)] * len(states)
+    else:
+        learned = learn_swarm(params, states, p, phi, weights, ahs)
+        sums = cell_sums_swarm(params, shapes, p, [st.a_hat for st in states])
+    flags = _step_flags(params, sums, cells, p, nbs)
+    return [StepResult(cell, sm, cell.area, nu, w, st.a_hat.copy(),
+                       fl | ({"normalised"} if capped else set()))
+            for cell, sm, w, st, fl, (nu, capped)
+            in zip(cells, sums, weights, states, flags, learned, strict=True)]
+
+
 def step_continuous(
     params: CoverageParams,
     st: RobotState,
@@ -521,27 +612,9 @@ def step_continuous(
     """One step of the continuous mode (module docstring) for one robot
     (updates ``st`` in place).  ``StepResult.sums.centroid`` is C, the
     waypoint p+."""
-    p = np.asarray(pos, dtype=np.float64)
-    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
-    ahs: list[FArray | None] = [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
-    cell = voronoi_cell(params, p, nb)
-    weight = consensus_weights(params, cell)
-    sums = cell_sums(params, cell.polygon, p, st.a_hat, with_moments=True)
-    F = f_term(params, sums)
-    learn_data(params, st, basis(params, p)[0], phi, p)
-    A, b = implicit_system(params, st, F, weight, ahs)
-    st.a_hat = np.maximum(np.linalg.solve(A, b), params.a_min)
-    st.steps += 1
-    sums.waypoint = sums.centroid + (p - sums.centroid) * np.exp(-params.k_gain * params.dt)
-    return StepResult(
-        cell=cell,
-        sums=sums,
-        area=float(cell.polygon.area),
-        nu=0.0,
-        weight=weight,
-        a_hat=st.a_hat.copy(),
-        flags=_step_flags(params, sums, cell, p, nb),
-    )
+    cont = params if params.mode == Mode.CONTINUOUS else replace(params, mode=Mode.CONTINUOUS)
+    return step_swarm(cont, [st], np.asarray(pos, dtype=np.float64), [phi], [nb_pos],
+                      [nb_ahat])[0]
 
 
 def step(
@@ -554,24 +627,5 @@ def step(
 ) -> StepResult:
     """One Algorithm 1 step for one robot (updates ``st`` in place); the
     continuous mode's step (``step_continuous``) when ``params.mode`` says so."""
-    if params.mode == Mode.CONTINUOUS:
-        return step_continuous(params, st, pos, phi, nb_pos, nb_ahat)
-    p = np.asarray(pos, dtype=np.float64)
-    nb = np.asarray(nb_pos, dtype=np.float64).reshape(-1, 2)
-    ahs: list[FArray | None] = [None] * nb.shape[0] if nb_ahat is None else list(nb_ahat)
-    cell = voronoi_cell(params, p, nb)
-    weight = consensus_weights(params, cell)
-    nu, capped = learn(params, st, p, phi, weight, ahs)
-    sums = cell_sums(params, cell.polygon, p, st.a_hat)
-    flags = _step_flags(params, sums, cell, p, nb)
-    if capped:
-        flags.add("normalised")
-    return StepResult(
-        cell=cell,
-        sums=sums,
-        area=float(cell.polygon.area),
-        nu=nu,
-        weight=weight,
-        a_hat=st.a_hat.copy(),
-        flags=flags,
-    )
+    return step_swarm(params, [st], np.asarray(pos, dtype=np.float64), [phi], [nb_pos],
+                      [nb_ahat])[0]
