@@ -9,8 +9,11 @@ Prints Markdown tables, each with the machine it ran on:
    tick loop's wall time split into the harness's own work and the time it
    waits for the nodes' answers (select), and the CPU time of the node
    processes and the shadow check's worker.
-2. The quad-rotor HIL (hil/hil_quad.py, quad3-failures) when it exists.
-3. Latency, wall time, from an overhead-camera pose leaving the harness
+2. The same small run on every target side by side: the host build and
+   each board's image under QEMU (cortex-m3, arm7tdmi): real-time factor,
+   its ratio to the host's, and QEMU's host CPU per emulated instruction.
+3. The quad-rotor HIL (hil/hil_quad.py, quad3-failures) when it exists.
+4. Latency, wall time, from an overhead-camera pose leaving the harness
    (written to the node's radio pty) to the node's resulting MOTOR_CMD
    readable on its CAN stream: lockstep (the pose with a SYSTEM_TIME at a
    motor-task instant, one node, and 16 nodes served at once) and
@@ -46,6 +49,7 @@ import numpy as np
 from covwire import can_db, can_stream, mavlink_dialect, ned, params
 from hil.links.link_can import EmulatedCanBus
 from hil.links.link_serial import PtyLink
+from hil.lockstep.qemu_node import TARGETS, board_image
 from hil.lockstep.supervisor import NODE_BINARY, Supervisor
 from hil.scenarios import scenario as scen
 from tools.bench_common import REPO
@@ -113,6 +117,7 @@ class RtfRow:
     shadow_ok: bool
     neighbours: float
     note: str = ""
+    instructions: int = 0  # a board target: instructions counted in the nodes' step windows
 
     @property
     def rtf(self) -> float:
@@ -145,11 +150,12 @@ def time_finish(loop_end: list[float], cpu: list[float]) -> Callable[[Any], Any]
     return make
 
 
-def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
+def hil_rtf(n: int, steps: int, seed: int, out: Path, target: str = "host") -> RtfRow:
     """One lockstep HilRun of the scaled scenario, timed from its first tick
     to the end of its shadow check (the loop, then the worker finishing the
     steps handed to it; node start-up, configuration and the run record
-    excluded), with the select() waits in the loop summed."""
+    excluded), with the select() waits in the loop summed; ``target``: what
+    runs the nodes (a board's image under QEMU, or the host build)."""
     from hil import hil_run
     from hil.shadow import shadow as shadow_mod
 
@@ -201,8 +207,10 @@ def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
             _patched(hil_run.HilRun, "_finish", time_finish(loop_end, cpu)), \
             _patched(shadow_mod.ShadowCheck, "_sync", time_drain):
         try:
+            binary = NODE_BINARY if target == "host" else board_image(target, "swarmbot")
             res = hil_run.HilRun(sc, out, seed, steps, udp=None, progress=False,
-                                 metric_stride=max(1, steps)).run()
+                                 metric_stride=max(1, steps), binary=binary,
+                                 target=target).run()
         except hil_run.HilSetupError as e:
             return RtfRow(n, steps, 0.0, 0.0, 0.0, time.perf_counter() - t0, 0.0, 0.0, 0.0,
                           False, 0.0, f"not run: {e}")
@@ -215,10 +223,45 @@ def hil_rtf(n: int, steps: int, seed: int, out: Path) -> RtfRow:
     ir_frames = n * sc.hil.ir_rate_hz * max(sim_s, 1e-9)
     if s["nodes"]["crashes"]:
         note = f"{len(s['nodes']['crashes'])} node crash(es)"
+    counted = 0
+    if (out / "instructions.csv").is_file():
+        rows = (out / "instructions.csv").read_text().splitlines()[1:]
+        counted = sum(int(r.split(",")[3]) for r in rows)
     return RtfRow(n, steps, sim_s, t_end - ticks[0] if ticks else 0.0, drain[0], total, waits[0],
                   cpu[1] - cpu[0] if len(cpu) > 1 else 0.0,
                   (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime),
-                  bool(s["reference_check"]["passed"]), ir / ir_frames, note)
+                  bool(s["reference_check"]["passed"]), ir / ir_frames, note, counted)
+
+
+def targets_table(n: int, steps: int, seed: int, work: Path) -> str:
+    """The same run on every target (host build, each board's image under
+    QEMU), side by side, measured one after the other in this run."""
+    rows = []
+    host_rtf = float("nan")
+    for target in TARGETS:
+        r = hil_rtf(n, steps, seed, work / f"target-{target}", target)
+        if r.note.startswith("not run"):
+            rows.append([target, "-", "-", "-", "-", "-", "-", r.note])
+            continue
+        if target == "host":
+            host_rtf = r.rtf
+        per = f"{r.child_cpu_s / r.instructions * 1e9:.0f}" if r.instructions else "-"
+        rows.append([target, f"{r.sim_s:.1f}", f"{r.loop_wall_s + r.drain_s:.2f}",
+                     f"{r.rtf:.3f}", f"{r.rtf / host_rtf:.3f}", f"{r.child_cpu_s:.2f}",
+                     f"{r.instructions:,}" if r.instructions else "-", per,
+                     ("shadow passed" if r.shadow_ok else "shadow FAILED")
+                     + (f"; {r.note}" if r.note else "")])
+    cap = (f"One run per target of sim16 scaled to N = {n} ({steps} control steps, seed "
+           f"{seed}), timed as the table above (loop + drain). 'x host': the target's RTF over "
+           "the host build's, in this run. 'child CPU s': the node processes (QEMU for a "
+           "board) and the shadow-check worker. 'counted instructions': what the nodes "
+           "executed in their control-step windows (QEMU's icount, instructions.csv); "
+           "'CPU ns / instr.' divides the child CPU by it, an upper bound on QEMU's cost per "
+           "emulated instruction (the idle loop's and the configuration's instructions are "
+           "not counted, their CPU is).")
+    hdr = ["target", "sim s", "wall s", "RTF", "x host", "child CPU s", "counted instructions",
+           "CPU ns / instr.", "check"]
+    return cap + "\n\n" + table(hdr, rows)
 
 
 def rtf_table(robots: Sequence[int], steps16: int, seed: int, work: Path) -> str:
@@ -530,11 +573,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--quad-steps", type=int, default=20)
     ap.add_argument("--no-quad", action="store_true")
     ap.add_argument("--no-latency", action="store_true")
+    ap.add_argument("--target-robots", type=int, default=4,
+                    help="robots of the per-target table (default 4)")
+    ap.add_argument("--target-steps", type=int, default=4,
+                    help="control steps of the per-target table (default 4)")
+    ap.add_argument("--no-targets", action="store_true")
     ap.add_argument("--work", type=Path, default=None, help="run directories (default: a temp dir)")
     args = ap.parse_args(argv)
     if any(n < 1 for n in args.robots) or args.steps < 1 or args.latency_samples < 1 \
-            or args.free_samples < 1:
-        ap.error("--robots, --steps, --latency-samples and --free-samples must be >= 1")
+            or args.free_samples < 1 or args.target_robots < 1 or args.target_steps < 1:
+        ap.error("--robots, --steps, --latency-samples, --free-samples, --target-robots and "
+                 "--target-steps must be >= 1")
     if not NODE_BINARY.is_file():
         print(f"error: {NODE_BINARY}: no node binary (run `make firmware`)", file=sys.stderr)
         return 2
@@ -549,6 +598,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(rtf_table(args.robots, args.steps, args.seed, work) + "\n", flush=True)
         print("## Where the tick loop's time goes (N = 16)\n")
         print(split_table(args.steps, args.seed, work) + "\n", flush=True)
+        print("## The boards' images\n")
+        if args.no_targets:
+            print("(skipped: --no-targets)\n")
+        else:
+            print(targets_table(args.target_robots, args.target_steps, args.seed, work) + "\n",
+                  flush=True)
         print("## Quad-rotor HIL\n")
         if args.no_quad:
             print("(skipped: --no-quad)\n")

@@ -35,7 +35,8 @@ def test_bench_prints_its_tables(tmp_path: Path, capsys: pytest.CaptureFixture[s
     build_node("node-host")
     monkeypatch.setattr(bench_hil.importlib.util, "find_spec", lambda name: None)
     rc = bench_hil.main(["--robots", "2", "--steps", "2", "--latency-samples", "4",
-                         "--free-samples", "2", "--work", str(tmp_path)])
+                         "--free-samples", "2", "--target-robots", "1", "--target-steps", "2",
+                         "--work", str(tmp_path)])
     out = capsys.readouterr().out
     assert rc == 0
     assert re.search(r"machine: .*\d+ cores", out)
@@ -46,6 +47,13 @@ def test_bench_prints_its_tables(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert re.search(r"^\| tick loop in all \| [\d.]+ \| 100 % \| [\d.]+ \| \d+ \|$", out, re.M)
     assert re.search(r"^\| CAN buses: .* \| [\d.]+ \| \d+ % \|", out, re.M)
     assert "| quad3-failures | - | not available" in out
+    # a row per target: the host's ratio to itself is 1, a board's a number with
+    # its counted instructions and their cost
+    assert re.search(r"^\| host \| [\d.]+ \| [\d.]+ \| [\d.]+ \| 1\.000 \| [\d.]+ \| - \| - \| "
+                     r"shadow passed", out, re.M)
+    for board in ("cortex-m3", "arm7tdmi"):
+        assert re.search(rf"^\| {board} \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| "
+                         r"[\d,]+ \| \d+ \| shadow passed", out, re.M), board
     for case in ("lockstep, 1 node", "lockstep, 16 nodes served at once", "free-running, 1 node"):
         assert re.search(rf"^\| {case} \| \d+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \|$", out,
                          re.M), case
