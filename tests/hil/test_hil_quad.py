@@ -152,9 +152,14 @@ def every_step_checked(res: HilResult, stage_s: int) -> dict[str, Any]:
     assert steps == {1: stage_s, 2: 2 * stage_s, 3: 3 * stage_s + 1}, steps
     assert rc["steps_compared"] == sum(steps.values())
     check_shadow_counts(s, 6 * stage_s + 1)
-    assert rc["max_cosine_deficit"]["value"] <= 1e-3
-    assert rc["max_magnitude_rel"]["value"] <= 0.01
-    assert rc["max_waypoint_dev_m"]["value"] <= 1e-3
+    # the run passes at the shadow check's own thresholds (cosine 0.999, 1 %,
+    # 1 mm); these are ~10x the worst measured over these short runs and the
+    # full quad3-failures (cosine deficit 8.5e-12, magnitude 4.4e-6, waypoint
+    # 0.018 mm; short runs 1.7e-12, 1.2e-6, 0.018 mm), so a scaling or
+    # quantisation change the run's thresholds let through fails here
+    assert rc["max_cosine_deficit"]["value"] <= 1e-10
+    assert rc["max_magnitude_rel"]["value"] <= 5e-5
+    assert rc["max_waypoint_dev_m"]["value"] <= 2e-4
     return rc
 
 
