@@ -173,12 +173,7 @@ def load_coverage(name_or_path: str | Path) -> CoverageScenario:
 def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
     """Validate parsed TOML ``data`` read from ``path``."""
     r = _Reader(path, data)
-    unknown = set(data) - _TOP
-    if unknown:
-        raise r.err(sorted(unknown)[0], f"one of {sorted(_TOP)} (unknown key)")
-    name = data.get("name")
-    if not isinstance(name, str) or not name:
-        raise r.err("name", "a non-empty string")
+    name = r.named(_TOP)
     algorithm = data.get("algorithm")
     if algorithm != "coverage":
         raise r.err("algorithm", f"'coverage' (this loader reads Algorithm 1 scenarios), "

@@ -226,12 +226,7 @@ def parse(path: Path, data: dict[str, Any]) -> CameraScenario:
     if data.get("algorithm") != "camera":
         raise r.err("algorithm", f"'camera' (this loader reads Algorithm 2 scenarios), "
                     f"got {data.get('algorithm')!r}")
-    unknown = set(data) - _TOP
-    if unknown:
-        raise r.err(sorted(unknown)[0], f"one of {sorted(_TOP)} (unknown key)")
-    name = data.get("name")
-    if not isinstance(name, str) or not name:
-        raise r.err("name", "a non-empty string")
+    name = r.named(_TOP)
     for key in ("description", "thesis_section"):
         if key in data and not isinstance(data[key], str):
             raise r.err(key, f"a string, got {data[key]!r}")

@@ -87,12 +87,7 @@ def parse(path: Path, data: dict[str, Any]) -> HalphaScenario:
     if data.get("algorithm") != "halpha":
         raise r.err("algorithm", f"'halpha' (this loader reads Chapter 3 scenarios), got "
                     f"{data.get('algorithm')!r}")
-    unknown = set(data) - _TOP
-    if unknown:
-        raise r.err(sorted(unknown)[0], f"one of {sorted(_TOP)} (unknown key)")
-    name = data.get("name")
-    if not isinstance(name, str) or not name:
-        raise r.err("name", "a non-empty string")
+    name = r.named(_TOP)
     steps = r.integer(data, "", "steps", lo=1)
     seed = r.integer(data, "", "seed", default=0, lo=0)
     env_sec = r.section("environment")

@@ -64,6 +64,16 @@ class Reader:
     def err(self, name: str, expected: str) -> ScenarioError:
         return ScenarioError(self.path, name, expected)
 
+    def named(self, top: set[str]) -> str:
+        """The file's name, once every top-level key is one of ``top``."""
+        unknown = set(self.data) - top
+        if unknown:
+            raise self.err(sorted(unknown)[0], f"one of {sorted(top)} (unknown key)")
+        name = self.data.get("name")
+        if not isinstance(name, str) or not name:
+            raise self.err("name", "a non-empty string")
+        return name
+
     def section(self, name: str, required: bool = True) -> dict[str, Any]:
         sec = self.data.get(name)
         if sec is None:
