@@ -68,7 +68,6 @@ void vpb_irq(void);
 void vpb_vectors(void);
 
 static volatile uint32_t ms_ticks;
-static uint64_t clock_last; /* newest hal_clock_us value */
 static const uint32_t uart_base[2] = {UART0_BASE, UART1_BASE};
 
 /* Exception vectors at address 0 (ARM state); QEMU starts the image here in
@@ -225,11 +224,7 @@ uint64_t hal_clock_us(void)
     if (value > TICK_RELOAD) {
         value = TICK_RELOAD;
     }
-    us = (uint64_t)ms * 1000U + (TICK_RELOAD - value) / (TIMER_HZ / 1000000UL);
-    if (us < clock_last) {
-        us = clock_last;
-    }
-    clock_last = us;
+    us = mcu_clock_us(ms, (TICK_RELOAD - value) / (TIMER_HZ / 1000000UL));
     port_irq_on();
     return us;
 }

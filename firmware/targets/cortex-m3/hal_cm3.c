@@ -55,7 +55,6 @@ void cm3_uart0_rx(void);
 void cm3_uart1_rx(void);
 
 static volatile uint32_t ms_ticks;
-static uint64_t clock_last; /* newest hal_clock_us value */
 static const uint32_t uart_base[2] = {UART0_BASE, UART1_BASE};
 
 /* 16 system exceptions, then external interrupts 0..3 (UART0 RX/TX, UART1
@@ -177,13 +176,9 @@ uint64_t hal_clock_us(void)
         ms++;
         cvr = REG(SYST_CVR);
     }
-    us = (uint64_t)ms * 1000U + (TICK_RELOAD - cvr) / (CORE_HZ / 1000000UL);
     /* Until the first reload the counter reads 0 (port_init clears it),
-     * which would read as the end of millisecond 0: never step back. */
-    if (us < clock_last) {
-        us = clock_last;
-    }
-    clock_last = us;
+     * which would read as the end of millisecond 0: mcu_clock_us holds it. */
+    us = mcu_clock_us(ms, (TICK_RELOAD - cvr) / (CORE_HZ / 1000000UL));
     port_irq_on();
     return us;
 }

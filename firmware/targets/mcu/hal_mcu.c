@@ -58,6 +58,7 @@ __attribute__((used)) const uint32_t hal_stack_paint = 0xA5A5A5A5UL;
 #define PAINT_GAP 64U
 
 static uint8_t nvram[HAL_STORAGE_SIZE] __attribute__((section(".nvram")));
+static uint64_t clock_last; /* newest mcu_clock_us value */
 static ring_t rings[2];
 static can_stream_rx_t can_rx;
 static can_frame_t can_q[4];
@@ -92,6 +93,16 @@ void mcu_uart_rx_isr(unsigned uart)
         r->buf[h & (RING_SIZE - 1U)] = port_rx_take(uart);
         r->head = h + 1U;
     }
+}
+
+uint64_t mcu_clock_us(uint32_t ms, uint32_t us_in_ms)
+{
+    uint64_t us = (uint64_t)ms * 1000U + us_in_ms;
+    if (us < clock_last) {
+        us = clock_last;
+    }
+    clock_last = us;
+    return us;
 }
 
 int mcu_input_waiting(void)

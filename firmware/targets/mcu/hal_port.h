@@ -38,6 +38,10 @@ void mcu_paint_stack(void);
 /* The bytes the UART holds moved into its ring
  * (interrupt context). */
 void mcu_uart_rx_isr(unsigned uart);
+/* The clock from the port's tick count and the microseconds into the
+ * current tick (interrupts masked), never stepping back: a port whose
+ * counter reads as the end of a tick before its first reload is held. */
+uint64_t mcu_clock_us(uint32_t ms, uint32_t us_in_ms);
 /* Whether received input is waiting in a ring (interrupts masked). */
 int mcu_input_waiting(void);
 
