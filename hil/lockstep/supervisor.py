@@ -93,7 +93,11 @@ class Supervisor:
         self.stack_used: dict[int, int] = {}
         self.nvram_addr: int | None = None  # a board's storage region
         if self.target in qemu_node.BOARDS:
-            self.nvram_addr = qemu_node.elf_symbol(self.binary, qemu_node.NVRAM_SYMBOL)
+            try:
+                self.nvram_addr = qemu_node.elf_symbol(self.binary, qemu_node.NVRAM_SYMBOL)
+            except (KeyError, ValueError) as e:
+                raise TargetError(f"{self.binary}: no storage region in this {self.target} "
+                                  f"node image ({e}; `make firmware` builds the images)") from None
             with contextlib.suppress(KeyError, ValueError, OSError):
                 self.ticks_addr = qemu_node.elf_symbol(self.binary, qemu_node.TICKS_SYMBOL)
             with contextlib.suppress(KeyError, ValueError, OSError):

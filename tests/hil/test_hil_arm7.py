@@ -74,6 +74,15 @@ def test_arm7tdmi_counts_and_stack_in_the_summary(pair: dict[str, HilResult]) ->
     assert all(256 < p["high_water_bytes"] < 1536 for p in st["per_node"])
 
 
+def test_an_image_without_its_storage_region_is_refused(tmp_path: Path) -> None:
+    from hil.lockstep.supervisor import Supervisor
+
+    bogus = tmp_path / "swarmbot.elf"  # not an image at all
+    bogus.write_bytes(b"\x7fELF" + bytes(60))
+    with pytest.raises(TargetError, match="no storage region in this arm7tdmi node image"):
+        Supervisor(tmp_path / "run", binary=bogus, target="arm7tdmi")
+
+
 def test_a_program_without_an_image_for_the_target_is_named() -> None:
     with pytest.raises(TargetError, match="no image of the 'quad' node program"):
         qemu_node.board_image("arm7tdmi", "quad")
