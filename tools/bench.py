@@ -846,8 +846,7 @@ def load_call_graph(objdir: Path) -> dict[str, Node]:
         su_path = path.with_suffix(".su")
         for line in su_path.read_text().splitlines() if su_path.exists() else []:
             loc_name, size, qual = line.split("\t")
-            loc = loc_name.rsplit(":", 1)[0]
-            su[loc] = (int(size), qual)
+            su[loc_name] = (int(size), qual)  # file:line:col:name (a clone shares the location)
         for line in path.read_text().splitlines():
             m = _CI_NODE.match(line)
             if m is not None:
@@ -861,10 +860,11 @@ def load_call_graph(objdir: Path) -> dict[str, Node]:
                     node.name = shown
                     node.source = loc
                     frame, qual = int(sm.group(1)), sm.group(2)
-                    if loc in su:
-                        if su[loc][0] != frame:
-                            raise RuntimeError(f"{title}: .ci says {frame}, .su {su[loc][0]}")
-                        frame, qual = su[loc]
+                    key = f"{loc}:{parts[0]}"
+                    if key in su:
+                        if su[key][0] != frame:
+                            raise RuntimeError(f"{title}: .ci says {frame}, .su {su[key][0]}")
+                        frame, qual = su[key]
                     node.frame, node.qualifier = frame, qual
                 continue
             m = _CI_EDGE.match(line)

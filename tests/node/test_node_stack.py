@@ -68,3 +68,18 @@ def test_worst_case_stack_fits(program: str, tmp_path: Path) -> None:
         f"{program}: {depth} B deepest ({' -> '.join(path)}) + {RESERVE} B reserve "
         f"+ {margin} B margin > {STACK_REGION} B stack"
     )
+
+
+def test_call_graph_keeps_a_clone_apart_from_its_function(tmp_path: Path) -> None:
+    """gcc's partial-inlining clone (f.part.0) shares its function's source
+    location: each gets its own frame from the .su file (the .su line names
+    the function after the location)."""
+    (tmp_path / "a.ci").write_text(
+        'node: { title: "a.c:f.part.0" label: "f.part.0\\na.c:3:5\\n440 bytes (static)" }\n'
+        'node: { title: "a.c:f" label: "f\\na.c:3:5\\n8 bytes (static)" }\n'
+        'edge: { sourcename: "a.c:f" targetname: "a.c:f.part.0" label: "a.c:4:1" }\n')
+    (tmp_path / "a.su").write_text("a.c:3:5:f.part.0\t440\tstatic\na.c:3:5:f\t8\tstatic\n")
+    nodes = load_call_graph(tmp_path)
+    assert (nodes["a.c:f.part.0"].frame, nodes["a.c:f"].frame) == (440, 8)
+    depth, path, _ = deepest_path(nodes, "a.c:f")
+    assert depth == 448 and path == ["a.c:f", "a.c:f.part.0"]
