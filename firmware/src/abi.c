@@ -4,6 +4,7 @@
 
 #include "covctl/coverage.h"
 #include "covctl/halpha.h"
+#include "covctl/halpha_adaptive.h"
 
 uint32_t covctl_struct_size(uint32_t which)
 {
@@ -24,6 +25,12 @@ uint32_t covctl_struct_size(uint32_t which)
         return (uint32_t)sizeof(halpha_work_t);
     case COVCTL_ABI_HALPHA_OUTPUT:
         return (uint32_t)sizeof(halpha_output_t);
+    case COVCTL_ABI_HALPHA_ADAPT_CONFIG:
+        return (uint32_t)sizeof(halpha_adapt_config_t);
+    case COVCTL_ABI_HALPHA_ADAPT_STATE:
+        return (uint32_t)sizeof(halpha_adapt_state_t);
+    case COVCTL_ABI_HALPHA_ADAPT_OUTPUT:
+        return (uint32_t)sizeof(halpha_adapt_output_t);
     default:
         return 0U;
     }

@@ -8,8 +8,8 @@
 /* The mixing law's inputs agree with the config: cov is the coverage
  * config hc was made with, and pos lies within HA_ENV_MAX of the lattice's
  * box. */
-static int mixing_inputs(const halpha_config_t *hc, const cov_config_t *cov, cov_vec_t pos,
-                         const fx_t *a)
+int ha_mixing_inputs(const halpha_config_t *hc, const cov_config_t *cov, cov_vec_t pos,
+                     const fx_t *a)
 {
     int64_t dx;
     int64_t dy;
@@ -35,8 +35,8 @@ static int mixing_inputs(const halpha_config_t *hc, const cov_config_t *cov, cov
 
 /* The neighbours within range R into w->nb (the test exact in int64);
  * the potential law leaves out one at pos. */
-static unsigned in_range(const halpha_config_t *hc, halpha_work_t *w, cov_vec_t pos,
-                         const cov_vec_t *nb, unsigned n_nb, halpha_output_t *o)
+unsigned ha_in_range(const halpha_config_t *hc, halpha_work_t *w, cov_vec_t pos,
+                     const cov_vec_t *nb, unsigned n_nb, halpha_output_t *o)
 {
     int64_t r = hc->range;
     unsigned n = 0U;
@@ -91,7 +91,7 @@ int halpha_step(const halpha_config_t *hc, const cov_config_t *cov, halpha_work_
         return HA_ERR_NEIGHBOURS;
     }
     if (hc->law == HA_LAW_MIXING) {
-        int rc = mixing_inputs(hc, cov, pos, a);
+        int rc = ha_mixing_inputs(hc, cov, pos, a);
         if (rc != HA_OK) {
             return rc;
         }
@@ -101,7 +101,7 @@ int halpha_step(const halpha_config_t *hc, const cov_config_t *cov, halpha_work_
     for (j = 0; j < COV_MAX_NEIGHBOURS; j++) {
         o.used[j] = 0U;
     }
-    n = in_range(hc, work, pos, nb, n_nb, &o);
+    n = ha_in_range(hc, work, pos, nb, n_nb, &o);
     o.n_used = (uint16_t)n;
     if (n == 0U) {
         o.flags |= HA_FLAG_NO_NEIGHBOURS;

@@ -76,6 +76,21 @@ static int weight(const halpha_config_t *hc, halpha_work_t *w, const int64_t *dx
     return 1;
 }
 
+/* The basis values along the lattice's columns and rows. */
+static void lines_setup(const halpha_config_t *hc, const cov_config_t *cov, halpha_work_t *w,
+                        uint32_t *sat)
+{
+    unsigned j;
+    for (j = 0; j < hc->m; j++) {
+        if (hc->cols > 0U) {
+            cov_grid_line(cov, j, 0, cov->pitch, 0, hc->cols, w->gx[j], sat);
+        }
+        if (hc->rows > 0U) {
+            cov_grid_line(cov, j, 1, cov->pitch, 0, hc->rows, w->gy[j], sat);
+        }
+    }
+}
+
 /* Per step: b_j = c_j a_j (Q24), the shift that holds phi in 31 bits, and
  * the basis values along the lattice's columns and rows. */
 static unsigned phi_setup(const halpha_config_t *hc, const cov_config_t *cov, halpha_work_t *w,
@@ -87,13 +102,8 @@ static unsigned phi_setup(const halpha_config_t *hc, const cov_config_t *cov, ha
     for (j = 0; j < hc->m; j++) {
         b[j] = cov_peak(cov, a, j, sat);
         bound += (b[j] < 0) ? -b[j] : b[j];
-        if (hc->cols > 0U) {
-            cov_grid_line(cov, j, 0, cov->pitch, 0, hc->cols, w->gx[j], sat);
-        }
-        if (hc->rows > 0U) {
-            cov_grid_line(cov, j, 1, cov->pitch, 0, hc->rows, w->gy[j], sat);
-        }
     }
+    lines_setup(hc, cov, w, sat);
     len = int_bit_length((uint64_t)bound);
     return (len > 30) ? (unsigned)(len - 30) : 0U;
 }
@@ -118,23 +128,64 @@ static void phi_row(const halpha_config_t *hc, halpha_work_t *w, const int64_t *
     }
 }
 
-void ha_mixing_sum(const halpha_config_t *hc, const cov_config_t *cov, halpha_work_t *w,
-                   cov_vec_t pos, const fx_t *a, unsigned n, int64_t u[2],
-                   halpha_output_t *out, uint32_t *sat)
+/* What the sum weighs at the centre (c, r): phi (b non-NULL: phi_row) or,
+ * per basis, t_j = g_j = gx_j gy_j in Q30.  0 when it is zero there. */
+static int centre_values(const halpha_config_t *hc, const halpha_work_t *w, const int64_t *b,
+                         int32_t c, unsigned r, int64_t *t)
 {
-    int64_t b[COV_MAX_BASIS];
+    unsigned j;
+    int nonzero = 0;
+    if (b != 0) {
+        return w->phi_row[c] != 0;
+    }
+    for (j = 0; j < hc->m; j++) {
+        t[j] = fx_rshift_round((int64_t)w->gx[j][c] * w->gy[j][r], 30U);
+        nonzero |= t[j] != 0;
+    }
+    return nonzero;
+}
+
+/* acc += v w (p_i - q) for the centre's values (centre_values), w = mw
+ * 2^(kw - 30), (dxi, dyi) = p_i - q. */
+static void add_terms(const halpha_config_t *hc, const halpha_work_t *w, const int64_t *b,
+                      int32_t c, const int64_t *t, fx30_t mw, int32_t kw, int64_t dxi,
+                      int64_t dyi, ha_acc_t *acc)
+{
+    unsigned j;
+    if (b != 0) {
+        int64_t p = fx_rshift_round((int64_t)w->phi_row[c] * mw, 30U);
+        ha_acc_add(&acc[0], p * dxi, kw + GUARD);
+        ha_acc_add(&acc[1], p * dyi, kw + GUARD);
+        return;
+    }
+    for (j = 0; j < hc->m; j++, acc += 2) {
+        int64_t p;
+        if (t[j] == 0) {
+            continue;
+        }
+        p = fx_rshift_round(t[j] * mw, 30U);
+        ha_acc_add(&acc[0], p * dxi, kw + GUARD);
+        ha_acc_add(&acc[1], p * dyi, kw + GUARD);
+    }
+}
+
+/* The lattice loop of both sums.  With b (phi's peak heights, shift sh):
+ * acc[0], acc[1] = sum_q phi w (p_i - q) in units of 2^-(40 - sh + GUARD)
+ * (x, y).  With b NULL, per basis j: acc[2j], acc[2j + 1] = sum_q g_j w
+ * (p_i - q) in units of 2^-(46 + GUARD) (g_j = gx_j gy_j in Q30, w's
+ * mantissa Q30, the offset Q16).  Returns the centres with a term; *any is
+ * 1 when phi (or some g_j) is non-zero at a centre. */
+static uint32_t lattice_sum(const halpha_config_t *hc, halpha_work_t *w, cov_vec_t pos,
+                            unsigned n, const int64_t *b, unsigned sh, ha_acc_t *acc,
+                            int *any, uint32_t *sat)
+{
     int64_t dxn[COV_MAX_NEIGHBOURS];
     int64_t dyn[COV_MAX_NEIGHBOURS];
-    ha_acc_t ax;
-    ha_acc_t ay;
-    unsigned sh = phi_setup(hc, cov, w, a, b, sat);
+    int64_t t[COV_MAX_BASIS];
     unsigned r;
     unsigned j;
     uint32_t points = 0U;
-    int any_phi = 0;
 
-    ha_acc_zero(&ax);
-    ha_acc_zero(&ay);
     for (r = 0; r < hc->rows; r++) {
         int32_t lo = hc->col_lo[r];
         int32_t hi = hc->col_hi[r];
@@ -144,22 +195,22 @@ void ha_mixing_sum(const halpha_config_t *hc, const cov_config_t *cov, halpha_wo
         if (lo > hi) {
             continue;
         }
-        phi_row(hc, w, b, sh, r, lo, hi, sat);
+        if (b != 0) {
+            phi_row(hc, w, b, sh, r, lo, hi, sat);
+        }
         for (j = 0; j < n; j++) {
             dyn[j] = (int64_t)w->nb[j].y - qy;
         }
         for (c = lo; c <= hi; c++) {
-            int32_t phi = w->phi_row[c];
             fx_t qx;
             int64_t dxi;
             int64_t di2;
             fx30_t mw = FX30_ONE;
             int32_t kw = 0;
-            int64_t p;
-            if (phi == 0) {
+            if (!centre_values(hc, w, b, c, r, t)) {
                 continue;
             }
-            any_phi = 1;
+            *any = 1;
             qx = cov_lattice_centre(hc->origin.x, hc->pitch, c, sat);
             dxi = (int64_t)pos.x - qx;
             di2 = dxi * dxi + dyi * dyi;
@@ -174,17 +225,54 @@ void ha_mixing_sum(const halpha_config_t *hc, const cov_config_t *cov, halpha_wo
                     continue;
                 }
             }
-            p = fx_rshift_round((int64_t)phi * mw, 30U);
-            ha_acc_add(&ax, p * dxi, kw + GUARD);
-            ha_acc_add(&ay, p * dyi, kw + GUARD);
+            add_terms(hc, w, b, c, t, mw, kw, dxi, dyi, acc);
             points++;
         }
     }
+    return points;
+}
+
+void ha_mixing_sum(const halpha_config_t *hc, const cov_config_t *cov, halpha_work_t *w,
+                   cov_vec_t pos, const fx_t *a, unsigned n, int64_t u[2],
+                   halpha_output_t *out, uint32_t *sat)
+{
+    int64_t b[COV_MAX_BASIS];
+    ha_acc_t acc[2];
+    unsigned sh = phi_setup(hc, cov, w, a, b, sat);
+    int any_phi = 0;
+
+    ha_acc_zero(&acc[0]);
+    ha_acc_zero(&acc[1]);
+    out->n_points = lattice_sum(hc, w, pos, n, b, sh, acc, &any_phi, sat);
     /* grad = sum * 2^(sh - 40 - GUARD) h^2 (see the top of this file) */
-    u[0] = -ha_acc_scale(&ax, hc->h2, 40 + GUARD - (int)sh, sat);
-    u[1] = -ha_acc_scale(&ay, hc->h2, 40 + GUARD - (int)sh, sat);
-    out->n_points = points;
+    u[0] = -ha_acc_scale(&acc[0], hc->h2, 40 + GUARD - (int)sh, sat);
+    u[1] = -ha_acc_scale(&acc[1], hc->h2, 40 + GUARD - (int)sh, sat);
     if (!any_phi) {
         out->flags |= HA_FLAG_ZERO_PHI;
+    }
+}
+
+void ha_kappa_sum(const halpha_config_t *hc, const cov_config_t *cov, halpha_work_t *w,
+                  cov_vec_t pos, unsigned n, int64_t kappa[][2], uint32_t *n_points,
+                  uint32_t *sat)
+{
+    ha_acc_t acc[2U * COV_MAX_BASIS];
+    ha_acc_t *a = acc;
+    unsigned j;
+    int any = 0;
+
+    lines_setup(hc, cov, w, sat);
+    for (j = 0; j < hc->m; j++, a += 2) {
+        ha_acc_zero(&a[0]);
+        ha_acc_zero(&a[1]);
+    }
+    *n_points = lattice_sum(hc, w, pos, n, 0, 0U, acc, &any, sat);
+    /* kappa_j = c_j sum g_j w (p - q) h^2: the sum in g units to Q32 (Q46
+     * at 2^GUARD times h^2 in Q32), then times c_j (Q32) */
+    for (j = 0, a = acc; j < hc->m; j++, a += 2) {
+        kappa[j][0] = fx_mul64_shift(cov->basis[j].c, ha_acc_scale(&a[0], hc->h2, 46 + GUARD, sat),
+                                     32U, sat);
+        kappa[j][1] = fx_mul64_shift(cov->basis[j].c, ha_acc_scale(&a[1], hc->h2, 46 + GUARD, sat),
+                                     32U, sat);
     }
 }

@@ -19,7 +19,10 @@ enum {
     COVCTL_ABI_OUTPUT = 5,
     COVCTL_ABI_HALPHA_CONFIG = 6, /* covctl/halpha.h */
     COVCTL_ABI_HALPHA_WORK = 7,
-    COVCTL_ABI_HALPHA_OUTPUT = 8
+    COVCTL_ABI_HALPHA_OUTPUT = 8,
+    COVCTL_ABI_HALPHA_ADAPT_CONFIG = 9, /* covctl/halpha_adaptive.h */
+    COVCTL_ABI_HALPHA_ADAPT_STATE = 10,
+    COVCTL_ABI_HALPHA_ADAPT_OUTPUT = 11
 };
 
 /* sizeof the struct named by `which`, or 0 for an unknown one. */

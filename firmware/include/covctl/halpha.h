@@ -135,7 +135,11 @@ enum halpha_error {
     HA_ERR_STATE = 9,       /* config not initialised, or initialised with another
                                coverage config (pitch, corner or bases differ) */
     HA_ERR_NEIGHBOURS = 10, /* more than COV_MAX_NEIGHBOURS neighbours */
-    HA_ERR_POSITION = 11    /* mixing law: the robot beyond HA_ENV_MAX of Q's bounding box */
+    HA_ERR_POSITION = 11,   /* mixing law: the robot beyond HA_ENV_MAX of Q's bounding box */
+    HA_ERR_ADAPT = 12       /* adaptive step (covctl/halpha_adaptive.h): dt outside
+                               (0, 1], a gain < 0, a_min <= 0, a step coefficient
+                               beyond HA_ADAPT_COEF_MAX, or built without
+                               COV_WITH_CONTINUOUS */
 };
 
 /* Step flags (halpha_output_t.flags). */
@@ -143,6 +147,7 @@ enum halpha_error {
 #define HA_FLAG_NEIGH_COINCIDENT (1U << 1) /* potential law: a neighbour at our position, ignored */
 #define HA_FLAG_SATURATED        (1U << 2) /* a saturation occurred in this step */
 #define HA_FLAG_ZERO_PHI         (1U << 3) /* mixing law: phi is 0 on every grid centre */
+#define HA_FLAG_PROJECTED        (1U << 4) /* adaptive step: a parameter held at a_min */
 
 typedef struct {
     /* set by the caller */
