@@ -16,20 +16,21 @@ build/reports/halpha_adaptive_equivalence.json.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
 import pytest
 
 from hil.bindings.halpha_adaptive import HAlphaAdaptiveRobot
-from hil.problem.coverage_params import CoverageParams
+from hil.problem.coverage_params import CoverageParams, grid_basis, square
 from hil.problem.qformat import quantise
 from hil.reference import coverage as cov_ref
 from hil.reference import halpha
 from hil.reference import halpha_adaptive as ha
 from tests.firmware.build_helpers import build_host
 from tests.firmware.test_halpha_equivalence import ALPHAS, Case, draw, in_range
+from tests.hil.reference.test_halpha_adaptive import SETUP, START, STEPS
 from tests.support.reports import MaxRecorder
 
 FArray = npt.NDArray[np.float64]
@@ -237,3 +238,46 @@ def test_config_is_validated(cases: list[AdaptCase]) -> None:
                 {"gain": 30000.0, "gamma": 30000.0, "dt": 1.0}):
         with pytest.raises(HAlphaError, match="adaptive"):
             make_robot(c.case.params, -1.0, 1.0, {**c.gains, **bad})
+
+
+def test_closed_loop_swarm_learns_like_the_reference() -> None:
+    """The reference test's swarm (tests/hil/reference/test_halpha_adaptive:
+    10 robots, unit square, sim20's basis, alpha = -1, its gains in Q16.16)
+    as 10 firmware robots in closed loop, each step with the others'
+    positions and a_hat of the start of the step and the true gradient as
+    the sensor, beside the float run from the same start.  Measured: the
+    mean parameter error falls from 141.3 to 1.5e-4 (float: 9.0e-5), the
+    positions stay within 0.57 mm of the float run's (Q16.16 positions and
+    a_hat, fed back); asserted: >= 100 x and below 1e-3, within the issue's
+    1 mm at every step."""
+    build_host()
+    mu, sigma = grid_basis(1.0, 3, 0.18)
+    params = CoverageParams(env=square(1.0), mu=mu, sigma=sigma, gamma=0.5, zeta=0.0,
+                            a_min=SETUP.a_min, pitch=SETUP.pitch).quantised()
+    gains = {"k": SETUP.k, "gain": SETUP.gain, "gamma": SETUP.gamma, "zeta": SETUP.zeta,
+             "a_min": SETUP.a_min, "dt": SETUP.dt}
+    robots = [make_robot(params, SETUP.alpha, 2.0, gains) for _ in range(START.shape[0])]
+    q = halpha.grid(params.env, params.pitch)
+    v = robots[0].setup_values()
+    setup = replace(SETUP, q=q, pitch=params.pitch, basis=cov_ref.basis(params, q), k=v["k"],
+                    gain=v["gain"], gamma=v["gamma"], zeta=v["zeta"], a_min=v["a_min"],
+                    dt=v["dt"])
+    P = quantise(START)
+    ref = ha.run(setup, P, STEPS)
+    A = np.array([r.state()[0] for r in robots])
+    worst = 0.0
+    for t in range(STEPS):
+        grad = np.einsum("nmd,m->nd", ha.kappa(setup, P), setup.a_true)
+        P = np.array([r.step(P[i], grad[i], np.delete(P, i, axis=0),
+                             np.delete(A, i, axis=0)).waypoint
+                      for i, r in enumerate(robots)])
+        A = np.array([r.state()[0] for r in robots])
+        worst = max(worst, float(np.abs(P - ref.P[t + 1]).max()))
+    err = float(np.linalg.norm(A - setup.a_true, axis=1).mean())
+    RECORD.record("closed_loop.position_m", worst)
+    RECORD.record("closed_loop.param_error", err)
+    RECORD.write()
+    print(f"closed loop: parameter error {ref.param_error[0]:.4g} -> {err:.3g} (float "
+          f"{ref.param_error[-1]:.3g}), positions within {worst:.3g} m of the float run")
+    assert err <= ref.param_error[0] / 100.0 and err < 1e-3
+    assert worst <= WAYPOINT_M
