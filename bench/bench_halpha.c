@@ -13,6 +13,10 @@
  *   3  the potential field (3.16)
  *   4  the Voronoi step with phi known (2.19): cov_cell with the true a
  *   5  Algorithm 1's step (cov_step: the cell, the learning, the centroid)
+ *   6  the adaptive H_alpha step of Sec. 4.5 (covctl/halpha_adaptive.h),
+ *      alpha = -1: kappa_i (m x 2 lattice sums), the data, the m x m solve;
+ *      K = 3, Gamma = 1e4, gamma = 100, zeta = 1e-3, dt = 0.01 s, the
+ *      measured gradient that of the true a
  * The H_alpha kinds hear every neighbour (range HA_RANGE_MAX), so n is the
  * number of robots in g_alpha.  Only bench_ha_step is meant to be measured:
  *
@@ -27,10 +31,12 @@
 #include "bench_coverage.c"
 
 #include "covctl/halpha.h"
+#include "covctl/halpha_adaptive.h"
 
-#define BENCH_HA_KINDS 6
+#define BENCH_HA_KINDS 7
 #define BENCH_HA_CELL 4
 #define BENCH_HA_STEP 5
+#define BENCH_HA_ADAPT 6
 
 typedef struct {
     halpha_config_t cfg;
@@ -38,6 +44,10 @@ typedef struct {
     halpha_output_t out;
     fx_t a[COV_MAX_BASIS];
     cov_vec_t nb[COV_MAX_NEIGHBOURS];
+    halpha_adapt_config_t acfg;
+    halpha_adapt_state_t ast;
+    halpha_adapt_output_t aout;
+    int64_t grad[2]; /* the measured gradient of the adaptive kind */
     unsigned kind;
 } bench_ha_t;
 
@@ -65,14 +75,36 @@ static int bench_ha_setup(bench_t *b, unsigned n_nb, int32_t pitch_mm, unsigned 
     for (j = 0; j < n_nb; j++) {
         bench_ha.nb[j] = b->nb[j].pos;
     }
-    if (kind >= BENCH_HA_CELL) {
+    if (kind == BENCH_HA_CELL || kind == BENCH_HA_STEP) {
         return COV_OK;
     }
     bench_ha.cfg.law = (uint8_t)((kind == 3U) ? HA_LAW_POTENTIAL : HA_LAW_MIXING);
-    bench_ha.cfg.alpha = alpha[kind];
+    bench_ha.cfg.alpha = (kind == BENCH_HA_ADAPT) ? -FX_ONE : alpha[kind];
     bench_ha.cfg.gain = FX_RATIO(1, 10);
     bench_ha.cfg.range = HA_RANGE_MAX;
-    return halpha_config_init(&bench_ha.cfg, &b->cfg);
+    rc = halpha_config_init(&bench_ha.cfg, &b->cfg);
+    if (rc != HA_OK || kind != BENCH_HA_ADAPT) {
+        return rc;
+    }
+    /* the adaptive kind: its gains, its state, the measured gradient */
+    bench_ha.acfg.k = FX_FROM_INT(3);
+    bench_ha.acfg.gain = FX_FROM_INT(10000);
+    bench_ha.acfg.gamma = FX_FROM_INT(100);
+    bench_ha.acfg.zeta = FX_RATIO(1, 1000);
+    bench_ha.acfg.a_min = FX_RATIO(1, 10);
+    bench_ha.acfg.dt = FX_RATIO(1, 100);
+    bench_ha.acfg.window = 0U;
+    rc = halpha_adapt_config_init(&bench_ha.acfg);
+    if (rc == HA_OK) {
+        rc = halpha_adapt_state_init(&bench_ha.ast, &bench_ha.acfg, &bench_ha.cfg);
+    }
+    if (rc == HA_OK) {
+        rc = halpha_step(&bench_ha.cfg, &b->cfg, &bench_ha.work, b->pos, bench_ha.a, bench_ha.nb,
+                         n_nb, &bench_ha.out);
+        bench_ha.grad[0] = bench_ha.out.grad[0];
+        bench_ha.grad[1] = bench_ha.out.grad[1];
+    }
+    return rc;
 }
 
 /* One step of KIND (the measured call). */
@@ -84,6 +116,11 @@ __attribute__((noinline)) static int bench_ha_step(bench_t *b)
     }
     if (bench_ha.kind == BENCH_HA_STEP) {
         return bench_step(b);
+    }
+    if (bench_ha.kind == BENCH_HA_ADAPT) {
+        return halpha_adapt_step(&bench_ha.acfg, &bench_ha.cfg, &b->cfg, &bench_ha.work,
+                                 &bench_ha.ast, b->pos, bench_ha.grad, b->nb, b->n_nb,
+                                 &bench_ha.aout);
     }
     return halpha_step(&bench_ha.cfg, &b->cfg, &bench_ha.work, b->pos, bench_ha.a, bench_ha.nb,
                        b->n_nb, &bench_ha.out);
@@ -135,7 +172,8 @@ int main(int argc, char **argv)
     printf("calls=%ld\n", reps + 1);
     printf("kind=%ld\nneighbours=%ld\npitch_mm=%ld\n", kind, n_nb, pitch_mm);
     printf("n_grid=%lu\nn_points=%lu\n", (unsigned long)bench_ha.cfg.n_grid,
-           (unsigned long)bench_ha.out.n_points);
+           (unsigned long)((kind == BENCH_HA_ADAPT) ? bench_ha.aout.step.n_points
+                                                    : bench_ha.out.n_points));
     printf("grid_squares=%lu\n", (unsigned long)bench.out.grid_squares);
     printf("cell_area2_q32=%lld\n", (long long)bench_cell_area2(&bench));
     return 0;

@@ -7,7 +7,8 @@ Prints Markdown:
 
 1. Instructions per step at 8 neighbours, 0.02 m: H_alpha at alpha = -1,
    -20 and 1, the potential field (3.16), the Voronoi step with phi known
-   (``cov_cell``) and Algorithm 1's ``cov_step``; host (valgrind callgrind,
+   (``cov_cell``), Algorithm 1's ``cov_step`` and the adaptive H_alpha step
+   of Sec. 4.5 (``halpha_adapt_step``, alpha = -1); host (valgrind callgrind,
    ``--toggle-collect=bench_ha_step*``) and Cortex-M3 (QEMU mps2-an385,
    ``-icount shift=0``, bench/arm/main_halpha.c) when QEMU is there.
 2. Sec. 3.3.4's complexity claim on the host: the H_alpha step (alpha = -1)
@@ -43,6 +44,7 @@ KINDS = {
     "potential field (3.16)": 3,
     "Voronoi step, phi known (cov_cell)": 4,
     "Algorithm 1 step (cov_step)": 5,
+    "adaptive H_alpha (Sec. 4.5), alpha = -1": 6,
 }
 FOCUS = (8, 20)  # neighbours, pitch (mm)
 SWEEP_N = (2, 4, 8, 16)  # at SWEEP_N_PITCH
