@@ -29,7 +29,14 @@ from hil.reference import coverage as cov_ref
 from hil.reference import halpha
 from hil.reference import halpha_adaptive as ha
 from tests.firmware.build_helpers import build_host
-from tests.firmware.test_halpha_equivalence import ALPHAS, Case, draw, in_range
+from tests.firmware.test_halpha_equivalence import (
+    ALPHAS,
+    WAYPOINT_M,
+    WAYPOINT_TOL_M,
+    Case,
+    draw,
+    in_range,
+)
 from tests.hil.reference.test_halpha_adaptive import SETUP, START, STEPS
 from tests.support.reports import MaxRecorder
 
@@ -38,20 +45,18 @@ FArray = npt.NDArray[np.float64]
 CASES_PER_ALPHA = 16
 N_CASES = len(ALPHAS) * CASES_PER_ALPHA
 
-# The issue's requirements.
+# The issue's requirement (the waypoint's, 1 mm, and its asserted
+# tolerance are the H_alpha step's: the same Q16.16 output).
 AHAT_REL = 1e-3
-WAYPOINT_M = 1e-3
 # The tolerances asserted: about 10x the worst deviation measured over the
 # N_CASES cases (the printout, build/reports/halpha_adaptive_equivalence.json):
 #   kappa, max |dkappa| / max |kappa|: 1.57e-6 (alpha = -0.5; the basis
 #     values in Q2.30 along the lattice, the weights' exp/log)
 #   a_hat+, max_j |da_j| / max_j |a_j|: 2.49e-5, the Q16.16 rounding of
 #     a_hat+ (half an LSB, 7.6e-6, over a largest a_j of 0.3)
-#   waypoint: 9.97e-6 m, the Q16.16 rounding of the output (half an LSB
-#     per axis is 1.08e-5 m)
+#   waypoint: 9.97e-6 m, the Q16.16 rounding of the output (WAYPOINT_TOL_M)
 KAPPA_REL_TOL = 1.6e-5
 AHAT_REL_TOL = 2.5e-4
-WAYPOINT_TOL_M = 1e-4
 
 RECORD = MaxRecorder("halpha_adaptive_equivalence")
 
