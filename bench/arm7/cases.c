@@ -410,12 +410,14 @@ static void case_move(const arm7_case_t *cs)
 
 /* ---------------------------------------------------------------- H_alpha */
 
-/* H_alpha steps (covctl/halpha.h) on bench_halpha.c's set-ups: KIND (0..3),
+/* H_alpha steps (covctl/halpha.h) on bench_halpha.c's set-ups: KIND (0..3;
+ * 6 the adaptive step of covctl/halpha_adaptive.h, its state carried),
  * neighbours, pitch (mm), alpha (Q16.16; 0 keeps the kind's), range (mm;
  * 0 keeps HA_RANGE_MAX), steps (the robot moves to its waypoint, gain
  * 1/500, between them).  Printed per step:
  *   halpha c=CASE s=STEP kind=K rc=RC g=GX,GY wp=X,Y np=N_POINTS nu=N_USED
- *          used=MASK fl=FLAGS sat=SAT */
+ *          used=MASK fl=FLAGS sat=SAT
+ * and for the adaptive kind also  a=A_HAT,... k=KAPPA_0X,KAPPA_0Y nc=N_CONSENSUS */
 typedef struct {
     uint8_t kind;
     uint8_t n_nb;
@@ -438,13 +440,17 @@ static const ha_case_t ha_cases[] = {
     {0, 16, 80, 0, 900, 2},                 /* a communication range */
     {3, 16, 20, 0, 0, 3},                   /* the potential field */
     {3, 16, 20, 0, 700, 2},                 /* ... within a range */
+    {6, 5, 100, 0, 0, 3},                   /* adaptive, alpha = -1 */
+    {6, 5, 100, 2 * 65536, 0, 2},           /* adaptive, alpha = 2 */
+    {6, 16, 80, 0, 900, 2},                 /* adaptive within a range */
 };
 
 #define N_HA_CASES (sizeof ha_cases / sizeof ha_cases[0])
 
 static void put_ha_step(unsigned c, unsigned s, int rc, const ha_case_t *hs)
 {
-    const halpha_output_t *o = &bench_ha.out;
+    const halpha_output_t *o =
+        (hs->kind == BENCH_HA_ADAPT) ? &bench_ha.aout.step : &bench_ha.out;
     uint32_t used = 0U;
     unsigned j;
     put_str("halpha c=");
@@ -465,6 +471,17 @@ static void put_ha_step(unsigned c, unsigned s, int rc, const ha_case_t *hs)
     put_str(" fl=");
     put_hex(o->flags);
     put_key_i64(" sat=", o->sat_step);
+    if (hs->kind == BENCH_HA_ADAPT) {
+        put_str(" a=");
+        for (j = 0; j < bench_ha.cfg.m; j++) {
+            if (j > 0U) {
+                put_str(",");
+            }
+            put_i64(bench_ha.ast.a_hat[j]);
+        }
+        put_pair(" k=", bench_ha.aout.kappa[0][0], bench_ha.aout.kappa[0][1]);
+        put_key_i64(" nc=", bench_ha.aout.n_consensus);
+    }
     line_flush();
 }
 
@@ -504,7 +521,8 @@ static unsigned ha_run(int *bad)
             rc = bench_ha_step(&bench);
             put_ha_step(c, s, rc, hs);
             n_steps++;
-            bench.pos = bench_ha.out.waypoint;
+            bench.pos = (hs->kind == BENCH_HA_ADAPT) ? bench_ha.aout.step.waypoint
+                                                     : bench_ha.out.waypoint;
         }
     }
     return n_steps;

@@ -8,7 +8,8 @@ built for the host against build/host/libcovctl.a.
 The cases (the table in cases.c) carry one learning state through several
 steps each, with both integration rules, every law and data weighting,
 16 (and 32) neighbours, and the continuous mode on the 7 x 7 cell grid;
-then H_alpha steps (covctl/halpha.h) of every law and a range of alpha.
+then H_alpha steps (covctl/halpha.h) of every law and a range of alpha,
+and adaptive H_alpha steps (covctl/halpha_adaptive.h).
 A missing qemu-system-arm or arm-none-eabi-gcc fails the tests
 (tests/firmware/build_helpers.py).
 """
@@ -178,16 +179,20 @@ def test_the_cases_cover_what_the_comparison_is_for() -> None:
 
 def test_halpha_steps_are_compared() -> None:
     """cases.c's H_alpha cases (covctl/halpha.h) are among the compared
-    lines: every kind (alpha = -1, -20, 1, the potential field), alpha from
-    -4096 to 5, a communication range that drops neighbours, all steps
-    without an error; test_arm7tdmi_steps_equal_the_host_build compares them."""
+    lines: every kind (alpha = -1, -20, 1, the potential field, the adaptive
+    step), alpha from -4096 to 5, a communication range that drops
+    neighbours, all steps without an error, the adaptive a-hat changing
+    from step to step; test_arm7tdmi_steps_equal_the_host_build compares
+    them."""
     r = _runs()
     ha = [_fields(ln) for ln in r.host if ln.startswith("halpha ")]
     assert len(ha) >= MIN_HALPHA_STEPS
     assert int(_fields(r.host[-1])["halpha_steps"]) == len(ha)
     assert [ln for ln in r.arm7 if ln.startswith("halpha ")] == \
         [ln for ln in r.host if ln.startswith("halpha ")]
-    assert {f["kind"] for f in ha} == {"0", "1", "2", "3"}
+    assert {f["kind"] for f in ha} == {"0", "1", "2", "3", "6"}
+    adaptive = [f for f in ha if f["kind"] == "6"]
+    assert len(adaptive) >= 7 and len({f["a"] for f in adaptive}) == len(adaptive)
     assert all(f["rc"] == "0" for f in ha)
     assert any(int(f["used"], 16) != (1 << int(f["nu"])) - 1 for f in ha)  # range used
     assert all(f["g"] != "0,0" for f in ha)
