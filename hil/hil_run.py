@@ -478,6 +478,7 @@ class HilRun(Lockstep[Robot]):
                 with contextlib.suppress(KeyError, ValueError):
                     self.shadow.node_params(rid, params_from_node(r.params))
             self.shadow.feed(rid, got, t_s)
+        self.shadow.flush()  # the tick's steps to the reference together
 
     def _params_known(self, r: Robot) -> None:
         p = params_from_node(r.params)

@@ -311,7 +311,7 @@ SPLIT_PARTS: tuple[tuple[str, str, str, bool], ...] = (
     ("hil.links.link_serial", "PtyLink.flush", "  pty writes", False),
     ("select", "select", "  waiting for the nodes' answers (select)", False),
     ("hil.links.link_serial", "PtyLink.read", "  pty reads + MAVLink parsing", False),
-    ("hil.shadow.shadow", "ShadowCheck.feed", "  shadow check hand-off to its worker", False),
+    ("hil.shadow.shadow", "ShadowCheck.flush", "  shadow check hand-off to its worker", False),
     ("hil.world.world_unicycle", "UnicycleWorld.step", "unicycle world", True),
 )
 

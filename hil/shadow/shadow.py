@@ -8,12 +8,21 @@ node reported (PARAM_VALUE).  Per-step deviations are recorded; the run
 fails when one exceeds 1 mm (centroid), 0.1 % (a-hat, with a 1e-3 absolute
 floor) or 0.1 % (cell area).
 
+The steps of one control tick go to the reference together: the nodes
+that stepped at that tick, each with its own decoded inputs, in one
+``step_swarm`` call per set of parameters in force (nodes whose parameters
+differ, after an operator's PARAM_SET, are their own group; a group of one
+is ``step``).  A node's second step in one hand-over waits for its first.
+Every record is the one robot-by-robot steps give, to rounding
+(tests/hil/shadow/test_shadow_batch.py).
+
 The reference steps are the harness's largest cost, and nothing in the run
 depends on their outcome until the run record is written, so by default
 they run in a worker process (``python -m hil.shadow.shadow --worker``, started
-with no inherited descriptors) fed one batch per tick over a pipe: the
-worker runs exactly the in-process code on the same decoded fields in the
-same order, so the results are identical (tests/hil/test_hil_speed.py).
+with no inherited descriptors) fed one batch per tick over a pipe
+(``flush``, which the harness calls at the end of each tick): the worker
+runs exactly the in-process code on the same decoded fields in the same
+batches, so the results are identical (tests/hil/test_hil_speed.py).
 ``COVCTL_SHADOW_INLINE=1`` or ``ShadowCheck(background=False)`` keeps it
 in-process."""
 
@@ -125,6 +134,24 @@ class StepRecord:
     sat_total: int
 
 
+@dataclass
+class _Job:
+    """One node step ready for the reference: what the node decoded."""
+
+    robot: int
+    t_s: float
+    st: Any  # its COVCTL_STEP
+    params: CoverageParams
+    state: ref.RobotState
+    pos: FArray
+    phi: float
+    nb_pos: FArray
+    nb_ah: list[FArray | None]
+    ids: list[int]
+    vor: list[bool]
+    fw_a: FArray
+
+
 STEP_TYPES = frozenset({"COVCTL_STEP", "COVCTL_STEP_NB", "COVCTL_NB_AHAT", "COVCTL_AHAT"})
 INLINE_ENV = "COVCTL_SHADOW_INLINE"
 REPO = Path(__file__).resolve().parents[2]
@@ -154,15 +181,18 @@ class ShadowError(RuntimeError):
 
 _RESULT_FIELDS = ("states", "last_step", "deviations", "records", "skipped_rc", "ambiguous",
                   "incomplete", "restarts", "failures")
-_STATE_FIELDS = ("states", "last_step", "robot_params")
+_STATE_FIELDS = ("states", "last_step", "robot_params", "batched")
 
 
 class ShadowCheck:
     """The shadow check of every node of a run."""
 
     def __init__(self, params: CoverageParams | None = None,
-                 background: bool | None = None) -> None:
+                 background: bool | None = None, batched: bool = True) -> None:
         self._params = params
+        # False: every step by ref.step on its own (the robot-by-robot check
+        # the batched one is tested against)
+        self.batched = batched
         # a node whose parameters differ from the run's (an operator's
         # PARAM_SET of a gain, say): the ones that node echoed
         self.robot_params: dict[int, CoverageParams] = {}
@@ -179,7 +209,7 @@ class ShadowCheck:
         self.background = (os.environ.get(INLINE_ENV, "") in ("", "0")
                            if background is None else background)
         self._worker: subprocess.Popen[bytes] | None = None
-        self._batch: list[tuple[int, list[Fields], float]] = []
+        self._batch: list[tuple[int, list[Any], float]] = []
 
     # ------------------------------------------------------------ state
     @property
@@ -199,11 +229,11 @@ class ShadowCheck:
         if now is not None and same_params(now, p):
             return
         self.param_changes += 1
+        self.flush()  # the steps fed so far with the parameters they had
         if self._params is not None and same_params(self._params, p):
             self.robot_params.pop(robot, None)
         else:
             self.robot_params[robot] = p
-        self.flush()
         if self._worker is not None:
             self._send(("params", robot, self.robot_params.get(robot)))
 
@@ -226,34 +256,30 @@ class ShadowCheck:
 
     # ------------------------------------------------------------ input
     def feed(self, robot: int, msgs: list[Any], t_s: float) -> None:
-        """One tick's messages from one node."""
+        """One tick's messages from one node (checked at the next ``flush``)."""
         if not any(m.get_type() == "COVCTL_STEP" for m in msgs):
             return
         if self._params is None:
             raise RuntimeError("shadow check: the node's parameters are not known")
-        if not self.background:
-            self._feed_now(robot, msgs, t_s)
-            return
-        self._batch.append((robot, [Fields.of(m) for m in msgs
-                                    if m.get_type() in STEP_TYPES], t_s))
-        self.flush()
-
-    def _feed_now(self, robot: int, msgs: list[Any], t_s: float) -> None:
-        for st in msgs:
-            if st.get_type() == "COVCTL_STEP":
-                self._step(robot, st, msgs, t_s)
+        self._batch.append((robot, [m for m in msgs if m.get_type() in STEP_TYPES], t_s))
 
     # ------------------------------------------------------------ worker
     def flush(self) -> None:
-        """Hands the batch so far to the worker (started on first use)."""
+        """Hands the steps fed so far (a tick's, called at its end) to the
+        reference: to the worker (started on first use), or in-process now."""
         if not self._batch:
+            return
+        if not self.background:
+            batch, self._batch = self._batch, []
+            self._check(batch)
             return
         if self._worker is None:
             self._worker = subprocess.Popen(
                 [sys.executable, "-m", "hil.shadow.shadow", "--worker"], stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE, close_fds=True, cwd=REPO)
             self._send(("start", self._params, {k: getattr(self, k) for k in _STATE_FIELDS}))
-        self._send(("feed", self._batch))
+        self._send(("feed", [(robot, [Fields.of(m) for m in msgs], t_s)
+                             for robot, msgs, t_s in self._batch]))
         self._batch = []
 
     def _send(self, obj: object) -> None:
@@ -305,7 +331,25 @@ class ShadowCheck:
             w.kill()
             w.wait()
 
-    def _step(self, robot: int, st: Any, msgs: list[Any], t_s: float) -> None:
+    def _check(self, batch: list[tuple[int, list[Any], float]]) -> None:
+        """A batch's steps in order, those of one tick (each node once) to the
+        reference together."""
+        pending: list[_Job] = []
+        for robot, msgs, t_s in batch:
+            for st in msgs:
+                if st.get_type() != "COVCTL_STEP":
+                    continue
+                if pending and (pending[-1].t_s != t_s or any(j.robot == robot for j in pending)):
+                    self._run(pending)
+                    pending = []
+                job = self._prepare(robot, st, msgs, t_s)
+                if job is not None:
+                    pending.append(job)
+        self._run(pending)
+
+    def _prepare(self, robot: int, st: Any, msgs: list[Any], t_s: float) -> _Job | None:
+        """One node step's inputs as the node decoded them, or None for a
+        step not compared (failed on the node, or its telemetry incomplete)."""
         p = self.robot_params.get(robot, self._params)
         assert p is not None
         k = int(st.step)
@@ -316,7 +360,7 @@ class ShadowCheck:
         self.last_step[robot] = k
         if st.rc != 0:
             self.skipped_rc += 1
-            return
+            return None
         nbs = sorted((m for m in msgs if m.get_type() == "COVCTL_STEP_NB" and m.step == k),
                      key=lambda m: m.first)
         ahs = {m.id: m for m in msgs if m.get_type() == "COVCTL_NB_AHAT" and m.step == k}
@@ -336,23 +380,53 @@ class ShadowCheck:
                 nb_ah.append(None if a is None else np.array(a.a_hat[: p.m]) / FX_ONE)
         if len(ids) != st.n_nb or not own or missing:
             self.incomplete += 1
-            return
-        fw_a = np.array(own[0].a_hat[: p.m]) / FX_ONE
-        pos = np.array([st.pos_x, st.pos_y]) / FX_ONE
-        rs = self.state(robot)
-        r = ref.step(p, rs, pos, st.phi / FX_ONE, np.array(nb_pos).reshape(-1, 2), nb_ah)
+            return None
+        return _Job(robot, t_s, st, p, self.state(robot), np.array([st.pos_x, st.pos_y]) / FX_ONE,
+                    st.phi / FX_ONE, np.array(nb_pos).reshape(-1, 2), nb_ah, ids, vor,
+                    np.array(own[0].a_hat[: p.m]) / FX_ONE)
+
+    def _run(self, jobs: list[_Job]) -> None:
+        """The reference steps of ``jobs`` (each node once): one ``step_swarm``
+        per set of parameters (``step`` for a set of one), then each compared
+        in order."""
+        groups: list[tuple[CoverageParams, list[int]]] = []
+        for i, j in enumerate(jobs):
+            g = next((g for g in groups if g[0] is j.params or same_params(g[0], j.params)),
+                     None) if self.batched else None
+            if g is None:
+                groups.append((j.params, [i]))
+            else:
+                g[1].append(i)
+        results: dict[int, ref.StepResult] = {}
+        for p, idx in groups:
+            if len(idx) == 1:
+                j = jobs[idx[0]]
+                results[idx[0]] = ref.step(p, j.state, j.pos, j.phi, j.nb_pos, j.nb_ah)
+                continue
+            got = ref.step_swarm(p, [jobs[i].state for i in idx],
+                                 np.array([jobs[i].pos for i in idx]),
+                                 [jobs[i].phi for i in idx], [jobs[i].nb_pos for i in idx],
+                                 [jobs[i].nb_ah for i in idx])
+            results.update(zip(idx, got, strict=True))
+        for i, j in enumerate(jobs):
+            self._compare(j, results[i])
+
+    def _compare(self, j: _Job, r: ref.StepResult) -> None:
+        """A node step's record, and its deviations from the reference step."""
+        st, k, t_s = j.st, int(j.st.step), j.t_s
         centroid = np.array([st.centroid_x, st.centroid_y]) / FX_ONE
         self._records.append(StepRecord(
-            robot, k, t_s, pos, np.array([st.waypoint_x, st.waypoint_y]) / FX_ONE, centroid,
-            fw_a.copy(), [j for j, v in zip(ids, vor, strict=True) if v], len(ids),
+            j.robot, k, t_s, j.pos, np.array([st.waypoint_x, st.waypoint_y]) / FX_ONE, centroid,
+            j.fw_a.copy(), [i for i, v in zip(j.ids, j.vor, strict=True) if v], len(j.ids),
             int(st.cov_flags), int(st.sat_total)))
-        rs.a_hat = fw_a.copy()  # continue from the node's own state
-        if not np.array_equal(np.array(vor, dtype=bool), r.cell.voronoi):
+        j.state.a_hat = j.fw_a.copy()  # continue from the node's own state
+        fw_a = j.fw_a
+        if not np.array_equal(np.array(j.vor, dtype=bool), r.cell.voronoi):
             amb = np.abs(r.cell.edge_len - EDGE_EPS_M) < 1e-4
-            if np.any((np.array(vor, dtype=bool) != r.cell.voronoi) & ~amb):
+            if np.any((np.array(j.vor, dtype=bool) != r.cell.voronoi) & ~amb):
                 self.failures += 1
-                self._deviations.append(Deviation(robot, k, t_s, float("nan"), float("nan"),
-                                                 float("nan"), float("nan"), len(ids), False))
+                self._deviations.append(Deviation(j.robot, k, t_s, float("nan"), float("nan"),
+                                                 float("nan"), float("nan"), len(j.ids), False))
             else:
                 self.ambiguous += 1
             return
@@ -365,8 +439,8 @@ class ShadowCheck:
         ok = dc <= CENTROID_TOL_M and not a_bad and da <= AREA_REL_TOL
         if not ok:
             self.failures += 1
-        self._deviations.append(Deviation(robot, k, t_s, dc, float(rel.max()), float(err.max()),
-                                         da, len(ids), ok))
+        self._deviations.append(Deviation(j.robot, k, t_s, dc, float(rel.max()), float(err.max()),
+                                         da, len(j.ids), ok))
 
     @property
     def steps_compared(self) -> int:
@@ -428,8 +502,7 @@ def _worker(inp: IO[bytes], out: IO[bytes]) -> int:
                 else:
                     sc.robot_params[msg[1]] = msg[2]
             elif msg[0] == "feed":
-                for robot, msgs, t_s in msg[1]:
-                    sc._feed_now(robot, msgs, t_s)
+                sc._check(msg[1])
             else:
                 res = {k: getattr(sc, "_" + k if k in ("deviations", "records") else k)
                        for k in _RESULT_FIELDS}
