@@ -23,8 +23,9 @@ scenario (step rule, period, hover thrust, environment) and every
 PARAM_VALUE echo is checked; a node that will not take its parameters
 stops the run with an error naming the parameter.  Every random draw is
 seeded from the run's seed.  The run directory gets summary.json (algorithm
-"camera"), timeseries.csv/.npz, shadow.csv, mavlink.tlog, can.asc, the
-nodes' logs and the figures fov.png and cost.png.
+"camera"), timeseries.csv/.npz, shadow.csv, mavlink.tlog, can.asc (can.blf
+with ``--can-log blf``), the nodes' logs and the figures fov.png and
+cost.png.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ from hil.analysis.camera_figures import cost_over_time, fields_of_view
 from hil.analysis.run_record import write_csv, write_summary
 from hil.bindings.camera_core import CameraProblem, quantise_problem
 from hil.boards.fc_board import FlightController
-from hil.links.link_can import EmulatedCanBus
+from hil.links.link_can import CAN_LOG_DEFAULT, EmulatedCanBus
 from hil.links.link_serial import PtyLink
 from hil.lockstep.lockstep import (
     ACK_TIMEOUT_S,
@@ -111,7 +112,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
                  udp: Endpoint | Sequence[Endpoint] | None = UDP_DEFAULT, progress: bool = True,
                  extra_args: dict[int, Sequence[str]] | None = None,
                  cost_stride: int = 1, injected: Sequence[str] = (),
-                 target: str = "host") -> None:
+                 target: str = "host", can_log: str = CAN_LOG_DEFAULT) -> None:
         self.sc = sc
         self.cfg = sc.hil
         self.out = out
@@ -125,7 +126,7 @@ class QuadHilRun(Lockstep[QuadRobot]):
         self._check_node_problem()
         n = sc.n_robots
         # the links check the node program first: no run directory for a missing one
-        self._init_links(out, seed, n, binary, extra_args, udp, target)
+        self._init_links(out, seed, n, binary, extra_args, udp, target, can_log)
         start = sc.start_positions(seed)
         self.world = QuadWorld(pos=start[:, :3].copy(), yaw=start[:, 3].copy(),
                                drag=sc.drag, hover=sc.hover,
@@ -660,7 +661,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         run = QuadHilRun(sc, o.out, o.seed, o.steps, binary=o.binary or QUAD_BINARY,
                          faults=args.fault, udp=o.udp, injected=args.inject,
-                         progress=not args.no_progress, target=o.target)
+                         progress=not args.no_progress, target=o.target, can_log=o.can_log)
     except (TargetError, FileNotFoundError) as e:
         print(f"error: {sc.name} on target {o.target}: {e}", file=sys.stderr)
         return 2

@@ -33,7 +33,8 @@ on (``request_kill``, ``request_revive``, ``request_sensory``,
 
 Every random draw is seeded from the run's seed: the same seed gives the
 same run.  The run directory (../shared/DESIGN.md) gets summary.json,
-timeseries.csv/.npz, shadow.csv, mavlink.tlog, can.asc and PNG figures.
+timeseries.csv/.npz, shadow.csv, mavlink.tlog, can.asc (can.blf with
+``--can-log blf``) and PNG figures.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ from hil.analysis.coverage_metrics import (
 )
 from hil.analysis.run_record import write_csv, write_summary
 from hil.boards import swarmbot_frames as frames
-from hil.links.link_can import EmulatedCanBus
+from hil.links.link_can import CAN_LOG_DEFAULT, EmulatedCanBus
 from hil.links.link_serial import PtyLink
 from hil.lockstep.lockstep import (
     UDP_DEFAULT,
@@ -136,7 +137,8 @@ class HilRun(Lockstep[Robot]):
                  udp: Endpoint | Sequence[Endpoint] | None = UDP_DEFAULT,
                  progress: bool = True, metric_stride: int = 5,
                  require_params: bool = True, pace: float | None = None,
-                 injected: Sequence[str] = (), target: str = "host") -> None:
+                 injected: Sequence[str] = (), target: str = "host",
+                 can_log: str = CAN_LOG_DEFAULT) -> None:
         if sc.a_true is None and not sc.lights:
             raise ValueError(f"{sc.path}: the HIL needs a known true phi (sensory.a or "
                              "sensory.lights)")
@@ -158,7 +160,7 @@ class HilRun(Lockstep[Robot]):
         self.progress_on = progress
         n = sc.n_robots
         # the links check the node program first: no run directory for a missing one
-        self._init_links(out, seed, n, binary, extra_args, udp, target)
+        self._init_links(out, seed, n, binary, extra_args, udp, target, can_log)
         self.want = node_params.wanted(sc.params.quantised(), self.cfg)
         start = sc.start_positions(seed)
         rng = np.random.default_rng([seed, 0x4EAD])
@@ -899,7 +901,7 @@ def main(argv: list[str] | None = None) -> int:
         run = HilRun(sc, o.out, o.seed, o.steps, binary=o.binary or NODE_BINARY,
                      faults=args.fault, udp=o.udp, progress=not args.no_progress,
                      metric_stride=args.metric_stride, pace=args.pace, injected=args.inject,
-                     target=o.target)
+                     target=o.target, can_log=o.can_log)
     except (TargetError, FileNotFoundError) as e:
         print(f"error: {sc.name} on target {o.target}: {e}", file=sys.stderr)
         return 2

@@ -2,6 +2,7 @@
 #
 #   make hil [SCENARIO=swarmbot-sim16|file.toml] [OUT=dir] [SEED=n] [STEPS=n]
 #            [INJECT="radio_loss=0.05 can_loss=0.01"] [PACE=x] [TARGET=host|cortex-m3|arm7tdmi]
+#            [CANLOG=asc|blf]
 #
 # runs the scenario's SwarmBot swarm as node processes (the host build of
 # the node, build/node/host/swarmbot; TARGET=cortex-m3: each node its
@@ -17,7 +18,9 @@
 # fields of the scenario (fault injection); PACE holds the run to at most
 # PACE x real time.  With a board target summary.json also has each
 # node's instructions per control step (nodes.instructions_per_step) and its
-# stack's high-water mark (nodes.stack).
+# stack's high-water mark (nodes.stack).  CANLOG picks the CAN log's format
+# (both HILs): python-can's ASC text, can.asc (the default), or its BLF
+# binary, zlib-compressed, can.blf (summary.json links.can.log names it).
 
 SCENARIO ?= swarmbot-sim16
 HIL_TOML = $(if $(filter %.toml,$(SCENARIO)),$(SCENARIO),hil/scenarios/$(SCENARIO).toml)
@@ -27,7 +30,8 @@ DEMO_OUT = $(if $(call HIL_GIVEN,OUT),$(OUT),runs/$(HIL_NAME))
 # SEED and STEPS only when given (else the scenario's own seed and length)
 HIL_GIVEN = $(filter command line environment,$(origin $(1)))
 RUN_SEED_STEPS = $(if $(call HIL_GIVEN,SEED),--seed $(SEED)) $(if $(call HIL_GIVEN,STEPS),--steps $(STEPS))
-HIL_COMMON = --scenario $(SCENARIO) --out $(HIL_OUT) $(RUN_SEED_STEPS)
+HIL_CANLOG = $(if $(CANLOG),--can-log $(CANLOG))
+HIL_COMMON = --scenario $(SCENARIO) --out $(HIL_OUT) $(RUN_SEED_STEPS) $(HIL_CANLOG)
 HIL_INJECT = $(foreach i,$(INJECT),--inject $(i))
 HIL_FLAGS = $(HIL_INJECT) $(if $(PACE),--pace $(PACE))
 TARGET ?= host

@@ -50,6 +50,7 @@ from typing import Any
 
 import can
 import numpy as np
+from can.io import blf as _blf
 
 from covwire import can_stream
 
@@ -536,6 +537,40 @@ def _asc_frame(ident: int, data: bytes, extended: bool, is_rx: bool) -> str:
     return f"{arb:<15} {'Rx' if is_rx else 'Tx':<4} d {len(data):x} {data.hex(' ').upper()}"
 
 
+class BlfLog(can.BLFWriter):
+    """python-can's BLF writer (zlib-compressed containers of binary frame
+    objects) with a fast path for the emulator's classic data frames
+    (:meth:`log_frame`, the object ``on_message_received`` adds, without a
+    ``can.Message`` per frame).  Time stamps are simulated seconds from 0
+    (the file's start), to the nanosecond; as they are no Unix times, the
+    header's start and stop dates are python-can's zero date, so the same
+    run gives the same bytes."""
+
+    def __init__(self, file: str, **kwargs: Any) -> None:
+        super().__init__(file, **kwargs)
+        self.start_timestamp = 0.0  # not the first frame's: the reader counts from 0
+
+    def log_frame(self, stamp: float, channel: int, ident: int, data: bytes,
+                  extended: bool, is_rx: bool) -> None:
+        self._add_object(_blf.CAN_MESSAGE, _blf.CAN_MSG_STRUCT.pack(
+            channel + 1, 0 if is_rx else _blf.DIR, len(data),
+            ident | _blf.CAN_MSG_EXT if extended else ident, data), stamp)
+
+
+#: the CAN log formats of a run and their file names (``--can-log``)
+CAN_LOGS = {"asc": "can.asc", "blf": "can.blf"}
+CAN_LOG_DEFAULT = "asc"
+
+
+def open_can_log(out: Path, fmt: str = CAN_LOG_DEFAULT) -> tuple[Path, can.Listener]:
+    """A run's CAN log in ``out``: python-can's ASC writer (text) or BLF
+    (:class:`BlfLog`, binary and compressed); its path and the listener."""
+    if fmt not in CAN_LOGS:
+        raise ValueError(f"CAN log format {fmt!r}: expected one of {', '.join(CAN_LOGS)}")
+    path = out / CAN_LOGS[fmt]
+    return path, (BlfLog(str(path)) if fmt == "blf" else can.ASCWriter(str(path)))
+
+
 LogFrame = Callable[[float, int, int, bytes, bool, bool], None]
 
 
@@ -543,7 +578,7 @@ def _frame_logger(listener: can.Listener | None) -> LogFrame | None:
     """The fast path of a listener that is python-can's own ASC writer (its
     ``on_message_received`` not overridden): AscLog's line writer, which
     uses nothing but the ASCWriter's state; None for any other listener."""
-    if isinstance(listener, AscLog):
+    if isinstance(listener, (AscLog, BlfLog)):
         return listener.log_frame
     if isinstance(listener, can.ASCWriter) and \
             type(listener).on_message_received is can.ASCWriter.on_message_received:

@@ -1,7 +1,7 @@
 """What the two HIL loops (hil/hil_run.py, SwarmBot; hil/hil_quad.py,
 quad-rotor) share: the run's MAVLink identities and signing key, the node
 supervisor, the record of the MAVLink traffic (.tlog) and of the CAN
-traffic (python-can ASC), the UDP telemetry endpoints with the
+traffic (python-can's ASC, or BLF with ``--can-log blf``), the UDP telemetry endpoints with the
 ground-station bridge, and the lockstep exchange with the node processes:
 messages to a node, SYSTEM_TIME ticks and their answers, crashed and hung
 nodes, scheduled faults.
@@ -32,11 +32,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
-import can
 import numpy as np
 
 from covwire import mav_fast, mavlink_dialect, signing
-from hil.links.link_can import EmulatedCanBus
+from hil.links.link_can import CAN_LOG_DEFAULT, CAN_LOGS, EmulatedCanBus, open_can_log
 from hil.links.link_serial import PtyLink
 from hil.lockstep import qemu_node
 from hil.lockstep.qemu_node import BOARDS, TARGETS, TargetError, board_image, step_count
@@ -153,7 +152,8 @@ class Lockstep(Generic[R]):
 
     def _init_links(self, out: Path, seed: int, n: int, binary: Path,
                     extra_args: dict[int, Sequence[str]] | None,
-                    udp: Endpoint | Sequence[Endpoint] | None, target: str = "host") -> None:
+                    udp: Endpoint | Sequence[Endpoint] | None, target: str = "host",
+                    can_log: str = CAN_LOG_DEFAULT) -> None:
         self.mod = mavlink_dialect.load()
         self.gcs = mavlink_dialect.mavlink(255, 190)
         # commands (PARAM_SET) are signed with the run's key, derived from its
@@ -174,8 +174,7 @@ class Lockstep(Generic[R]):
         signing.write_key_file(self.key_file, self.key)
         for i in range(n):  # a run begins with blank node storage (signing timestamps)
             (out / "nodes" / f"robot{i + 1}.nv").unlink(missing_ok=True)
-        self.can_log_path = out / "can.asc"
-        self.can_log = can.ASCWriter(str(self.can_log_path))
+        self.can_log_path, self.can_log = open_can_log(out, can_log)
         self.tlog = Tlog(out / "mavlink.tlog")
         self.udp_addrs = endpoints(udp)
         self.udp_addr = self.udp_addrs[0] if self.udp_addrs else None
@@ -521,6 +520,9 @@ def add_run_arguments(ap: argparse.ArgumentParser, *, scenario: str, binary: Pat
                     help="ground-station signing key (64 hex digits): commands on the UDP "
                     "socket signed with it are taken (hil/lockstep/gcs_bridge.py); without it "
                     "none is")
+    ap.add_argument("--can-log", choices=sorted(CAN_LOGS), default=CAN_LOG_DEFAULT,
+                    help="the CAN log's format: python-can's ASC text (can.asc, the default) "
+                    "or its BLF binary, zlib-compressed (can.blf)")
     ap.add_argument("--no-progress", action="store_true")
 
 
@@ -535,6 +537,7 @@ class RunOptions:
     out: Path
     target: str = "host"
     binary: Path | None = None  # the node program for the target
+    can_log: str = CAN_LOG_DEFAULT  # the CAN log's format (CAN_LOGS)
 
 
 def run_options(args: argparse.Namespace, name: str, n_robots: int, seed: int,
@@ -564,7 +567,7 @@ def run_options(args: argparse.Namespace, name: str, n_robots: int, seed: int,
     return RunOptions(seed=seed if args.seed is None else args.seed, steps=steps,
                       udp=parse_endpoints(args.udp), gcs_key=gcs_key,
                       out=args.out or Path("runs") / f"hil-{name}", target=target,
-                      binary=binary)
+                      binary=binary, can_log=getattr(args, "can_log", CAN_LOG_DEFAULT))
 
 
 def node_program(host_binary: Path | None) -> str:
