@@ -13,7 +13,10 @@ Prints Markdown tables, each with the machine it ran on:
    each board's image under QEMU (cortex-m3, arm7tdmi): real-time factor,
    its ratio to the host's, and QEMU's host CPU per emulated instruction.
 3. The quad-rotor HIL (hil/hil_quad.py, quad3-failures) when it exists.
-4. Latency, wall time, from an overhead-camera pose leaving the harness
+4. Log bytes per simulated minute per robot of a swarmbot-sim16 run: the
+   CAN log as ASC text and as BLF (python-can's binary, compressed), and
+   the MAVLink tlog.
+5. Latency, wall time, from an overhead-camera pose leaving the harness
    (written to the node's radio pty) to the node's resulting MOTOR_CMD
    readable on its CAN stream: lockstep (the pose with a SYSTEM_TIME at a
    motor-task instant, one node, and 16 nodes served at once) and
@@ -47,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from covwire import can_db, can_stream, mavlink_dialect, ned, params
-from hil.links.link_can import EmulatedCanBus
+from hil.links.link_can import CAN_LOG_DEFAULT, CAN_LOGS, EmulatedCanBus
 from hil.links.link_serial import PtyLink
 from hil.lockstep.qemu_node import TARGETS, board_image
 from hil.lockstep.supervisor import NODE_BINARY, Supervisor
@@ -150,12 +153,14 @@ def time_finish(loop_end: list[float], cpu: list[float]) -> Callable[[Any], Any]
     return make
 
 
-def hil_rtf(n: int, steps: int, seed: int, out: Path, target: str = "host") -> RtfRow:
+def hil_rtf(n: int, steps: int, seed: int, out: Path, target: str = "host",
+            can_log: str = CAN_LOG_DEFAULT) -> RtfRow:
     """One lockstep HilRun of the scaled scenario, timed from its first tick
     to the end of its shadow check (the loop, then the worker finishing the
     steps handed to it; node start-up, configuration and the run record
     excluded), with the select() waits in the loop summed; ``target``: what
-    runs the nodes (a board's image under QEMU, or the host build)."""
+    runs the nodes (a board's image under QEMU, or the host build);
+    ``can_log``: the CAN log's format."""
     from hil import hil_run
     from hil.shadow import shadow as shadow_mod
 
@@ -210,7 +215,7 @@ def hil_rtf(n: int, steps: int, seed: int, out: Path, target: str = "host") -> R
             binary = NODE_BINARY if target == "host" else board_image(target, "swarmbot")
             res = hil_run.HilRun(sc, out, seed, steps, udp=None, progress=False,
                                  metric_stride=max(1, steps), binary=binary,
-                                 target=target).run()
+                                 target=target, can_log=can_log).run()
         except hil_run.HilSetupError as e:
             return RtfRow(n, steps, 0.0, 0.0, 0.0, time.perf_counter() - t0, 0.0, 0.0, 0.0,
                           False, 0.0, f"not run: {e}")
@@ -261,6 +266,38 @@ def targets_table(n: int, steps: int, seed: int, work: Path) -> str:
            "not counted, their CPU is).")
     hdr = ["target", "sim s", "wall s", "RTF", "x host", "child CPU s", "counted instructions",
            "CPU ns / instr.", "check"]
+    return cap + "\n\n" + table(hdr, rows)
+
+
+def log_table(steps: int, seed: int, work: Path) -> str:
+    """Bytes each log of a swarmbot-sim16 run takes per simulated minute per
+    robot: the run once per CAN log format (the runs identical but for the
+    log, tests/hil/links/test_can_log.py), the tlog from the first."""
+    n = 16
+    rows = []
+    tlog: tuple[int, float] | None = None
+    for fmt in sorted(CAN_LOGS):
+        out = work / f"logs-{fmt}"
+        r = hil_rtf(n, steps, seed, out, can_log=fmt)
+        if r.note.startswith("not run"):
+            rows.append([f"CAN log, {fmt.upper()}", CAN_LOGS[fmt], "-", "-", "-", r.note])
+            continue
+        size = (out / CAN_LOGS[fmt]).stat().st_size
+        per = size / (r.sim_s / 60.0) / n
+        rows.append([f"CAN log, {fmt.upper()}", CAN_LOGS[fmt], f"{size:,}", f"{per:,.0f}",
+                     f"{per * n * 250.0 / 60.0 / 1e6:.1f}", f"{r.rtf:.2f}"])
+        if tlog is None:
+            tlog = ((out / "mavlink.tlog").stat().st_size, r.sim_s)
+    if tlog is not None:
+        per = tlog[0] / (tlog[1] / 60.0) / n
+        rows.append(["MAVLink tlog", "mavlink.tlog", f"{tlog[0]:,}", f"{per:,.0f}",
+                     f"{per * n * 250.0 / 60.0 / 1e6:.1f}", "-"])
+    cap = (f"Log bytes of a swarmbot-sim16 run ({n} robots, {steps} control steps, seed {seed}; "
+           "the run once per CAN log format, make hil CANLOG=asc|blf) per simulated minute "
+           "per robot, and what that comes to for a 250 s run of the 16. ASC: python-can's "
+           "text lines; BLF: its binary log, zlib-compressed 128 kB containers. 'RTF': that "
+           "run's real-time factor (as the first table), for the writer's cost.")
+    hdr = ["log", "file", "bytes", "bytes / sim min / robot", "MB per 250 s sim16 run", "RTF"]
     return cap + "\n\n" + table(hdr, rows)
 
 
@@ -578,6 +615,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--target-steps", type=int, default=4,
                     help="control steps of the per-target table (default 4)")
     ap.add_argument("--no-targets", action="store_true")
+    ap.add_argument("--no-logs", action="store_true")
     ap.add_argument("--work", type=Path, default=None, help="run directories (default: a temp dir)")
     args = ap.parse_args(argv)
     if any(n < 1 for n in args.robots) or args.steps < 1 or args.latency_samples < 1 \
@@ -598,6 +636,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(rtf_table(args.robots, args.steps, args.seed, work) + "\n", flush=True)
         print("## Where the tick loop's time goes (N = 16)\n")
         print(split_table(args.steps, args.seed, work) + "\n", flush=True)
+        print("## Log sizes\n")
+        if args.no_logs:
+            print("(skipped: --no-logs)\n")
+        else:
+            print(log_table(args.steps, args.seed, work) + "\n", flush=True)
         print("## The boards' images\n")
         if args.no_targets:
             print("(skipped: --no-targets)\n")

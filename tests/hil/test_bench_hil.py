@@ -47,6 +47,12 @@ def test_bench_prints_its_tables(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert re.search(r"^\| tick loop in all \| [\d.]+ \| 100 % \| [\d.]+ \| \d+ \|$", out, re.M)
     assert re.search(r"^\| CAN buses: .* \| [\d.]+ \| \d+ % \|", out, re.M)
     assert "| quad3-failures | - | not available" in out
+    # the log sizes of a sim16 run: the CAN log as ASC and BLF (compressed: smaller), the tlog
+    sizes = {m.group(1): int(m.group(2).replace(",", "")) for m in re.finditer(
+        r"^\| [^|]+ \| (can\.asc|can\.blf|mavlink\.tlog) \| ([\d,]+) \| [\d,]+ \| [\d.]+ \|",
+        out, re.M)}
+    assert set(sizes) == {"can.asc", "can.blf", "mavlink.tlog"}
+    assert 0 < sizes["can.blf"] < sizes["can.asc"] / 4
     # a row per target: the host's ratio to itself is 1, a board's a number with
     # its counted instructions and their cost
     assert re.search(r"^\| host \| [\d.]+ \| [\d.]+ \| [\d.]+ \| 1\.000 \| [\d.]+ \| - \| - \| "
