@@ -181,10 +181,7 @@ def parse(path: Path, data: dict[str, Any]) -> CoverageScenario:
     steps = r.integer(data, "", "steps", lo=1)
     seed = r.integer(data, "", "seed", default=0, lo=0)
 
-    env_sec = r.section("environment")
-    if "polygon" not in env_sec:
-        raise r.err("environment.polygon", "a list of [x, y] vertices (missing)")
-    env = r.points(env_sec["polygon"], "environment.polygon", 3)
+    env = r.polygon()
     if env.shape[0] > MAX_ENV_VERTS:
         raise r.err("environment.polygon", f"at most {MAX_ENV_VERTS} vertices, got {env.shape[0]}")
     poly = Polygon(env)

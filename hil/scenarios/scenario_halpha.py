@@ -90,10 +90,7 @@ def parse(path: Path, data: dict[str, Any]) -> HalphaScenario:
     name = r.named(_TOP)
     steps = r.integer(data, "", "steps", lo=1)
     seed = r.integer(data, "", "seed", default=0, lo=0)
-    env_sec = r.section("environment")
-    if "polygon" not in env_sec:
-        raise r.err("environment.polygon", "a list of [x, y] vertices (missing)")
-    env = r.points(env_sec["polygon"], "environment.polygon", 3)
+    env = r.polygon()
     poly = Polygon(env)
     if not poly.is_valid or poly.area <= 0 or not poly.equals(poly.convex_hull):
         raise r.err("environment.polygon", "a convex polygon with positive area")

@@ -133,6 +133,13 @@ class Reader:
             raise self.err(name, f"a list of at least {min_len} finite {what} lists")
         return a
 
+    def polygon(self) -> FArray:
+        """The [environment] table's ``polygon``: at least three [x, y]."""
+        sec = self.section("environment")
+        if "polygon" not in sec:
+            raise self.err("environment.polygon", "a list of [x, y] vertices (missing)")
+        return self.points(sec["polygon"], "environment.polygon", 3)
+
     def points(self, v: Any, name: str, min_len: int = 1) -> FArray:
         return self.array(v, name, 2, min_len)
 
