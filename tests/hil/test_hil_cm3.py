@@ -46,8 +46,6 @@ from tests.node import test_node_stack as node_stack
 from tests.node.harness import build_node
 from tests.support.tally import check_shadow_counts
 
-PAINT_GAP = 64  # hal_mcu.c: bytes left unpainted below mcu_paint_stack's frame
-
 STEPS = 6  # sim16 as it is (16 robots, seed 1), 3 s simulated
 
 
@@ -138,12 +136,13 @@ def test_cortex_m3_stack_high_water_painted_and_within_the_call_graph(
         pair: dict[str, HilResult], tmp_path: Path) -> None:
     """The stack painted at reset and read back at each node's end: every
     node's mark is more than the control step alone needs (a few hundred
-    bytes: it ran) and no more than the call graph's deepest path from main
-    plus its interrupt reserve and the unpainted gap above main's frame."""
+    bytes: it ran) and no more than the call graph's deepest path from the
+    reset handler (its frame, the painting's, main's path) plus the interrupt
+    reserve."""
     assert pair["host"].summary["nodes"]["stack"] is None
     st = pair["cortex-m3"].summary["nodes"]["stack"]
-    depth, path = node_stack.deepest_stack("swarmbot", tmp_path)
-    bound = depth + node_stack.RESERVE + PAINT_GAP
+    depth, path = node_stack.deepest_stack("swarmbot", tmp_path, root="cm3_reset")
+    bound = depth + node_stack.RESERVE
     assert st["region_bytes"] == node_stack.STACK_REGION
     assert [p["robot"] for p in st["per_node"]] == list(range(1, 17))
     for p in st["per_node"]:

@@ -38,8 +38,9 @@ def make_var(name: str) -> list[str]:
     return shlex.split(proc.stdout.strip())
 
 
-def deepest_stack(program: str, tmp_path: Path) -> tuple[int, list[str]]:
-    """The deepest path of a node program's Cortex-M3 call graph from main:
+def deepest_stack(program: str, tmp_path: Path, root: str = "main") -> tuple[int, list[str]]:
+    """The deepest path of a node program's Cortex-M3 call graph from
+    ``root`` (main; cm3_reset for everything the stack holds from reset):
     its bytes (frames from -fstack-usage) and the functions on it."""
     gcc = require_tool("arm-none-eabi-gcc")
     proc = make("protocol")
@@ -54,7 +55,7 @@ def deepest_stack(program: str, tmp_path: Path) -> tuple[int, list[str]]:
         p = run([gcc, *flags, "-fcallgraph-info=su", "-c", str(REPO / src), "-o", str(obj)])
         assert p.returncode == 0, describe(p)
     nodes = load_call_graph(tmp_path)
-    roots = [k for k, v in nodes.items() if v.name == "main"]
+    roots = [k for k, v in nodes.items() if v.name == root]
     assert len(roots) == 1
     depth, path, _ = deepest_path(nodes, roots[0])
     return depth, path
